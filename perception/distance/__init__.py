@@ -1,0 +1,1 @@
+"""distance (see the README's Architecture section)."""

@@ -1,0 +1,1 @@
+"""payload (see the README's Architecture section)."""

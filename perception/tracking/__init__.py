@@ -1,0 +1,1 @@
+"""tracking (see the README's Architecture section)."""

@@ -1,0 +1,35 @@
+"""Plain data types exchanged between sensors (real or simulated) and perception."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+Box = tuple[float, float, float, float]
+"""Axis-aligned pixel box (x0, y0, x1, y1) in full-resolution image pixels, x0 < x1, y0 < y1."""
+
+
+@dataclass(frozen=True, slots=True)
+class Detection:
+    """One detector output: a box, its confidence in [0, 1], and the frame's time stamp (s).
+
+    ``truth_id`` exists only so simulation tools can score detections (the id of the target
+    that produced it, or -1 for a false alarm); perception never reads it.
+    """
+
+    box: Box
+    confidence: float
+    t: float
+    truth_id: int | None = None
+
+    @property
+    def center(self) -> tuple[float, float]:
+        x0, y0, x1, y1 = self.box
+        return (0.5 * (x0 + x1), 0.5 * (y0 + y1))
+
+    @property
+    def width(self) -> float:
+        return self.box[2] - self.box[0]
+
+    @property
+    def height(self) -> float:
+        return self.box[3] - self.box[1]

@@ -1,0 +1,232 @@
+"""Frozen-dataclass configs that validate themselves and load from plain dicts / YAML.
+
+Every package builds its configs on :class:`Config` so that a bad value anywhere gives the
+same kind of error: a :class:`ConfigError` (a ``ValueError``) that names the field (with its
+dotted path, e.g. ``target.payload.kind``), the value, and what is allowed. It lives in the
+bottom package so that ``perception`` (which must not import the simulator) can use it too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar, TypeVar
+
+C = TypeVar("C", bound="Config")
+
+
+class ConfigError(ValueError):
+    """A configuration value is not allowed. ``field`` is the dotted path of the offender."""
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        self.detail = message
+        super().__init__(f"{field}: {message}")
+
+    def under(self, parent: str) -> ConfigError:
+        """The same error, with ``parent`` prefixed to the field path."""
+        return ConfigError(f"{parent}.{self.field}" if parent else self.field, self.detail)
+
+
+def option(
+    default: Any = dataclasses.MISSING,
+    *,
+    choices: Sequence[Any] | None = None,
+    ge: float | None = None,
+    gt: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+    length: int | None = None,
+    doc: str = "",
+    default_factory: Any = dataclasses.MISSING,
+) -> Any:
+    """A dataclass field carrying its own validation rule.
+
+    ``choices`` lists the allowed values; ``ge/gt/le/lt`` bound numbers (applied to every
+    element of a tuple); ``length`` fixes a tuple's length.
+    """
+    meta = {"choices": tuple(choices) if choices is not None else None, "ge": ge, "gt": gt,
+            "le": le, "lt": lt, "length": length, "doc": doc}
+    if default_factory is not dataclasses.MISSING:
+        return dataclasses.field(default_factory=default_factory, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def _describe_bounds(meta: Mapping[str, Any]) -> str:
+    parts = []
+    for key, sym in (("ge", ">="), ("gt", ">"), ("le", "<="), ("lt", "<")):
+        if meta.get(key) is not None:
+            parts.append(f"{sym} {meta[key]}")
+    return " and ".join(parts)
+
+
+def _check_number(name: str, value: Any, meta: Mapping[str, Any]) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(name, f"{value!r} is not a number")
+    if not math.isfinite(value):
+        raise ConfigError(name, f"{value!r} is not finite")
+    ok = ((meta.get("ge") is None or value >= meta["ge"]) and (meta.get("gt") is None or value > meta["gt"])
+          and (meta.get("le") is None or value <= meta["le"]) and (meta.get("lt") is None or value < meta["lt"]))
+    if not ok:
+        raise ConfigError(name, f"{value!r} is out of range; allowed: {_describe_bounds(meta)}")
+
+
+def _strip_optional(tp: Any) -> tuple[Any, bool]:
+    """(inner type, allows None) for ``X | None`` annotations."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        allows_none = len(args) < len(typing.get_args(tp))
+        if len(args) == 1:
+            return args[0], allows_none
+        return tp, allows_none
+    return tp, False
+
+
+def _coerce(name: str, value: Any, tp: Any) -> Any:
+    """Convert plain-data ``value`` (from YAML/JSON/kwargs) to the annotated type ``tp``."""
+    inner, allows_none = _strip_optional(tp)
+    if value is None:
+        if allows_none:
+            return None
+        raise ConfigError(name, "None is not allowed")
+    if isinstance(inner, type) and issubclass(inner, Config):
+        if isinstance(value, inner):
+            return value
+        if isinstance(value, str) and inner.presets():
+            return inner.preset(value, field=name)
+        if isinstance(value, Mapping):
+            return inner.from_dict(value, path=name)
+        allowed = f"a mapping of {inner.__name__} fields"
+        if inner.presets():
+            allowed += f" or one of the presets {sorted(inner.presets())}"
+        raise ConfigError(name, f"{value!r} is not allowed; expected {allowed}")
+    origin = typing.get_origin(inner)
+    if origin is tuple:
+        if isinstance(value, str | bytes) or not isinstance(value, Sequence | tuple):
+            raise ConfigError(name, f"{value!r} is not a sequence")
+        args = typing.get_args(inner)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(f"{name}[{i}]", v, args[0]) for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(name, f"{value!r} has {len(value)} elements; expected {len(args)}")
+        return tuple(_coerce(f"{name}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args, strict=True)))
+    if inner is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(name, f"{value!r} is not a number")
+        return float(value)
+    if inner is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+            raise ConfigError(name, f"{value!r} is not an integer")
+        return value
+    if inner is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(name, f"{value!r} is not a boolean (true/false)")
+        return value
+    if inner is str:
+        if not isinstance(value, str):
+            raise ConfigError(name, f"{value!r} is not a string")
+        return value
+    return value
+
+
+class Config:
+    """Mixin for frozen dataclasses: validation on construction, ``from_dict``, presets.
+
+    Subclasses are declared ``@dataclass(frozen=True)`` and use :func:`option` for fields
+    with rules. A subclass may define ``PRESETS: dict[str, dict]`` (named parameter sets)
+    and override :meth:`validate` for cross-field rules.
+    """
+
+    PRESETS: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            meta = f.metadata
+            choices = meta.get("choices")
+            if choices is not None and value not in choices:
+                close = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise ConfigError(f.name, f"{value!r} is not allowed; choose one of {list(choices)}{hint}")
+            length = meta.get("length")
+            if length is not None and (not isinstance(value, tuple) or len(value) != length):
+                raise ConfigError(f.name, f"{value!r} must have exactly {length} elements")
+            if any(meta.get(k) is not None for k in ("ge", "gt", "le", "lt")) and value is not None:
+                for i, v in enumerate(value if isinstance(value, tuple) else (value,)):
+                    _check_number(f.name if not isinstance(value, tuple) else f"{f.name}[{i}]", v, meta)
+        self.validate()
+
+    def validate(self) -> None:
+        """Cross-field checks; raise :class:`ConfigError`. Default: nothing."""
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        return [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+
+    @classmethod
+    def presets(cls) -> Mapping[str, Mapping[str, Any]]:
+        return cls.PRESETS
+
+    @classmethod
+    def preset(cls: type[C], name: str, field: str = "preset") -> C:
+        """The named parameter set, validated."""
+        if name not in cls.PRESETS:
+            close = difflib.get_close_matches(name, list(cls.PRESETS), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(field, f"{name!r} is not a known preset; choose one of {sorted(cls.PRESETS)}{hint}")
+        return cls.from_dict(cls.PRESETS[name], path=field)
+
+    @classmethod
+    def from_dict(cls: type[C], data: Mapping[str, Any] | None, path: str = "") -> C:
+        """Build from plain data, checking names, types and ranges.
+
+        A ``preset`` key (when the class has presets) starts from that preset and overrides
+        the other keys. Unknown keys raise :class:`ConfigError` listing the allowed names.
+        """
+        data = dict(data or {})
+        if not isinstance(data, dict):
+            raise ConfigError(path or cls.__name__, f"{data!r} is not a mapping")
+        if "preset" in data and cls.PRESETS:
+            name = data.pop("preset")
+            base = dict(cls.PRESETS.get(name, {})) if isinstance(name, str) else {}
+            if isinstance(name, str) and name not in cls.PRESETS:
+                cls.preset(name, field=f"{path}.preset" if path else "preset")
+            base.update(data)
+            data = base
+        hints = typing.get_type_hints(cls)
+        names = cls.field_names()
+        kwargs = {}
+        for key, value in data.items():
+            full = f"{path}.{key}" if path else str(key)
+            if key not in names:
+                close = difflib.get_close_matches(str(key), names, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise ConfigError(full, f"unknown option{hint}; allowed: {names}")
+            kwargs[key] = _coerce(full, value, hints[key])
+        try:
+            return cls(**kwargs)
+        except ConfigError as err:
+            raise err.under(path) from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form (round-trips through :meth:`from_dict`)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            v = getattr(self, f.name)
+            if isinstance(v, Config):
+                v = v.to_dict()
+            elif isinstance(v, tuple):
+                v = [x.to_dict() if isinstance(x, Config) else x for x in v]
+            out[f.name] = v
+        return out
+
+    def replace(self: C, **changes: Any) -> C:
+        """A copy with ``changes`` applied (validated)."""
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]

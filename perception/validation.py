@@ -42,15 +42,17 @@ def option(
     lt: float | None = None,
     length: int | None = None,
     doc: str = "",
+    convert: Any = None,
     default_factory: Any = dataclasses.MISSING,
 ) -> Any:
     """A dataclass field carrying its own validation rule.
 
     ``choices`` lists the allowed values; ``ge/gt/le/lt`` bound numbers (applied to every
-    element of a tuple); ``length`` fixes a tuple's length.
+    element of a tuple); ``length`` fixes a tuple's length; ``convert(field, value)`` maps
+    user-friendly input (e.g. a colour name) to the stored value before the type checks.
     """
     meta = {"choices": tuple(choices) if choices is not None else None, "ge": ge, "gt": gt,
-            "le": le, "lt": lt, "length": length, "doc": doc}
+            "le": le, "lt": lt, "length": length, "doc": doc, "convert": convert}
     if default_factory is not dataclasses.MISSING:
         return dataclasses.field(default_factory=default_factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -150,6 +152,9 @@ class Config:
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             value = getattr(self, f.name)
             meta = f.metadata
+            if meta.get("convert") is not None:  # direct construction gets the same conversion
+                value = meta["convert"](f.name, value)
+                object.__setattr__(self, f.name, value)
             choices = meta.get("choices")
             if choices is not None and value not in choices:
                 close = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1)
@@ -201,7 +206,8 @@ class Config:
             base.update(data)
             data = base
         hints = typing.get_type_hints(cls)
-        names = cls.field_names()
+        fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        names = list(fields)
         kwargs = {}
         for key, value in data.items():
             full = f"{path}.{key}" if path else str(key)
@@ -209,6 +215,9 @@ class Config:
                 close = difflib.get_close_matches(str(key), names, n=1)
                 hint = f" (did you mean {close[0]!r}?)" if close else ""
                 raise ConfigError(full, f"unknown option{hint}; allowed: {names}")
+            convert = fields[key].metadata.get("convert")
+            if convert is not None:
+                value = convert(full, value)
             kwargs[key] = _coerce(full, value, hints[key])
         try:
             return cls(**kwargs)

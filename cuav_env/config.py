@@ -1,0 +1,176 @@
+"""User-facing configuration of the simulator: frozen dataclasses built from kwargs/YAML.
+
+Every env kwarg maps to one of these; a bad name or value raises
+:class:`perception.validation.ConfigError` (a ``ValueError``) naming the field by its dotted
+path (``target.payload``), the value, and what is allowed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from cuav_env.drones.catalog import DRONES, TARGET_MODELS
+from perception.validation import Config, ConfigError, option
+
+NAMED_COLORS: dict[str, tuple[float, float, float]] = {
+    "black": (0.06, 0.06, 0.06),
+    "orange": (1.0, 0.45, 0.05),
+    "grey": (0.5, 0.5, 0.52),
+    "gray": (0.5, 0.5, 0.52),
+    "white": (0.92, 0.92, 0.92),
+    "red": (0.8, 0.08, 0.08),
+    "green": (0.1, 0.55, 0.15),
+    "blue": (0.1, 0.25, 0.8),
+    "yellow": (0.95, 0.85, 0.1),
+    "brown": (0.45, 0.3, 0.15),
+}
+PAYLOAD_KINDS = ("none", "attached", "hanging")
+
+
+def to_rgb(field: str, value: Any) -> tuple[float, float, float]:
+    """A colour given as a name from :data:`NAMED_COLORS` or three floats in [0, 1]."""
+    if isinstance(value, str):
+        if value.lower() not in NAMED_COLORS:
+            raise ConfigError(field, f"{value!r} is not a known colour; use one of {sorted(NAMED_COLORS)} "
+                                     "or [r, g, b] with each in [0, 1]")
+        return NAMED_COLORS[value.lower()]
+    try:
+        rgb = tuple(float(c) for c in value)
+    except (TypeError, ValueError):
+        raise ConfigError(field, f"{value!r} is not a colour; use a name or [r, g, b] in [0, 1]") from None
+    if len(rgb) != 3 or not all(0.0 <= c <= 1.0 for c in rgb):
+        raise ConfigError(field, f"{value!r} is not a colour; use a name or [r, g, b] with each in [0, 1]")
+    return rgb  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class TargetConfig(Config):
+    """The intruder: airframe, payload and how it flies."""
+
+    model: str = option("phantom", choices=TARGET_MODELS, doc="drone type")
+    payload: str = option("none", choices=PAYLOAD_KINDS, doc="none | attached box | hanging box on a tether")
+    payload_color: tuple[float, float, float] = option("orange", convert=to_rgb, doc="name or RGB in [0, 1]")
+    payload_size: tuple[float, float, float] = option((0.078, 0.09, 0.15), gt=0.0, le=1.0,
+                                                       doc="box x, y, z (m); default = the real test payload")
+    payload_mass: float = option(0.3, ge=0.0, le=5.0, doc="kg")
+    tether_length: float = option(0.6, gt=0.05, le=5.0, doc="m, hanging payload only")
+    speed: float = option(6.0, gt=0.0, le=40.0, doc="cruise speed of the behaviour (m/s)")
+
+    def validate(self) -> None:
+        spec = DRONES[self.model]
+        if self.payload != "none":
+            total = spec.mass + self.payload_mass
+            if spec.max_thrust < 1.3 * total * 9.81:
+                raise ConfigError("payload_mass", f"{self.payload_mass!r} kg is too heavy for a {self.model} "
+                                  f"(max thrust {spec.max_thrust:.1f} N); allowed: up to "
+                                  f"{spec.max_thrust / (1.3 * 9.81) - spec.mass:.2f} kg")
+
+
+@dataclass(frozen=True)
+class ObserverConfig(Config):
+    """The chasing drone that carries the camera."""
+
+    model: str = option("observer", choices=tuple(DRONES), doc="airframe of the observer")
+    start_altitude: float = option(30.0, ge=2.0, le=500.0, doc="m above ground at reset")
+
+
+@dataclass(frozen=True)
+class CameraConfig(Config):
+    """The observer's camera. ``tilt_deg`` is the gimbal pitch: negative looks down."""
+
+    PRESETS = {
+        "sim": {"width": 1920, "height": 1080, "hfov_deg": 82.0, "fps": 30.0},
+        "flight": {"width": 1920, "height": 1080, "hfov_deg": 62.7, "fps": 30.0},
+    }
+
+    width: int = option(1920, ge=16, le=8192, doc="full-resolution width (px)")
+    height: int = option(1080, ge=16, le=8192, doc="full-resolution height (px)")
+    hfov_deg: float = option(82.0, gt=1.0, lt=170.0, doc="horizontal field of view")
+    fps: float = option(30.0, gt=0.0, le=240.0, doc="frame rate")
+    tilt_deg: float = option(-5.0, ge=-90.0, le=90.0, doc="gimbal pitch; negative looks down")
+    mount: str = option("gimbal", choices=("gimbal", "fixed"),
+                        doc="gimbal: stabilised in roll and pitch; fixed: follows the body")
+    offset: tuple[float, float, float] = option((0.08, 0.0, -0.1), ge=-1.0, le=1.0,
+                                                doc="camera position in the body frame (m)")
+    near: float = option(0.05, gt=0.0, le=10.0, doc="near clip plane (m)")
+    far: float = option(2000.0, gt=1.0, le=20000.0, doc="far clip plane (m)")
+
+
+@dataclass(frozen=True)
+class RewardConfig(Config):
+    """Weights of the pursuit reward (see the README's "Reward" section)."""
+
+    standoff: tuple[float, float] = option((15.0, 40.0), ge=0.0, le=1000.0, doc="wanted range band (m)")
+    range_scale: float = option(10.0, gt=0.0, doc="m outside the band at which the range term is 1/e")
+    w_view: float = option(1.0, ge=0.0, doc="weight of target-in-view and centring")
+    w_range: float = option(1.0, ge=0.0, doc="weight of the range term")
+    w_smooth: float = option(0.1, ge=0.0, doc="weight of the action-change penalty")
+    crash_penalty: float = option(100.0, ge=0.0, doc="paid once when the observer crashes")
+
+    def validate(self) -> None:
+        lo, hi = self.standoff
+        if lo >= hi:
+            raise ConfigError("standoff", f"{self.standoff!r} must be (min, max) with min < max")
+
+
+@dataclass(frozen=True)
+class EnvConfig(Config):
+    """Everything ``gym.make("CUAVPursuit-v0", **kwargs)`` accepts."""
+
+    scenario: str = option("chase", choices=("chase", "hover", "evasive", "approach_retreat"))
+    world: str = option("flat", choices=("flat",), doc="richer worlds arrive with the camera issue")
+    target: TargetConfig = option(default_factory=TargetConfig)
+    observer: ObserverConfig = option(default_factory=ObserverConfig)
+    camera: CameraConfig = option(default_factory=CameraConfig)
+    reward: RewardConfig = option(default_factory=RewardConfig)
+    perception: str = option("oracle", choices=("oracle",),
+                             doc="oracle = truth; surrogate/classical/learned arrive with later issues")
+    render_mode: str | None = option(None, choices=(None, "rgb_array"))
+    render_view: str = option("onboard", choices=("onboard", "chase"))
+    render_size: tuple[int, int] = option((640, 360), ge=16, le=4096, doc="render() width, height (px)")
+    control_hz: float = option(30.0, ge=5.0, le=240.0, doc="env steps per simulated second")
+    physics_hz: float = option(240.0, ge=60.0, le=2000.0, doc="physics steps per simulated second")
+    attitude_hz: float = option(120.0, ge=30.0, le=2000.0, doc="rate of the attitude and body-rate loops")
+    lost_timeout_s: float | None = option(None, gt=0.0, doc="terminate when the target is unseen this long")
+    max_range: float = option(500.0, gt=1.0, doc="beyond this range the target counts as not in view (m)")
+
+    def validate(self) -> None:
+        substeps = self.physics_hz / self.control_hz
+        if abs(substeps - round(substeps)) > 1e-9:
+            raise ConfigError("physics_hz", f"{self.physics_hz!r} must be a whole multiple of control_hz "
+                              f"({self.control_hz!r})")
+        ratio = self.physics_hz / self.attitude_hz
+        if abs(ratio - round(ratio)) > 1e-9 or self.attitude_hz > self.physics_hz:
+            raise ConfigError("attitude_hz", f"{self.attitude_hz!r} must divide physics_hz ({self.physics_hz!r})")
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per env step."""
+        return round(self.physics_hz / self.control_hz)
+
+
+def load_env_config(source: str | Path | Mapping[str, Any] | None = None, **overrides: Any) -> EnvConfig:
+    """An :class:`EnvConfig` from a YAML file, a mapping, or kwargs (kwargs win).
+
+    YAML is read with ``yaml.safe_load``: loading a scenario file never executes code.
+    """
+    data: dict[str, Any] = {}
+    if isinstance(source, str | Path):
+        path = Path(source)
+        if not path.is_file():
+            raise ConfigError("config", f"{str(path)!r} is not a file")
+        loaded = yaml.safe_load(path.read_text())
+        if not isinstance(loaded, dict):
+            raise ConfigError("config", f"{str(path)!r} does not hold a mapping of options")
+        data.update(loaded)
+    elif isinstance(source, Mapping):
+        data.update(source)
+    elif source is not None:
+        raise ConfigError("config", f"{source!r} is not a path or a mapping")
+    data.update(overrides)
+    return EnvConfig.from_dict(data)

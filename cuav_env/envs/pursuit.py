@@ -1,0 +1,237 @@
+"""``PursuitEnv``: an observer drone with one camera chases a target drone.
+
+The env composes parts that each do one job and are testable alone: a :class:`World`
+(physics, drones), a :class:`Camera`, a target :mod:`behaviour <cuav_env.scenarios.behaviours>`,
+the truth extraction, the observation layout and the reward. One step:
+
+1. the action (heading-frame velocity + yaw rate, in [-1, 1]) becomes the observer's
+   velocity set-point; the target's behaviour sets its own;
+2. the world advances ``physics_hz / control_hz`` physics steps (controllers and rotors inside);
+3. the truth is read (camera pose, target box in full-resolution pixels, range, angles);
+4. the observation is filled (from the truth in ``oracle`` mode), the reward is computed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+
+from cuav_env.config import EnvConfig
+from cuav_env.drones.catalog import get_spec
+from cuav_env.drones.drone import Drone
+from cuav_env.drones.payload import Payload
+from cuav_env.envs.rewards import pursuit_reward
+from cuav_env.envs.spaces import (
+    OBS_NAMES,
+    TIME_SINCE_SEEN_CAP,
+    action_space,
+    action_to_setpoint,
+    observation_space,
+    scale_observation,
+)
+from cuav_env.envs.truth import Truth, compute_truth
+from cuav_env.envs.views import chase_view, draw_overlay
+from cuav_env.scenarios.behaviours import make_behaviour
+from cuav_env.scenarios.presets import SCENARIOS, sample_start
+from cuav_env.sensors.camera import Camera
+from cuav_env.world import World
+
+CRASH_ALTITUDE = 0.3  # m above ground: the observer's legs touch down
+MAX_TILT_COS = math.cos(math.radians(80.0))
+
+
+class PursuitEnv(gym.Env):
+    """Counter-UAV pursuit. Keyword arguments are the fields of :class:`~cuav_env.config.EnvConfig`."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, config: EnvConfig | None = None, **kwargs: Any):
+        if config is not None and kwargs:
+            raise ValueError("PursuitEnv: pass either config or keyword arguments, not both")
+        self.config = config if config is not None else EnvConfig.from_dict(kwargs)
+        cfg = self.config
+        self.render_mode = cfg.render_mode
+        self.metadata = {**self.metadata, "render_fps": cfg.control_hz}
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self.obs_fields: tuple[str, ...] = OBS_NAMES
+        self.control_dt = 1.0 / cfg.control_hz
+        self.scenario = SCENARIOS[cfg.scenario]
+
+        control_every = round(cfg.physics_hz / cfg.attitude_hz)
+        self.world = World(cfg.physics_hz, control_every=control_every, outer_every=2 * control_every)
+        tc = cfg.target
+        self.target_payload = Payload(kind=tc.payload, color=tc.payload_color, size=tc.payload_size,
+                                      mass=tc.payload_mass, tether_length=tc.tether_length)
+        self.observer: Drone = self.world.add_drone(get_spec(cfg.observer.model), position=(0.0, 0.0, 30.0))
+        self.target: Drone = self.world.add_drone(get_spec(tc.model), self.target_payload,
+                                                  position=(30.0, 0.0, 30.0))
+        self.behaviour = make_behaviour(self.scenario.behaviour, tc.speed)
+        self.camera = Camera(self.world.client, cfg.camera)
+        self._truth: Truth | None = None
+
+    # ---------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode. ``options`` may fix ``observer_start`` / ``target_start`` as
+        (x, y, z, yaw) instead of drawing them from the scenario."""
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"observer_start", "target_start"}
+        if unknown:
+            raise ValueError(f"reset options: {sorted(unknown)} not allowed; allowed: "
+                             "['observer_start', 'target_start']")
+        obs_pos, obs_yaw, tgt_pos, tgt_yaw = sample_start(self.scenario, self.np_random,
+                                                          self.config.observer.start_altitude)
+        if "observer_start" in options:
+            *obs_pos, obs_yaw = self._start_option("observer_start", options["observer_start"])
+        if "target_start" in options:
+            *tgt_pos, tgt_yaw = self._start_option("target_start", options["target_start"])
+        obs_pos, tgt_pos = np.asarray(obs_pos, dtype=float), np.asarray(tgt_pos, dtype=float)
+        self.world.reset_time()
+        self.observer.reset(tuple(obs_pos), obs_yaw)
+        self.target.reset(tuple(tgt_pos), tgt_yaw)
+        self.behaviour.reset(self.np_random, tgt_pos, obs_pos)
+        self._prev_action = (0.0, 0.0, 0.0, 0.0)
+        self._last_seen_t: float | None = None
+        self._steps = 0
+        truth = self._observe_truth()
+        obs = self._observation(truth)
+        return obs, self._info(truth, {}, crashed=None)
+
+    @staticmethod
+    def _start_option(name: str, value: Any) -> tuple[float, float, float, float]:
+        try:
+            x, y, z, yaw = (float(v) for v in value)
+        except (TypeError, ValueError):
+            raise ValueError(f"reset options.{name}: {value!r} is not allowed; expected (x, y, z, yaw)") from None
+        if not all(math.isfinite(v) for v in (x, y, z, yaw)) or z < 1.0:
+            raise ValueError(f"reset options.{name}: {value!r} is not allowed; need finite values and z >= 1 m")
+        return x, y, z, yaw
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        cfg = self.config
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (4,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"action: {action!r} is not allowed; expected 4 finite values in [-1, 1]")
+        a = np.clip(a, -1.0, 1.0)
+        act = (float(a[0]), float(a[1]), float(a[2]), float(a[3]))
+        spec = self.observer.spec
+        truth = self._truth
+        assert truth is not None, "call reset() before step()"
+        vx, vy, vz, yaw_rate = action_to_setpoint(a, truth.observer_yaw, spec.max_speed, spec.max_climb,
+                                                  spec.max_descent, math.radians(spec.max_yaw_rate_deg))
+        self.observer.command_velocity(vx, vy, vz, yaw_rate)
+        self.behaviour.update(self.world.time, self.target, truth.target, truth.observer)
+        self.world.step(cfg.substeps)
+        self._steps += 1
+
+        truth = self._observe_truth()
+        crashed = self._crash_reason(truth)
+        box_u, box_v = self._box_uv(truth)
+        reward, terms = pursuit_reward(cfg.reward, in_view=truth.in_view, box_u=box_u, box_v=box_v,
+                                       distance=truth.distance, action=act, prev_action=self._prev_action,
+                                       crashed=crashed is not None)
+        self._prev_action = act
+        terminated = crashed is not None
+        if cfg.lost_timeout_s is not None and self._time_since_seen(truth) >= cfg.lost_timeout_s:
+            terminated = True
+        obs = self._observation(truth)
+        return obs, float(reward), terminated, False, self._info(truth, terms, crashed)
+
+    # ---------------------------------------------------------------------------------
+    def _observe_truth(self) -> Truth:
+        observer, target = self.observer.read_state(), self.target.read_state()
+        cam_pose = self.camera.pose(observer.position, observer.quaternion)
+        truth = compute_truth(self.world.time, self.camera, cam_pose, observer, self.target, target)
+        if truth.in_view:
+            self._last_seen_t = truth.t
+        self._truth = truth
+        self._cam_pose = cam_pose
+        return truth
+
+    def _time_since_seen(self, truth: Truth) -> float:
+        if self._last_seen_t is None:
+            return TIME_SINCE_SEEN_CAP
+        return min(TIME_SINCE_SEEN_CAP, truth.t - self._last_seen_t)
+
+    def _box_uv(self, truth: Truth) -> tuple[float, float]:
+        if truth.box is None:
+            return 0.0, 0.0
+        k = self.camera.intrinsics
+        x0, y0, x1, y1 = truth.box
+        return (0.5 * (x0 + x1) - k.cx) / (0.5 * k.width), (0.5 * (y0 + y1) - k.cy) / (0.5 * k.height)
+
+    def _crash_reason(self, truth: Truth) -> str | None:
+        ox, oy, oz = truth.observer.position
+        if oz - self.world.ground_height(ox, oy) < CRASH_ALTITUDE:
+            return "ground"
+        q = truth.observer.quaternion
+        if 1.0 - 2.0 * (q[0] * q[0] + q[1] * q[1]) < MAX_TILT_COS:
+            return "tilt"
+        reach = 0.5 * (self.observer.spec.span + self.target.spec.span)
+        tp = truth.target.position
+        if (ox - tp[0]) ** 2 + (oy - tp[1]) ** 2 + (oz - tp[2]) ** 2 < reach * reach:
+            return "collision"
+        return None
+
+    def _observation(self, truth: Truth) -> np.ndarray:
+        """Oracle: the target part is the truth (zero uncertainty)."""
+        box_u, box_v = self._box_uv(truth)
+        width = (truth.box[2] - truth.box[0]) if truth.box is not None else 0.0
+        obs_state = truth.observer
+        q = obs_state.quaternion
+        roll = math.atan2(2 * (q[3] * q[0] + q[1] * q[2]), 1 - 2 * (q[0] * q[0] + q[1] * q[1]))
+        pitch = math.asin(max(-1.0, min(1.0, 2 * (q[3] * q[1] - q[2] * q[0]))))
+        c, s = math.cos(truth.observer_yaw), math.sin(truth.observer_yaw)
+        v = obs_state.velocity
+        ox, oy, oz = obs_state.position
+        values = [
+            *truth.rel_pos_heading, *truth.rel_vel_heading,
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            1.0 if truth.in_view else 0.0, box_u, box_v, width,
+            self._time_since_seen(truth),
+            1.0 if self.target_payload.loaded else 0.0,
+            1.0,
+            c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2],
+            roll, pitch, obs_state.angular_velocity[2],
+            oz - self.world.ground_height(ox, oy),
+            *self._prev_action,
+        ]
+        return scale_observation(values)
+
+    def _info(self, truth: Truth, terms: dict[str, float], crashed: str | None) -> dict[str, Any]:
+        return {
+            "truth": truth.as_info(self.target.spec.name, self.target_payload.kind),
+            "reward_terms": terms,
+            "crash": crashed,
+            "time": truth.t,
+            "step": self._steps,
+        }
+
+    # ---------------------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """RGB uint8 (h, w, 3): the onboard camera with the target box drawn, or a chase view."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        truth = self._truth
+        assert truth is not None, "call reset() before render()"
+        w, h = self.config.render_size
+        if self.config.render_view == "chase":
+            return chase_view(self.camera, truth, (w, h))
+        frame = self.camera.render(self._cam_pose, size=(w, h))
+        return draw_overlay(frame.rgb, truth, self.camera.intrinsics, (w, h))
+
+    def close(self) -> None:
+        self.world.close()
+
+    def __del__(self) -> None:
+        try:
+            self.world.close()
+        except (AttributeError, p.error):
+            pass

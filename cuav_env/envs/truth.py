@@ -1,0 +1,106 @@
+"""Ground truth of one step: where the target really is, as the observer's camera sees it."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from cuav_env.drones.drone import Drone, DroneState
+from cuav_env.sensors.camera import Box, Camera, CameraPose
+
+
+@dataclass(frozen=True, slots=True)
+class Truth:
+    """Truth about one target relative to the observer at one instant."""
+
+    t: float
+    observer: DroneState
+    target: DroneState
+    camera_position: np.ndarray
+    distance: float  # m, camera to target centre
+    azimuth: float  # rad, camera frame (conventions.md)
+    elevation: float  # rad, camera frame
+    box: Box | None  # full-resolution pixels; None when out of the image
+    truncated: bool
+    rel_pos_heading: tuple[float, float, float]  # target - observer, heading frame (m)
+    rel_vel_heading: tuple[float, float, float]  # target velocity - observer velocity (m/s)
+    observer_yaw: float
+
+    @property
+    def in_view(self) -> bool:
+        return self.box is not None
+
+    def as_info(self, model: str, payload: str) -> dict:
+        """Plain-data form for ``info["truth"]`` (degrees for angles, lists for vectors)."""
+        return {
+            "t": self.t,
+            "observer_position": list(self.observer.position),
+            "observer_velocity": list(self.observer.velocity),
+            "observer_rpy_deg": [math.degrees(a) for a in p.getEulerFromQuaternion(self.observer.quaternion)],
+            "target_position": list(self.target.position),
+            "target_velocity": list(self.target.velocity),
+            "camera_position": self.camera_position.tolist(),
+            "distance": self.distance,
+            "azimuth_deg": math.degrees(self.azimuth),
+            "elevation_deg": math.degrees(self.elevation),
+            "box": list(self.box) if self.box is not None else None,
+            "in_view": self.in_view,
+            "truncated": self.truncated,
+            "payload": payload,
+            "loaded": payload != "none",
+            "model": model,
+        }
+
+
+def _rotation(q: tuple[float, float, float, float]) -> np.ndarray:
+    qx, qy, qz, qw = q
+    return np.array(((1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)),
+                     (2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)),
+                     (2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy))))
+
+
+_UNIT_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+
+
+def target_points_world(target: Drone, state: DroneState) -> np.ndarray:
+    """World points bounding the target's visible geometry (airframe corners, and the
+    hanging payload's box wherever it has swung to)."""
+    pts = target.built.extent_array @ _rotation(state.quaternion).T + state.position
+    if target.built.payload_link >= 0:
+        com = p.getLinkState(target.body_id, target.built.payload_link, physicsClientId=target.client)[0]
+        half = 0.5 * float(np.linalg.norm(target.payload.size))
+        pts = np.vstack([pts, _UNIT_CORNERS * half + com])
+    return pts
+
+
+def compute_truth(t: float, camera: Camera, cam_pose: CameraPose, observer: DroneState, target_drone: Drone,
+                  target: DroneState) -> Truth:
+    """Truth for ``target_drone`` seen by ``camera`` at ``cam_pose``."""
+    ox, oy, oz = observer.position
+    tx, ty, tz = target.position
+    qx, qy, qz, qw = observer.quaternion
+    yaw = math.atan2(2 * (qx * qy + qw * qz), 1 - 2 * (qy * qy + qz * qz))
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy, dz = tx - ox, ty - oy, tz - oz
+    vx = target.velocity[0] - observer.velocity[0]
+    vy = target.velocity[1] - observer.velocity[1]
+    vz = target.velocity[2] - observer.velocity[2]
+    rel_pos = (c * dx + s * dy, -s * dx + c * dy, dz)
+    rel_vel = (c * vx + s * vy, -s * vx + c * vy, vz)
+    # target centre and bounding points in the camera frame
+    rc = cam_pose.rotation
+    pc = (tx - cam_pose.position[0], ty - cam_pose.position[1], tz - cam_pose.position[2])
+    xc = pc[0] * rc[0, 0] + pc[1] * rc[1, 0] + pc[2] * rc[2, 0]
+    yc = pc[0] * rc[0, 1] + pc[1] * rc[1, 1] + pc[2] * rc[2, 1]
+    zc = pc[0] * rc[0, 2] + pc[1] * rc[1, 2] + pc[2] * rc[2, 2]
+    distance = math.sqrt(xc * xc + yc * yc + zc * zc)
+    azimuth = math.atan2(xc, zc)
+    elevation = math.atan2(-yc, math.hypot(xc, zc))
+    points = target_points_world(target_drone, target)
+    box, truncated = camera.box_of_camera_points((points - cam_pose.position) @ rc)
+    return Truth(t=t, observer=observer, target=target, camera_position=cam_pose.position, distance=distance,
+                 azimuth=azimuth, elevation=elevation, box=box, truncated=truncated, rel_pos_heading=rel_pos,
+                 rel_vel_heading=rel_vel, observer_yaw=yaw)

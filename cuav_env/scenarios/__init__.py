@@ -1,0 +1,1 @@
+"""Scenario presets and target behaviours."""

@@ -1,0 +1,139 @@
+"""How a target flies: each behaviour turns the situation into set-points for its drone.
+
+A behaviour is reset once per episode with the env's random generator (every random draw
+goes through it) and updated once per control step. It only ever commands its drone
+through the controller's position/velocity modes, so every target flies with the same
+dynamics as the observer.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import numpy as np
+
+from cuav_env.drones.drone import Drone, DroneState
+
+MIN_ALTITUDE = 5.0  # m above ground: targets never fly lower
+
+
+class Behaviour(Protocol):
+    """Interface of a target behaviour."""
+
+    def reset(self, rng: np.random.Generator, start: np.ndarray, observer_start: np.ndarray) -> None: ...
+
+    def update(self, t: float, drone: Drone, target: DroneState, observer: DroneState) -> None: ...
+
+
+class Hover:
+    """Hold the start position (the drone still drifts with disturbances and corrects)."""
+
+    def reset(self, rng: np.random.Generator, start: np.ndarray, observer_start: np.ndarray) -> None:
+        self.hold = start.copy()
+
+    def update(self, t: float, drone: Drone, target: DroneState, observer: DroneState) -> None:
+        drone.command_position(*self.hold)
+
+
+class RandomWaypoints:
+    """Fly through random waypoints inside a box around the start, at ``speed`` m/s.
+
+    The next waypoint is drawn when the current one is within ``reach`` m; the heading
+    follows the direction of flight (a multirotor flying forward, as intruders do).
+    """
+
+    def __init__(self, speed: float, half_width: float = 60.0, altitude_band: tuple[float, float] = (15.0, 60.0),
+                 reach: float = 4.0):
+        self.speed = speed
+        self.half_width = half_width
+        self.altitude_band = altitude_band
+        self.reach = reach
+
+    def reset(self, rng: np.random.Generator, start: np.ndarray, observer_start: np.ndarray) -> None:
+        self.rng = rng
+        self.centre = start.copy()
+        self.waypoint = self._draw()
+
+    def _draw(self) -> np.ndarray:
+        h = self.half_width
+        lo, hi = self.altitude_band
+        x, y = self.centre[:2] + self.rng.uniform(-h, h, size=2)
+        return np.array([x, y, self.rng.uniform(max(lo, MIN_ALTITUDE), hi)])
+
+    def update(self, t: float, drone: Drone, target: DroneState, observer: DroneState) -> None:
+        pos = np.asarray(target.position)
+        delta = self.waypoint - pos
+        if float(np.linalg.norm(delta)) < self.reach:
+            self.waypoint = self._draw()
+            delta = self.waypoint - pos
+        yaw = math.atan2(delta[1], delta[0]) if math.hypot(delta[0], delta[1]) > 1.0 else None
+        drone.command_position(*self.waypoint, yaw=yaw, speed=self.speed)
+
+
+class Evasive(RandomWaypoints):
+    """Random waypoints until the observer comes within ``trigger`` m; then break away
+    (full speed, away from the observer, with a random sideways and vertical jink)."""
+
+    def __init__(self, speed: float, trigger: float = 30.0, **kwargs: float):
+        super().__init__(speed, **kwargs)
+        self.trigger = trigger
+
+    def update(self, t: float, drone: Drone, target: DroneState, observer: DroneState) -> None:
+        pos, obs = np.asarray(target.position), np.asarray(observer.position)
+        away = pos - obs
+        dist = float(np.linalg.norm(away))
+        if dist < self.trigger and dist > 1e-6:
+            side = np.array([-away[1], away[0], 0.0]) / max(math.hypot(away[0], away[1]), 1e-6)
+            jink = side * self.rng.uniform(-15.0, 15.0) + np.array([0.0, 0.0, self.rng.uniform(-8.0, 8.0)])
+            self.waypoint = pos + away / dist * 40.0 + jink
+            self.waypoint[2] = max(self.waypoint[2], MIN_ALTITUDE + 5.0)
+        super().update(t, drone, target, observer)
+        drone.command_position(*self.waypoint, speed=drone.spec.max_speed if dist < self.trigger else self.speed)
+
+
+class ApproachRetreat:
+    """The published flight-test pattern (SPEC §6): along the observer's line of sight the
+    target hovers at 20, 35, 45, 60, 70 and 100 m, ``hold`` s each, then comes back."""
+
+    STOPS = (20.0, 35.0, 45.0, 60.0, 70.0, 100.0)
+
+    def __init__(self, speed: float, hold: float = 6.0):
+        self.speed = speed
+        self.hold = hold
+
+    def reset(self, rng: np.random.Generator, start: np.ndarray, observer_start: np.ndarray) -> None:
+        los = start - observer_start
+        los[2] = 0.0
+        self.axis = los / max(float(np.linalg.norm(los)), 1e-6)
+        self.origin = observer_start.copy()
+        self.altitude = float(start[2])
+        stops = list(self.STOPS) + list(reversed(self.STOPS[:-1]))
+        self.stops = stops
+        self.leg = 0
+        self.arrived_at: float | None = None
+
+    def update(self, t: float, drone: Drone, target: DroneState, observer: DroneState) -> None:
+        goal = self.origin + self.axis * self.stops[self.leg]
+        goal[2] = self.altitude
+        if float(np.linalg.norm(goal - np.asarray(target.position))) < 1.0:
+            if self.arrived_at is None:
+                self.arrived_at = t
+            elif t - self.arrived_at >= self.hold and self.leg < len(self.stops) - 1:
+                self.leg += 1
+                self.arrived_at = None
+        drone.command_position(*goal, speed=self.speed)
+
+
+def make_behaviour(name: str, speed: float) -> Behaviour:
+    """The behaviour called ``name`` ("hover", "waypoints", "evasive", "approach_retreat")."""
+    if name == "hover":
+        return Hover()
+    if name == "waypoints":
+        return RandomWaypoints(speed)
+    if name == "evasive":
+        return Evasive(speed)
+    if name == "approach_retreat":
+        return ApproachRetreat(speed)
+    raise ValueError(f"behaviour: {name!r} is not allowed; choose one of "
+                     "['hover', 'waypoints', 'evasive', 'approach_retreat']")

@@ -1,0 +1,51 @@
+"""Scenario presets: where the observer and the target start and how the target flies.
+
+S1–S4 (radar, PTZ camera, several pairs) arrive with the radar and multi-agent issues;
+these are the single observer / single target situations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ScenarioPreset:
+    """Start geometry ranges (m, deg) and the target behaviour."""
+
+    name: str
+    behaviour: str
+    range_m: tuple[float, float]  # initial observer-target distance (horizontal)
+    bearing_deg: tuple[float, float]  # target bearing from the observer's heading
+    target_altitude: tuple[float, float]  # m above ground
+    observer_yaw_deg: tuple[float, float] = (-180.0, 180.0)
+    description: str = ""
+
+
+SCENARIOS: dict[str, ScenarioPreset] = {
+    "chase": ScenarioPreset("chase", "waypoints", (20.0, 40.0), (-20.0, 20.0), (20.0, 45.0),
+                            description="target flies random waypoints; observer starts behind it"),
+    "hover": ScenarioPreset("hover", "hover", (15.0, 60.0), (-30.0, 30.0), (10.0, 50.0),
+                            description="target hovers in place"),
+    "evasive": ScenarioPreset("evasive", "evasive", (25.0, 40.0), (-20.0, 20.0), (20.0, 45.0),
+                              description="target breaks away when the observer comes within 30 m"),
+    "approach_retreat": ScenarioPreset("approach_retreat", "approach_retreat", (20.0, 20.0), (0.0, 0.0),
+                                       (30.0, 30.0), observer_yaw_deg=(0.0, 0.0),
+                                       description="published flight-test pattern: hovers at 20..100 m"),
+}
+
+
+def sample_start(preset: ScenarioPreset, rng: np.random.Generator, observer_altitude: float
+                 ) -> tuple[np.ndarray, float, np.ndarray, float]:
+    """Observer position and yaw, target position and yaw for one episode."""
+    yaw = math.radians(rng.uniform(*preset.observer_yaw_deg))
+    observer = np.array([0.0, 0.0, observer_altitude])
+    dist = rng.uniform(*preset.range_m)
+    bearing = yaw + math.radians(rng.uniform(*preset.bearing_deg))
+    alt = rng.uniform(*preset.target_altitude)
+    target = np.array([dist * math.cos(bearing), dist * math.sin(bearing), alt])
+    target_yaw = bearing + rng.uniform(-0.5, 0.5)
+    return observer, yaw, target, target_yaw

@@ -1,0 +1,1 @@
+"""Sensors: camera, detector model, weather, radar, navigation (GNSS/IMU)."""

@@ -1,0 +1,169 @@
+"""The observer's camera: pose from body + gimbal, pinhole projection, TinyRenderer images.
+
+Intrinsics come from :class:`perception.camera_model.Intrinsics` (what real-data tools use
+too), and the projection matrix handed to PyBullet is built from them, so a point projected
+with ``fx, fy, cx, cy`` lands on the pixel the renderer draws it on. A region of interest is
+rendered alone with an off-axis frustum (``computeProjectionMatrix(left, right, bottom,
+top, near, far)``) of the *same* camera: its pixels are the crop of the full frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from cuav_env.config import CameraConfig
+from cuav_env.sensors.sky import SkyConfig, composite, sky_image
+from perception.camera_model import Intrinsics
+from perception.geometry import R_FLU_FROM_OPTICAL, euler_to_matrix
+
+Box = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class CameraPose:
+    """Camera position (world, m) and rotation (camera-to-world, columns = camera axes)."""
+
+    position: np.ndarray
+    rotation: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """A rendered image: RGB uint8 (h, w, 3), segmentation ids (h, w) (-1 = sky), depth (m)."""
+
+    rgb: np.ndarray
+    seg: np.ndarray
+    depth: np.ndarray
+    roi: tuple[int, int, int, int]  # the full-resolution region this image covers
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """Directional light for TinyRenderer."""
+
+    direction: tuple[float, float, float] = (0.4, 0.5, 1.0)
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    ambient: float = 0.6
+    diffuse: float = 0.45
+    specular: float = 0.05
+    shadows: bool = False
+
+
+class Camera:
+    """A camera mounted on a body. ``mount="gimbal"`` keeps it level in roll and pitch."""
+
+    def __init__(self, client: int, config: CameraConfig, sky: SkyConfig | None = None,
+                 lighting: Lighting | None = None):
+        self.client = client
+        self.config = config
+        self.intrinsics = Intrinsics.from_hfov(config.width, config.height, config.hfov_deg)
+        self.sky = sky if sky is not None else SkyConfig.preset("cloudy")
+        self.lighting = lighting or Lighting()
+        self._tilt = euler_to_matrix(0.0, -math.radians(config.tilt_deg), 0.0) @ R_FLU_FROM_OPTICAL
+        self._offset = np.asarray(config.offset, dtype=float)
+
+    # --- geometry ------------------------------------------------------------------------
+    def pose(self, body_position: tuple, body_quaternion: tuple) -> CameraPose:
+        """Where the camera is and how it is oriented, given the body's pose."""
+        qx, qy, qz, qw = body_quaternion
+        r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
+        r10, r11, r12 = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
+        r20, r21, r22 = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
+        ox, oy, oz = self.config.offset
+        bx, by, bz = body_position
+        position = np.array((bx + r00 * ox + r01 * oy + r02 * oz, by + r10 * ox + r11 * oy + r12 * oz,
+                             bz + r20 * ox + r21 * oy + r22 * oz))
+        if self.config.mount == "gimbal":  # level in roll and pitch, follows the heading
+            n = math.hypot(r00, r10)
+            c, s = (r00 / n, r10 / n) if n > 1e-9 else (1.0, 0.0)
+            base = np.array(((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0)))
+        else:
+            base = np.array(((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)))
+        return CameraPose(position, base @ self._tilt)
+
+    def to_camera(self, points_world: np.ndarray, pose: CameraPose) -> np.ndarray:
+        """World points (N, 3) in the camera's optical frame (N, 3)."""
+        return (np.asarray(points_world, dtype=float) - pose.position) @ pose.rotation
+
+    def project(self, points_world: np.ndarray, pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (N, 2) at full resolution and depth along the axis (N,)."""
+        pc = self.to_camera(points_world, pose)
+        z = pc[:, 2]
+        zs = np.where(z > 1e-6, z, 1e-6)
+        k = self.intrinsics
+        uv = np.stack([k.cx + k.fx * pc[:, 0] / zs, k.cy + k.fy * pc[:, 1] / zs], axis=1)
+        return uv, z
+
+    def box_of(self, points_world: np.ndarray, pose: CameraPose) -> tuple[Box | None, bool]:
+        """Box (x0, y0, x1, y1) around projected points, clipped to the image, and whether it
+        was truncated; ``None`` when no point is in front of the camera or the box misses
+        the image."""
+        pc = self.to_camera(points_world, pose)
+        return self.box_of_camera_points(pc)
+
+    def box_of_camera_points(self, pc: np.ndarray) -> tuple[Box | None, bool]:
+        """:meth:`box_of` for points already in the camera frame (N, 3)."""
+        z = pc[:, 2]
+        near = self.config.near
+        k = self.intrinsics
+        all_front = bool(z.min() > near)
+        if not all_front:
+            front = z > near
+            if not front.any():
+                return None, False
+            pc = pc[front]
+            z = pc[:, 2]
+        u = pc[:, 0] / z
+        v = pc[:, 1] / z
+        x0, x1 = k.cx + k.fx * float(u.min()), k.cx + k.fx * float(u.max())
+        y0, y1 = k.cy + k.fy * float(v.min()), k.cy + k.fy * float(v.max())
+        cx0, cy0 = max(x0, 0.0), max(y0, 0.0)
+        cx1, cy1 = min(x1, float(k.width)), min(y1, float(k.height))
+        if cx1 <= cx0 or cy1 <= cy0:
+            return None, False
+        truncated = not all_front or cx0 != x0 or cy0 != y0 or cx1 != x1 or cy1 != y1
+        return (cx0, cy0, cx1, cy1), truncated
+
+    # --- rendering -----------------------------------------------------------------------
+    def _view_matrix(self, pose: CameraPose) -> tuple:
+        eye = pose.position
+        forward, down = pose.rotation[:, 2], pose.rotation[:, 1]
+        return p.computeViewMatrix(eye.tolist(), (eye + forward).tolist(), (-down).tolist(),
+                                   physicsClientId=self.client)
+
+    def render_roi(self, pose: CameraPose, roi: tuple[int, int, int, int],
+                   size: tuple[int, int] | None = None) -> Frame:
+        """Render the full-resolution region ``roi = (x0, y0, x1, y1)`` (pixel edges), at its
+        native size unless ``size = (w, h)`` is given."""
+        x0, y0, x1, y1 = roi
+        k = self.intrinsics
+        if not (0 <= x0 < x1 <= k.width and 0 <= y0 < y1 <= k.height):
+            raise ValueError(f"roi: {roi!r} is not allowed; need 0 <= x0 < x1 <= {k.width}, "
+                             f"0 <= y0 < y1 <= {k.height}")
+        w, h = size if size is not None else (x1 - x0, y1 - y0)
+        n, f = self.config.near, self.config.far
+        proj = p.computeProjectionMatrix(
+            left=(x0 - k.cx) * n / k.fx, right=(x1 - k.cx) * n / k.fx,
+            bottom=(k.cy - y1) * n / k.fy, top=(k.cy - y0) * n / k.fy, nearVal=n, farVal=f,
+            physicsClientId=self.client)
+        light = self.lighting
+        _, _, rgba, zbuf, seg = p.getCameraImage(
+            w, h, self._view_matrix(pose), proj, lightDirection=list(light.direction),
+            lightColor=list(light.color), lightAmbientCoeff=light.ambient, lightDiffuseCoeff=light.diffuse,
+            lightSpecularCoeff=light.specular, shadow=int(light.shadows), renderer=p.ER_TINY_RENDERER,
+            physicsClientId=self.client)
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)
+        seg = np.asarray(seg, dtype=np.int32).reshape(h, w)
+        zbuf = np.asarray(zbuf, dtype=np.float32).reshape(h, w)
+        depth = (f * n / (f - (f - n) * zbuf)).astype(np.float32)
+        sky = sky_image(self.sky, pose.rotation, (k.fx, k.fy, k.cx, k.cy), roi=roi, out_size=(w, h))
+        return Frame(composite(rgba, seg, sky), seg, depth, (x0, y0, x1, y1))
+
+    def render(self, pose: CameraPose, size: tuple[int, int] | None = None) -> Frame:
+        """The whole frame, at full resolution or scaled to ``size = (w, h)``."""
+        k = self.intrinsics
+        return self.render_roi(pose, (0, 0, k.width, k.height), size)

@@ -1,0 +1,81 @@
+"""The physical world of one env: its own PyBullet client, ground, drones, physics stepping.
+
+One :class:`World` owns one ``BulletClient`` in DIRECT mode, so several envs in one
+process never share state. The world is built once; a reset moves bodies, it never
+rebuilds them.
+"""
+
+from __future__ import annotations
+
+import pybullet as p
+from pybullet_utils import bullet_client
+
+from cuav_env.drones.catalog import DroneSpec
+from cuav_env.drones.drone import Drone
+from cuav_env.drones.payload import NO_PAYLOAD, Payload
+from cuav_env.textures import ground_texture, write_ground_mesh
+
+GROUND_HALF_SIZE = 2500.0  # m; beyond it the camera sees the horizon haze
+GROUND_TILE = 25.0  # m per texture repeat
+
+
+class World:
+    """Physics client, ground and the drones flying in it."""
+
+    def __init__(self, physics_hz: float = 240.0, control_every: int = 2, outer_every: int = 4):
+        self.bullet = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self.client: int = self.bullet._client
+        self.physics_dt = 1.0 / physics_hz
+        self.control_every = control_every
+        self.outer_every = outer_every
+        self.time = 0.0
+        self.drones: list[Drone] = []
+        cid = self.client
+        p.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
+        p.setTimeStep(self.physics_dt, physicsClientId=cid)
+        p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=cid)
+        self.ground_id = self._build_ground()
+        self._step = p.stepSimulation
+
+    def _build_ground(self) -> int:
+        cid = self.client
+        mesh = write_ground_mesh(GROUND_HALF_SIZE, GROUND_TILE)
+        visual = p.createVisualShape(p.GEOM_MESH, fileName=str(mesh), physicsClientId=cid)
+        collision = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
+        ground = p.createMultiBody(0.0, collision, visual, physicsClientId=cid)
+        texture = p.loadTexture(str(ground_texture()), physicsClientId=cid)
+        p.changeVisualShape(ground, -1, textureUniqueId=texture, physicsClientId=cid)
+        return ground
+
+    def add_drone(self, spec: DroneSpec, payload: Payload = NO_PAYLOAD,
+                  position: tuple[float, float, float] = (0.0, 0.0, 10.0)) -> Drone:
+        """Build a drone in this world (once, at env construction)."""
+        drone = Drone(self.client, spec, payload, physics_dt=self.physics_dt, control_every=self.control_every,
+                      outer_every=self.outer_every, position=position)
+        self.drones.append(drone)
+        return drone
+
+    def ground_height(self, x: float, y: float) -> float:
+        """Terrain height (m) under (x, y). Flat for now."""
+        return 0.0
+
+    def reset_time(self) -> None:
+        self.time = 0.0
+
+    def step(self, substeps: int) -> None:
+        """Advance the physics by ``substeps`` steps, every drone's rotors and controller with it."""
+        step, cid, drones = self._step, self.client, self.drones
+        for _ in range(substeps):
+            for drone in drones:
+                drone.physics_step()
+            step(physicsClientId=cid)
+        self.time += substeps * self.physics_dt
+
+    def close(self) -> None:
+        """Disconnect the physics client (idempotent)."""
+        if self.client >= 0:
+            try:
+                self.bullet.disconnect()  # also marks the BulletClient closed, so its __del__
+            except p.error:  # cannot disconnect a later client that reuses the id
+                pass
+            self.client = -1

@@ -164,7 +164,10 @@ def load_env_config(source: str | Path | Mapping[str, Any] | None = None, **over
         path = Path(source)
         if not path.is_file():
             raise ConfigError("config", f"{str(path)!r} is not a file")
-        loaded = yaml.safe_load(path.read_text())
+        try:
+            loaded = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as err:
+            raise ConfigError("config", f"{str(path)!r} is not valid YAML for safe loading: {err}") from None
         if not isinstance(loaded, dict):
             raise ConfigError("config", f"{str(path)!r} does not hold a mapping of options")
         data.update(loaded)

@@ -37,7 +37,7 @@ from cuav_env.envs.truth import Truth, compute_truth
 from cuav_env.envs.views import chase_view, draw_overlay
 from cuav_env.scenarios.behaviours import make_behaviour
 from cuav_env.scenarios.presets import SCENARIOS, sample_start
-from cuav_env.sensors.camera import Camera
+from cuav_env.sensors.camera import Camera, CameraPose
 from cuav_env.world import World
 
 CRASH_ALTITUDE = 0.3  # m above ground: the observer's legs touch down
@@ -97,7 +97,7 @@ class PursuitEnv(gym.Env):
         self.target.reset(tuple(tgt_pos), tgt_yaw)
         self.behaviour.reset(self.np_random, tgt_pos, obs_pos)
         self._prev_action = (0.0, 0.0, 0.0, 0.0)
-        self._last_seen_t: float | None = None
+        self._last_seen_t = 0.0  # a target never seen counts as lost since the episode start
         self._steps = 0
         truth = self._observe_truth()
         obs = self._observation(truth)
@@ -154,9 +154,20 @@ class PursuitEnv(gym.Env):
         self._cam_pose = cam_pose
         return truth
 
+    @property
+    def truth(self) -> Truth:
+        """Ground truth of the latest step (after ``reset``)."""
+        if self._truth is None:
+            raise RuntimeError("PursuitEnv: call reset() first")
+        return self._truth
+
+    @property
+    def camera_pose(self) -> CameraPose:
+        """The onboard camera's pose at the latest step."""
+        self.truth  # noqa: B018 - raises before reset
+        return self._cam_pose
+
     def _time_since_seen(self, truth: Truth) -> float:
-        if self._last_seen_t is None:
-            return TIME_SINCE_SEEN_CAP
         return min(TIME_SINCE_SEEN_CAP, truth.t - self._last_seen_t)
 
     def _box_uv(self, truth: Truth) -> tuple[float, float]:

@@ -48,3 +48,42 @@ def chase_view(camera: Camera, truth: Truth, size: tuple[int, int]) -> np.ndarra
     down = np.cross(fwd, right)
     pose = CameraPose(eye, np.column_stack([right, down, fwd]))
     return camera.render(pose, size=size).rgb
+
+
+def target_crop(camera: Camera, pose: CameraPose, truth: Truth, out: int = 160, min_side: int = 24
+                ) -> np.ndarray | None:
+    """The target's surroundings rendered at *full* resolution (an ROI of the 1080p frame),
+    enlarged to ``out`` x ``out`` px: what a detector crop of the real frame contains."""
+    if truth.box is None:
+        return None
+    k = camera.intrinsics
+    x0, y0, x1, y1 = truth.box
+    side = int(max(min_side, 2.0 * max(x1 - x0, y1 - y0)))
+    side = min(side, k.width, k.height)
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    rx0 = int(min(max(0, round(cx - side / 2)), k.width - side))
+    ry0 = int(min(max(0, round(cy - side / 2)), k.height - side))
+    crop = camera.render_roi(pose, (rx0, ry0, rx0 + side, ry0 + side)).rgb
+    interp = cv2.INTER_NEAREST if side < out else cv2.INTER_AREA
+    return cv2.resize(crop, (out, out), interpolation=interp)
+
+
+def _paste(img: np.ndarray, inset: np.ndarray, x: int, y: int, label: str) -> None:
+    h, w = inset.shape[:2]
+    img[y:y + h, x:x + w] = inset
+    cv2.rectangle(img, (x - 1, y - 1), (x + w, y + h), (255, 255, 255), 1)
+    cv2.putText(img, label, (x + 3, y + 12), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (255, 255, 255), 1, cv2.LINE_AA)
+
+
+def demo_frame(camera: Camera, pose: CameraPose, truth: Truth, size: tuple[int, int] = (960, 540)) -> np.ndarray:
+    """Onboard view with the box drawn, a full-resolution crop of the target (top right)
+    and a chase view of both drones (bottom right)."""
+    w, h = size
+    img = draw_overlay(camera.render(pose, size=size).rgb, truth, camera.intrinsics, size)
+    side = h // 3
+    crop = target_crop(camera, pose, truth, out=side)
+    if crop is not None:
+        _paste(img, crop, w - side - 8, 8, "target, 1080p crop")
+    cw, ch = w // 4, h // 4
+    _paste(img, chase_view(camera, truth, (cw, ch)), w - cw - 8, h - ch - 24, "chase view")
+    return img

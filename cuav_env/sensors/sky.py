@@ -265,7 +265,9 @@ def _cloud_luts(config: SkyConfig, seed: int) -> tuple[np.ndarray, np.ndarray]:
     thr = -4.0 if cover >= 1.0 else float(sorted_vals[q])
     n = np.linspace(-_NOISE_MAX, _NOISE_MAX, _NN + 1)
     alpha = _smooth((n - thr) / soft)
-    thick = _smooth((n - thr - soft) * 0.5)
+    lo = thr + 0.5 * soft  # thickness grows from just inside the edge to the top of the noise range
+    hi = max(lo + 1.0, 2.5)
+    thick = _smooth((n - lo) / (hi - lo))
     return alpha.astype(np.float32), thick.astype(np.float32)
 
 
@@ -273,17 +275,24 @@ _CHUNK_PIXELS = 65536  # rows are processed in blocks of about this many pixels
 
 
 class _Scratch(threading.local):
-    """Per-thread reusable float buffers, so a render allocates (and page-faults) almost nothing."""
+    """Per-thread reusable work buffers, so a render allocates (and page-faults) almost nothing.
 
-    def __init__(self) -> None:
+    A buffer is a temporary: valid until the next request under the same name. Requests above
+    ``max_keep`` elements get a fresh array (not kept), which bounds the memory held.
+    """
+
+    def __init__(self, max_keep: int = 1 << 20) -> None:
         self.bufs: dict[tuple[str, Any], np.ndarray] = {}
+        self.max_keep = max_keep
 
     def __call__(self, name: str, shape: tuple[int, ...], dtype: Any = np.float32) -> np.ndarray:
         n = math.prod(shape)
+        if n > self.max_keep:
+            return np.empty(shape, dtype=dtype)
         key = (name, np.dtype(dtype))
         buf = self.bufs.get(key)
         if buf is None or buf.size < n:
-            buf = np.empty(max(n, _CHUNK_PIXELS), dtype=dtype)
+            buf = np.empty(max(n, min(_CHUNK_PIXELS, self.max_keep)), dtype=dtype)
             self.bufs[key] = buf
         return buf[:n].reshape(shape)
 

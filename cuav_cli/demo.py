@@ -1,0 +1,63 @@
+"""The main job: one closed-loop pursuit episode on built-in defaults -> MP4, PNG, JSON."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from cuav_env.config import EnvConfig
+from cuav_env.envs.pursuit import PursuitEnv
+from cuav_env.envs.views import demo_frame
+from cuav_env.plotting import plot_episode
+from cuav_env.recording import EpisodeLog, VideoWriter, write_json
+from policies.scripted import PurePursuit
+
+
+def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0, video: bool = True,
+             video_size: tuple[int, int] = (640, 360)) -> dict[str, Any]:
+    """Chase with :class:`PurePursuit`; write ``onboard.mp4``, ``trajectory.png``,
+    ``episode.csv`` and ``metrics.json`` into ``out``. Returns the metrics."""
+    out.mkdir(parents=True, exist_ok=True)
+    env = PursuitEnv(config)
+    policy = PurePursuit(standoff=float(np.mean(config.reward.standoff)) - 2.5)
+    steps = int(round(seconds * config.control_hz))
+    log = EpisodeLog()
+    writer = VideoWriter(out / "onboard.mp4", fps=config.control_hz) if video else None
+    obs, info = env.reset(seed=seed)
+    sim_time = render_time = 0.0
+    for _ in tqdm(range(steps), desc="pursuit demo", unit="step"):
+        t0 = time.perf_counter()
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        sim_time += time.perf_counter() - t0
+        log.add(info, reward)
+        if writer is not None:
+            t0 = time.perf_counter()
+            writer.add(demo_frame(env.camera, env.camera_pose, env.truth, video_size))
+            render_time += time.perf_counter() - t0
+        if terminated or truncated:
+            break
+    if writer is not None:
+        writer.close()
+    env.close()
+    k = env.camera.intrinsics
+    metrics = log.metrics(config.reward.standoff, (k.width, k.height))
+    metrics.update({
+        "scenario": config.scenario,
+        "target": config.target.model,
+        "payload": config.target.payload,
+        "policy": "PurePursuit",
+        "seed": seed,
+        "sim_steps_per_s": metrics["steps"] / sim_time if sim_time > 0 else None,
+        "render_ms_per_frame": 1000.0 * render_time / max(1, metrics["steps"]) if writer is not None else None,
+        "files": ["onboard.mp4", "trajectory.png", "episode.csv", "metrics.json"] if video else
+                 ["trajectory.png", "episode.csv", "metrics.json"],
+    })
+    log.write_csv(out / "episode.csv")
+    plot_episode(log, out / "trajectory.png", config.reward.standoff,
+                 title=f"{config.scenario}: observer chasing a {config.target.model} (seed {seed})")
+    write_json(out / "metrics.json", metrics)
+    return metrics

@@ -1,0 +1,89 @@
+"""``cuav`` command line: demo, benchmark (dataset, train, evaluate arrive with their issues)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from perception.validation import ConfigError
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from cuav_cli.demo import run_demo
+    from cuav_env.config import load_env_config
+
+    overrides = {}
+    if args.scenario:
+        overrides["scenario"] = args.scenario
+    if args.target:
+        overrides["target"] = {"model": args.target, "payload": args.payload or "none"}
+    elif args.payload:
+        overrides["target"] = {"payload": args.payload}
+    config = load_env_config(args.config, **overrides)
+    metrics = run_demo(Path(args.out), config, seed=args.seed, seconds=args.seconds, video=not args.no_video)
+    print(json.dumps({k: metrics[k] for k in ("steps", "crash", "in_view_fraction", "in_standoff_fraction",
+                                              "range_m", "sim_steps_per_s")}, indent=2))
+    print(f"wrote {', '.join(metrics['files'])} to {args.out}")
+    return 0
+
+
+def _cmd_benchmark(args: argparse.Namespace) -> int:
+    from cuav_env.benchmark import run
+
+    result = run(steps=args.steps, rounds=args.rounds, seed=args.seed)
+    sp = result["speed"]
+    print(f"env (oracle, no render): {sp['env_steps_per_s']:.0f} steps/s")
+    print(f"bare PyBullet loop:      {sp['bare_steps_per_s']:.0f} steps/s")
+    print(f"ratio env/bare:          {sp['ratio_env_over_bare']:.2f} (min {sp['ratio_min']:.2f}, "
+          f"max {sp['ratio_max']:.2f})")
+    s240 = result["speed_attitude_240hz"]
+    print(f"with 240 Hz attitude loop: {s240['env_steps_per_s']:.0f} steps/s, ratio {s240['ratio_env_over_bare']:.2f}")
+    for hz, models in result["flight_quality"].items():
+        for model, q in models.items():
+            print(f"  attitude {hz:5.0f} Hz {model:9s} t90={q['t90_s']:.2f}s overshoot={q['overshoot_pct']:.1f}% "
+                  f"hover drift={q['hover_drift_10s_m']:.4f}m")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="cuav", description="Counter-UAV pursuit simulator and perception stack")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="closed-loop pursuit demo: MP4, trajectory PNG, metrics JSON")
+    demo.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
+    demo.add_argument("--config", default=None, help="YAML file of env options (read with yaml.safe_load)")
+    demo.add_argument("--scenario", default=None, help="scenario preset (chase, hover, evasive, approach_retreat)")
+    demo.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
+    demo.add_argument("--payload", default=None, help="none, attached or hanging")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--seconds", type=float, default=60.0, help="episode length (s)")
+    demo.add_argument("--no-video", action="store_true", help="skip the MP4 (much faster)")
+    demo.set_defaults(func=_cmd_demo)
+
+    bench = sub.add_parser("benchmark", help="env steps/s vs the bare PyBullet loop, flight quality")
+    bench.add_argument("--steps", type=int, default=2000, help="env steps per round")
+    bench.add_argument("--rounds", type=int, default=5, help="interleaved bare/env rounds")
+    bench.add_argument("--seed", type=int, default=0)
+    bench.add_argument("--json", default=None, help="write the results here")
+    bench.set_defaults(func=_cmd_benchmark)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except ConfigError as err:  # a user mistake: say what and where, no traceback
+        print(f"cuav {args.command}: invalid option {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

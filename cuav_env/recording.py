@@ -1,0 +1,100 @@
+"""Episode recording: per-step truth to CSV, frames to MP4, a summary of closed-loop metrics.
+
+Dataset writers (crops, YOLO/COCO labels, the published annotation line) arrive with the
+dataset generator.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+EPISODE_COLUMNS = ("t", "obs_x", "obs_y", "obs_z", "tgt_x", "tgt_y", "tgt_z", "distance", "azimuth_deg",
+                   "elevation_deg", "in_view", "box_x0", "box_y0", "box_x1", "box_y1", "reward")
+
+
+@dataclass
+class EpisodeLog:
+    """Per-step rows of one episode (truth side), in memory."""
+
+    rows: list[tuple[float, ...]] = field(default_factory=list)
+    crash: str | None = None
+
+    def add(self, info: dict[str, Any], reward: float) -> None:
+        tr = info["truth"]
+        box = tr["box"] or (math.nan, math.nan, math.nan, math.nan)
+        self.rows.append((tr["t"], *tr["observer_position"], *tr["target_position"], tr["distance"],
+                          tr["azimuth_deg"], tr["elevation_deg"], float(tr["in_view"]), *box, reward))
+        if info.get("crash"):
+            self.crash = info["crash"]
+
+    def array(self) -> np.ndarray:
+        return np.asarray(self.rows, dtype=float).reshape(-1, len(EPISODE_COLUMNS))
+
+    def column(self, name: str) -> np.ndarray:
+        return self.array()[:, EPISODE_COLUMNS.index(name)]
+
+    def write_csv(self, path: Path) -> None:
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(EPISODE_COLUMNS)
+            for row in self.rows:
+                w.writerow([f"{v:.4f}" if isinstance(v, float) else v for v in row])
+
+    def metrics(self, standoff: tuple[float, float], image_size: tuple[int, int]) -> dict[str, Any]:
+        """Closed-loop figures of one episode."""
+        a = self.array()
+        if len(a) == 0:
+            raise ValueError("episode: no steps recorded")
+        d = a[:, EPISODE_COLUMNS.index("distance")]
+        in_view = a[:, EPISODE_COLUMNS.index("in_view")] > 0.5
+        bx = a[:, EPISODE_COLUMNS.index("box_x0"):EPISODE_COLUMNS.index("box_y1") + 1]
+        centre = np.stack([(bx[:, 0] + bx[:, 2]) / 2 - image_size[0] / 2, (bx[:, 1] + bx[:, 3]) / 2 - image_size[1] / 2],
+                          axis=1)
+        centre_err = np.linalg.norm(centre[in_view], axis=1) if in_view.any() else np.array([math.nan])
+        widths = (bx[:, 2] - bx[:, 0])[in_view] if in_view.any() else np.array([math.nan])
+        t = a[:, 0]
+        return {
+            "steps": int(len(a)),
+            "duration_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
+            "crash": self.crash,
+            "in_view_fraction": float(in_view.mean()),
+            "range_m": {"mean": float(d.mean()), "median": float(np.median(d)), "min": float(d.min()),
+                        "max": float(d.max())},
+            "standoff_band_m": list(standoff),
+            "in_standoff_fraction": float(((d >= standoff[0]) & (d <= standoff[1])).mean()),
+            "centring_error_px": {"mean": float(np.nanmean(centre_err)), "p95": float(np.nanpercentile(centre_err, 95))},
+            "box_width_px": {"mean": float(np.nanmean(widths)), "min": float(np.nanmin(widths))},
+            "total_reward": float(a[:, EPISODE_COLUMNS.index("reward")].sum()),
+        }
+
+
+class VideoWriter:
+    """MP4 (H.264 via imageio-ffmpeg) writer that accepts RGB uint8 frames."""
+
+    def __init__(self, path: Path, fps: float):
+        import imageio.v2 as imageio
+
+        self.path = Path(path)
+        self._writer = imageio.get_writer(str(self.path), fps=fps, codec="libx264", quality=7,
+                                          macro_block_size=8, ffmpeg_log_level="error")
+        self.frames = 0
+
+    def add(self, frame: np.ndarray) -> None:
+        if frame.dtype != np.uint8 or frame.ndim != 3 or frame.shape[2] != 3:
+            raise ValueError(f"frame: shape {frame.shape} dtype {frame.dtype} not allowed; expected (h, w, 3) uint8")
+        self._writer.append_data(frame)
+        self.frames += 1
+
+    def close(self) -> None:
+        self._writer.close()
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    Path(path).write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")

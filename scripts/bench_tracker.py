@@ -1,0 +1,114 @@
+"""Benchmark the tracker's per-measurement update (predict + gate + update) and its neighbours.
+
+Usage: python scripts/bench_tracker.py [--n 3000] [--repeats 5] [--json FILE]
+
+Reports microseconds per measurement (median and best over the repeats) for:
+  kf_lean        ConstantVelocityKF.process, numpy hot path (the default)   -- target <= 100 us
+  kf_filterpy    the same through filterpy's generic KalmanFilter predict()/update()
+  manager_1x1    TrackManager.step with one confirmed track and one measurement per scan
+  camera_meas    building a PositionMeasurement from camera (range, az, el) + covariance
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import statistics
+import time
+
+import numpy as np
+
+from perception.geometry import Mount, Pose, camera_xyz_to_rae
+from perception.tracking import (
+    ConstantVelocityKF,
+    KalmanConfig,
+    PositionMeasurement,
+    TrackManager,
+    camera_measurement,
+)
+
+
+def _measurements(
+    n: int, seed: int = 0
+) -> tuple[list[PositionMeasurement], list[np.ndarray], Pose, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    cam = Pose(np.array([0.0, 0.0, 30.0]), Mount().rotation_body_camera)
+    cov = np.diag([9.0, math.radians(0.3) ** 2, math.radians(0.3) ** 2])
+    ms, raes = [], []
+    for k in range(n):
+        t = k / 30
+        p = np.array([60.0 + 2.0 * math.sin(0.2 * t), 5.0 * math.cos(0.1 * t), 40.0])
+        rae = rng.multivariate_normal(camera_xyz_to_rae(cam.apply_inverse(p)), cov)
+        raes.append(rae)
+        ms.append(camera_measurement(t, rae, cov, cam))
+    return ms, raes, cam, cov
+
+
+def _time(fn, n: int, repeats: int) -> dict[str, float]:
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        runs.append((time.perf_counter() - t0) / n * 1e6)
+    return {"median_us": statistics.median(runs), "best_us": min(runs)}
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=3000, help="measurements per run")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    args = ap.parse_args(argv)
+    if args.n < 10 or args.repeats < 1:
+        raise SystemExit("--n must be >= 10 and --repeats >= 1")
+    ms, raes, cam, cov = _measurements(args.n)
+
+    def kf_run(hot_path: str):
+        def run() -> None:
+            kf = ConstantVelocityKF(KalmanConfig(hot_path=hot_path))
+            for m in ms:
+                kf.process(m)
+
+        return run
+
+    def manager_run() -> None:
+        tm = TrackManager()
+        for m in ms:
+            tm.step(m.t, [m])
+
+    def meas_run() -> None:
+        for k, rae in enumerate(raes):
+            camera_measurement(k / 30, rae, cov, cam)
+
+    results = {
+        "kf_lean": _time(kf_run("lean"), args.n, args.repeats),
+        "kf_filterpy": _time(kf_run("filterpy"), args.n, args.repeats),
+        "manager_1x1": _time(manager_run, args.n, args.repeats),
+        "camera_meas": _time(meas_run, args.n, args.repeats),
+    }
+    out = {
+        "benchmark": "tracker_update",
+        "unit": "us_per_measurement",
+        "n": args.n,
+        "repeats": args.repeats,
+        "target_us": 100.0,
+        "meets_target": results["kf_lean"]["median_us"] <= 100.0,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "machine": platform.machine(),
+        "processor": platform.processor() or platform.machine(),
+        "results": results,
+    }
+    for name, r in results.items():
+        print(f"{name:12s} median {r['median_us']:7.1f} us   best {r['best_us']:7.1f} us")
+    print(f"target <= 100 us per measurement (kf_lean): {'met' if out['meets_target'] else 'NOT met'}")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(out, f, indent=2)
+    return out
+
+
+if __name__ == "__main__":
+    main()

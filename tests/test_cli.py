@@ -1,0 +1,46 @@
+"""The `cuav` command: the demo writes its files; bad options give a clear message, no traceback."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import imageio.v3 as iio
+import numpy as np
+
+from cuav_cli.main import main
+
+
+def test_demo_writes_video_plot_and_metrics(tmp_path):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--seconds", "2", "--target", "mavic", "--payload", "hanging"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["steps"] == 60 and metrics["target"] == "mavic" and metrics["payload"] == "hanging"
+    assert 0.0 <= metrics["in_view_fraction"] <= 1.0 and metrics["range_m"]["min"] > 0
+    frames = iio.imread(out / "onboard.mp4")
+    assert frames.shape[0] == 60 and frames.shape[3] == 3 and frames.std() > 5
+    png = iio.imread(out / "trajectory.png")
+    assert png.shape[0] > 400 and png.shape[1] > 600
+    rows = (out / "episode.csv").read_text().splitlines()
+    assert rows[0].startswith("t,obs_x") and len(rows) == 61
+
+
+def test_bad_option_is_reported_without_traceback(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "cuav_cli.main", "demo", "--out", str(tmp_path), "--target",
+                           "phantom9", "--no-video"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "target.model: 'phantom9' is not allowed" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_benchmark_pieces_measure_something():
+    from cuav_env.benchmark import bare_loop, env_loop, step_response
+    from cuav_env.envs.pursuit import PursuitEnv
+
+    env = PursuitEnv()
+    env.reset(seed=0)
+    assert bare_loop(env, 20) > 0 and env_loop(env, 20, np.random.default_rng(0)) > 0
+    env.close()
+    q = step_response("observer", 120.0)
+    assert q["t90_s"] < 1.5 and q["overshoot_pct"] < 20 and q["hover_drift_10s_m"] < 0.1

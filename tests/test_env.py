@@ -1,0 +1,224 @@
+"""PursuitEnv: Gymnasium/SB3 compliance, determinism, isolation, truth, reward, termination."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import cuav_env  # noqa: F401
+from cuav_env.config import EnvConfig, RewardConfig
+from cuav_env.envs.pursuit import PursuitEnv
+from cuav_env.envs.rewards import pursuit_reward
+from cuav_env.envs.spaces import OBS_INDEX, OBS_NAMES, unscale_observation
+
+
+@pytest.fixture
+def env():
+    e = PursuitEnv()
+    yield e
+    e.close()
+
+
+def test_gymnasium_env_checker_passes_without_warnings():
+    from gymnasium.utils.env_checker import check_env
+
+    e = gym.make("CUAVPursuit-v0", render_mode="rgb_array", render_size=(160, 90)).unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(e, skip_render_check=False)
+    e.close()
+    assert [str(w.message) for w in caught] == []
+
+
+def test_sb3_env_checker_passes_without_warnings():
+    from stable_baselines3.common.env_checker import check_env
+
+    e = PursuitEnv()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(e, warn=True)
+    e.close()
+    assert [str(w.message) for w in caught] == []
+
+
+def _rollout(env: gym.Env, seed: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(123)
+    obs, _ = env.reset(seed=seed)
+    observations, rewards = [obs], []
+    for _ in range(steps):
+        obs, r, term, trunc, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+        observations.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.array(observations), np.array(rewards)
+
+
+def test_seeded_reset_reproduces_300_steps_bit_for_bit(env):
+    o1, r1 = _rollout(env, 7, 300)
+    _rollout(env, 99, 120)  # another episode in between must not leak into the next
+    o2, r2 = _rollout(env, 7, 300)
+    assert len(r1) == 300
+    assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
+    o3, _ = _rollout(env, 8, 10)
+    assert not np.array_equal(o1[:11], o3)  # another seed, another episode
+
+
+def test_two_envs_in_one_process_do_not_interfere():
+    alone = PursuitEnv()
+    ref_obs, ref_rew = _rollout(alone, 3, 150)
+    alone.close()
+    a, b = PursuitEnv(), PursuitEnv(target={"model": "fpv", "payload": "hanging"})
+    rng = np.random.default_rng(123)
+    oa, _ = a.reset(seed=3)
+    b.reset(seed=11)
+    got_obs, got_rew = [oa], []
+    for _ in range(150):
+        act = rng.uniform(-1, 1, 4).astype(np.float32)
+        oa, ra, *_ = a.step(act)
+        b.step(-act)  # interleaved, different actions and bodies
+        got_obs.append(oa)
+        got_rew.append(ra)
+    a.close()
+    b.close()
+    assert np.array_equal(np.array(got_obs), ref_obs) and np.array_equal(np.array(got_rew), ref_rew)
+
+
+def test_observation_layout_and_info(env):
+    obs, info = env.reset(seed=0)
+    assert env.obs_fields == OBS_NAMES and obs.shape == (len(OBS_NAMES),) and obs.dtype == np.float32
+    truth = info["truth"]
+    for key in ("observer_position", "target_position", "distance", "azimuth_deg", "elevation_deg", "box",
+                "payload", "model", "in_view"):
+        assert key in truth
+    phys = unscale_observation(obs)
+    rel = np.subtract(truth["target_position"], truth["observer_position"])
+    assert math.hypot(phys["target_pos_fwd"], phys["target_pos_left"]) == pytest.approx(math.hypot(*rel[:2]), rel=1e-4)
+    assert phys["target_pos_up"] == pytest.approx(rel[2], abs=1e-3)
+    assert phys["own_altitude"] == pytest.approx(truth["observer_position"][2], abs=1e-3)
+    assert phys["target_in_view"] == (1.0 if truth["in_view"] else 0.0)
+
+
+def test_truth_box_contains_the_rendered_target(env):
+    """The projected box agrees with what TinyRenderer draws (same intrinsics)."""
+    env.reset(seed=1, options={"observer_start": (0, 0, 30, 0.0), "target_start": (18, 3, 31, 0.5)})
+    truth = env.truth
+    assert truth.box is not None
+    x0, y0, x1, y1 = truth.box
+    margin = 8
+    roi = (int(x0) - margin, int(y0) - margin, int(math.ceil(x1)) + margin, int(math.ceil(y1)) + margin)
+    frame = env.camera.render_roi(env.camera_pose, roi)
+    ys, xs = np.nonzero(frame.seg == env.target.body_id)
+    assert len(xs) > 50
+    # every drawn target pixel lies in the box (within a pixel), and the box is not loose
+    assert xs.min() + roi[0] >= x0 - 1 and xs.max() + roi[0] + 1 <= x1 + 1
+    assert ys.min() + roi[1] >= y0 - 1 and ys.max() + roi[1] + 1 <= y1 + 1
+    drawn_w, drawn_h = xs.max() - xs.min() + 1, ys.max() - ys.min() + 1
+    assert drawn_w > 0.6 * (x1 - x0) and drawn_h > 0.5 * (y1 - y0)
+    # angles agree with the box centre through the pinhole model
+    k = env.camera.intrinsics
+    az = math.atan((0.5 * (x0 + x1) - k.cx) / k.fx)
+    assert math.degrees(az) == pytest.approx(math.degrees(truth.azimuth), abs=1.0)
+
+
+def test_render_returns_rgb_uint8_for_both_views():
+    for view in ("onboard", "chase"):
+        e = PursuitEnv(render_mode="rgb_array", render_view=view, render_size=(160, 90))
+        e.reset(seed=0)
+        e.step(np.zeros(4, dtype=np.float32))
+        img = e.render()
+        e.close()
+        assert img.shape == (90, 160, 3) and img.dtype == np.uint8
+        assert img.std() > 5  # sky, ground and overlays: not a blank image
+
+
+def test_reward_terms():
+    cfg = RewardConfig()
+    best, terms = pursuit_reward(cfg, in_view=True, box_u=0.0, box_v=0.0, distance=25.0, action=(0, 0, 0, 0),
+                                 prev_action=(0, 0, 0, 0), crashed=False)
+    assert best == pytest.approx(2.0) and terms["crash"] == 0.0
+    far, _ = pursuit_reward(cfg, in_view=True, box_u=0.0, box_v=0.0, distance=60.0, action=(0, 0, 0, 0),
+                            prev_action=(0, 0, 0, 0), crashed=False)
+    assert far == pytest.approx(1.0 + math.exp(-4.0))
+    off_centre, _ = pursuit_reward(cfg, in_view=True, box_u=0.8, box_v=0.0, distance=25.0, action=(0, 0, 0, 0),
+                                   prev_action=(0, 0, 0, 0), crashed=False)
+    jerky, _ = pursuit_reward(cfg, in_view=True, box_u=0.0, box_v=0.0, distance=25.0, action=(1, -1, 1, -1),
+                              prev_action=(-1, 1, -1, 1), crashed=False)
+    crash, _ = pursuit_reward(cfg, in_view=False, box_u=0, box_v=0, distance=25.0, action=(0, 0, 0, 0),
+                              prev_action=(0, 0, 0, 0), crashed=True)
+    assert off_centre < best and jerky == pytest.approx(best - 0.4) and crash == pytest.approx(1.0 - 100.0)
+
+
+def test_crash_into_ground_terminates_with_penalty():
+    e = PursuitEnv(observer={"start_altitude": 6.0})
+    e.reset(seed=0)
+    for _ in range(300):
+        obs, r, term, trunc, info = e.step(np.array([0.0, 0.0, -1.0, 0.0], dtype=np.float32))
+        if term:
+            break
+    e.close()
+    assert term and info["crash"] == "ground" and info["reward_terms"]["crash"] == -100.0
+
+
+def test_lost_target_timeout_terminates():
+    e = PursuitEnv(lost_timeout_s=1.0)
+    e.reset(seed=0, options={"observer_start": (0, 0, 30, 0.0), "target_start": (-30, 0, 30, 0.0)})  # behind
+    steps = 0
+    term = False
+    while not term and steps < 100:
+        _, _, term, trunc, info = e.step(np.zeros(4, dtype=np.float32))
+        steps += 1
+    e.close()
+    assert term and info["crash"] is None and 28 <= steps <= 32  # 1 s at 30 Hz
+
+
+def test_time_limit_truncates():
+    e = gym.make("CUAVPursuit-v0", max_episode_steps=20)
+    e.reset(seed=0)
+    for i in range(20):
+        _, _, term, trunc, _ = e.step(np.zeros(4, dtype=np.float32))
+    e.close()
+    assert trunc and not term and i == 19
+    assert gym.spec("CUAVPursuit-v0").max_episode_steps == 1800  # 60 s at 30 Hz by default
+
+
+def test_action_moves_the_observer_in_its_heading_frame(env):
+    env.reset(seed=0, options={"observer_start": (0, 0, 30, math.pi / 2), "target_start": (0, 25, 30, 0.0)})
+    for _ in range(60):  # 2 s of "forward" while facing north
+        obs, *_ = env.step(np.array([0.5, 0.0, 0.0, 0.0], dtype=np.float32))
+    vel = env.truth.observer.velocity
+    assert vel[1] > 8.0 and abs(vel[0]) < 0.5  # north at ~0.5 x 22 m/s
+    assert obs[OBS_INDEX["own_vel_fwd"]] * 20.0 == pytest.approx(vel[1], abs=0.3)
+
+
+def test_bad_actions_and_options_are_rejected(env):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action: .* expected 4 finite values"):
+        env.step(np.array([np.nan, 0, 0, 0]))
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match=r"reset options: \['teleport'\] not allowed"):
+        env.reset(options={"teleport": True})
+    with pytest.raises(ValueError, match=r"reset options.target_start: .* expected \(x, y, z, yaw\)"):
+        env.reset(options={"target_start": (1, 2)})
+    with pytest.raises(ValueError, match="either config or keyword"):
+        PursuitEnv(EnvConfig(), scenario="hover")
+
+
+def test_trains_with_sb3_ppo_on_subprocess_vec_env():
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    vec = make_vec_env("cuav_env:CUAVPursuit-v0", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv,
+                       env_kwargs={"scenario": "hover"})
+    model = PPO("MlpPolicy", vec, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu", verbose=0)
+    model.learn(total_timesteps=256)
+    obs = vec.reset()
+    action, _ = model.predict(obs, deterministic=True)
+    vec.close()
+    assert model.num_timesteps >= 256 and action.shape == (2, 4)

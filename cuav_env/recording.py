@@ -55,8 +55,8 @@ class EpisodeLog:
         d = a[:, EPISODE_COLUMNS.index("distance")]
         in_view = a[:, EPISODE_COLUMNS.index("in_view")] > 0.5
         bx = a[:, EPISODE_COLUMNS.index("box_x0"):EPISODE_COLUMNS.index("box_y1") + 1]
-        centre = np.stack([(bx[:, 0] + bx[:, 2]) / 2 - image_size[0] / 2, (bx[:, 1] + bx[:, 3]) / 2 - image_size[1] / 2],
-                          axis=1)
+        centre = np.stack([(bx[:, 0] + bx[:, 2]) / 2 - image_size[0] / 2,
+                           (bx[:, 1] + bx[:, 3]) / 2 - image_size[1] / 2], axis=1)
         centre_err = np.linalg.norm(centre[in_view], axis=1) if in_view.any() else np.array([math.nan])
         widths = (bx[:, 2] - bx[:, 0])[in_view] if in_view.any() else np.array([math.nan])
         t = a[:, 0]
@@ -69,7 +69,8 @@ class EpisodeLog:
                         "max": float(d.max())},
             "standoff_band_m": list(standoff),
             "in_standoff_fraction": float(((d >= standoff[0]) & (d <= standoff[1])).mean()),
-            "centring_error_px": {"mean": float(np.nanmean(centre_err)), "p95": float(np.nanpercentile(centre_err, 95))},
+            "centring_error_px": {"mean": float(np.nanmean(centre_err)),
+                                  "p95": float(np.nanpercentile(centre_err, 95))},
             "box_width_px": {"mean": float(np.nanmean(widths)), "min": float(np.nanmin(widths))},
             "total_reward": float(a[:, EPISODE_COLUMNS.index("reward")].sum()),
         }

@@ -179,10 +179,9 @@ def test_lost_target_timeout_terminates():
 def test_time_limit_truncates():
     e = gym.make("CUAVPursuit-v0", max_episode_steps=20)
     e.reset(seed=0)
-    for i in range(20):
-        _, _, term, trunc, _ = e.step(np.zeros(4, dtype=np.float32))
+    flags = [e.step(np.zeros(4, dtype=np.float32))[2:4] for _ in range(20)]
     e.close()
-    assert trunc and not term and i == 19
+    assert flags[-1] == (False, True) and not any(t for pair in flags[:-1] for t in pair)
     assert gym.spec("CUAVPursuit-v0").max_episode_steps == 1800  # 60 s at 30 Hz by default
 
 

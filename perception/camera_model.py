@@ -62,8 +62,14 @@ class Intrinsics(Config):
         """The same camera at ``factor`` times the resolution (e.g. 0.5 for half size)."""
         if not factor > 0:
             raise ConfigError("factor", f"{factor!r} is not allowed; expected > 0")
-        return Intrinsics(width=max(1, round(self.width * factor)), height=max(1, round(self.height * factor)),
-                          fx=self.fx * factor, fy=self.fy * factor, cx=self.cx * factor, cy=self.cy * factor)
+        return Intrinsics(
+            width=max(1, round(self.width * factor)),
+            height=max(1, round(self.height * factor)),
+            fx=self.fx * factor,
+            fy=self.fy * factor,
+            cx=self.cx * factor,
+            cy=self.cy * factor,
+        )
 
     def project(self, points_camera: np.ndarray) -> np.ndarray:
         """Camera-frame point(s) (..., 3) with z > 0 to pixel (u, v) (..., 2)."""
@@ -72,8 +78,9 @@ class Intrinsics(Config):
             raise ValueError(f"points_camera: shape {p.shape} is not allowed; expected (..., 3)")
         if np.any(p[..., 2] <= 0):
             raise ValueError("points_camera: z must be > 0 (in front of the camera)")
-        return np.stack([self.cx + self.fx * p[..., 0] / p[..., 2], self.cy + self.fy * p[..., 1] / p[..., 2]],
-                        axis=-1)
+        return np.stack(
+            [self.cx + self.fx * p[..., 0] / p[..., 2], self.cy + self.fy * p[..., 1] / p[..., 2]], axis=-1
+        )
 
     def ray(self, u: float | np.ndarray, v: float | np.ndarray) -> np.ndarray:
         """Unnormalised camera-frame ray(s) (x, y, 1) through pixel (u, v), shape (..., 3)."""

@@ -47,7 +47,7 @@ def _is_scalar(*xs: object) -> bool:
 
 
 def _check_shape(name: str, a: np.ndarray, tail: tuple[int, ...]) -> None:
-    if a.shape[a.ndim - len(tail):] != tail or a.ndim < len(tail):
+    if a.shape[a.ndim - len(tail) :] != tail or a.ndim < len(tail):
         want = ", ".join(map(str, tail))
         raise ValueError(f"{name}: shape {a.shape} is not allowed; expected (..., {want})")
 
@@ -56,14 +56,19 @@ def _check_shape(name: str, a: np.ndarray, tail: tuple[int, ...]) -> None:
 # Rotations
 # --------------------------------------------------------------------------------------------
 
+
 def euler_to_matrix(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> np.ndarray:
     """Rotation matrix R = Rz(yaw)·Ry(pitch)·Rx(roll) (body-to-world for an attitude), shape (..., 3, 3)."""
     if _is_scalar(roll, pitch, yaw):
         cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
         cy, sy = math.cos(yaw), math.sin(yaw)
-        return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                         [-sp, cp * sr, cp * cr]])
+        return np.array(
+            [
+                [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                [-sp, cp * sr, cp * cr],
+            ]
+        )
     r, p, y = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (roll, pitch, yaw)))
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
     out = np.empty(r.shape + (3, 3))
@@ -128,13 +133,22 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
     d21, d02, d10 = m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]
     s01, s02, s12 = m[:, 0, 1] + m[:, 1, 0], m[:, 0, 2] + m[:, 2, 0], m[:, 1, 2] + m[:, 2, 1]
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = 2.0 * np.sqrt(np.clip(np.stack([1 + r00 - r11 - r22, 1 + r11 - r00 - r22, 1 + r22 - r00 - r11,
-                                            1 + tr], axis=1), 0.0, None))
-        cands = np.stack([
-            np.stack([0.25 * s[:, 0], s01 / s[:, 0], s02 / s[:, 0], d21 / s[:, 0]], axis=1),
-            np.stack([s01 / s[:, 1], 0.25 * s[:, 1], s12 / s[:, 1], d02 / s[:, 1]], axis=1),
-            np.stack([s02 / s[:, 2], s12 / s[:, 2], 0.25 * s[:, 2], d10 / s[:, 2]], axis=1),
-            np.stack([d21 / s[:, 3], d02 / s[:, 3], d10 / s[:, 3], 0.25 * s[:, 3]], axis=1)], axis=1)
+        s = 2.0 * np.sqrt(
+            np.clip(
+                np.stack([1 + r00 - r11 - r22, 1 + r11 - r00 - r22, 1 + r22 - r00 - r11, 1 + tr], axis=1),
+                0.0,
+                None,
+            )
+        )
+        cands = np.stack(
+            [
+                np.stack([0.25 * s[:, 0], s01 / s[:, 0], s02 / s[:, 0], d21 / s[:, 0]], axis=1),
+                np.stack([s01 / s[:, 1], 0.25 * s[:, 1], s12 / s[:, 1], d02 / s[:, 1]], axis=1),
+                np.stack([s02 / s[:, 2], s12 / s[:, 2], 0.25 * s[:, 2], d10 / s[:, 2]], axis=1),
+                np.stack([d21 / s[:, 3], d02 / s[:, 3], d10 / s[:, 3], 0.25 * s[:, 3]], axis=1),
+            ],
+            axis=1,
+        )
     q = cands[np.arange(m.shape[0]), k]
     q *= np.where(q[:, 3:4] < 0, -1.0, 1.0)
     q /= np.linalg.norm(q, axis=1, keepdims=True)
@@ -147,12 +161,25 @@ def euler_to_quat(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> np.ndarr
         cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
         cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
         cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-        return np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-                         cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+        return np.array(
+            [
+                sr * cp * cy - cr * sp * sy,
+                cr * sp * cy + sr * cp * sy,
+                cr * cp * sy - sr * sp * cy,
+                cr * cp * cy + sr * sp * sy,
+            ]
+        )
     r, p, y = np.broadcast_arrays(*(0.5 * np.asarray(a, dtype=float) for a in (roll, pitch, yaw)))
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.stack([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy], axis=-1)
+    return np.stack(
+        [
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy,
+        ],
+        axis=-1,
+    )
 
 
 def quat_to_euler(q: np.ndarray) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
@@ -167,8 +194,11 @@ def quat_to_euler(q: np.ndarray) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
         sp = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
         if abs(sp) > 1.0 - 1e-12:  # gimbal lock: same convention as matrix_to_euler
             return matrix_to_euler(quat_to_matrix(q))
-        return (math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)), math.asin(sp),
-                math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+        return (
+            math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)),
+            math.asin(sp),
+            math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)),
+        )
     return matrix_to_euler(quat_to_matrix(q))
 
 
@@ -177,8 +207,15 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     ax, ay, az, aw = np.moveaxis(a, -1, 0)
     bx, by, bz, bw = np.moveaxis(b, -1, 0)
-    return np.stack([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz], axis=-1)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
@@ -227,6 +264,7 @@ def wrap_angle(a: ArrayLike) -> ArrayLike:
 # --------------------------------------------------------------------------------------------
 # Poses and the camera mount
 # --------------------------------------------------------------------------------------------
+
 
 def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=float)
@@ -307,15 +345,25 @@ class Mount:
             raise ValueError(f"Mount.offset: {self.offset!r} is not allowed; expected 3 finite numbers (m)")
         for name in ("roll", "pitch", "yaw"):
             if not math.isfinite(float(getattr(self, name))):
-                raise ValueError(f"Mount.{name}: {getattr(self, name)!r} is not allowed; "
-                                 "expected a finite angle (rad)")
+                raise ValueError(
+                    f"Mount.{name}: {getattr(self, name)!r} is not allowed; expected a finite angle (rad)"
+                )
 
     @classmethod
-    def from_deg(cls, offset: tuple[float, float, float] = (0.0, 0.0, 0.0), roll_deg: float = 0.0,
-                 pitch_deg: float = 0.0, yaw_deg: float = 0.0) -> Mount:
+    def from_deg(
+        cls,
+        offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        roll_deg: float = 0.0,
+        pitch_deg: float = 0.0,
+        yaw_deg: float = 0.0,
+    ) -> Mount:
         """Mount from gimbal angles in degrees (user-facing configs)."""
-        return cls(tuple(float(v) for v in offset), math.radians(roll_deg), math.radians(pitch_deg),
-                   math.radians(yaw_deg))
+        return cls(
+            tuple(float(v) for v in offset),
+            math.radians(roll_deg),
+            math.radians(pitch_deg),
+            math.radians(yaw_deg),
+        )
 
     @property
     def rotation_body_camera(self) -> np.ndarray:
@@ -341,6 +389,7 @@ def camera_pose(body_position: np.ndarray, body_quaternion: np.ndarray, mount: M
 # Spherical <-> Cartesian (radar, SPEC §4) and camera (range, azimuth, elevation)
 # --------------------------------------------------------------------------------------------
 
+
 def spherical_to_cartesian(s: np.ndarray) -> np.ndarray:
     """(rho, theta, phi) (..., 3), theta from the zenith, to (x, y, z) = rho(sinθcosφ, sinθsinφ, cosθ)."""
     s = np.asarray(s, dtype=float)
@@ -363,9 +412,13 @@ def spherical_jacobian(s: np.ndarray) -> np.ndarray:
     """d(x, y, z)/d(rho, theta, phi) at ``s`` (3,), a 3x3 matrix."""
     rho, th, ph = (float(v) for v in s)
     st, ct, sp, cp = math.sin(th), math.cos(th), math.sin(ph), math.cos(ph)
-    return np.array([[st * cp, rho * ct * cp, -rho * st * sp],
-                     [st * sp, rho * ct * sp, rho * st * cp],
-                     [ct, -rho * st, 0.0]])
+    return np.array(
+        [
+            [st * cp, rho * ct * cp, -rho * st * sp],
+            [st * sp, rho * ct * sp, rho * st * cp],
+            [ct, -rho * st, 0.0],
+        ]
+    )
 
 
 def camera_rae_to_xyz(rae: np.ndarray) -> np.ndarray:
@@ -390,9 +443,9 @@ def camera_rae_jacobian(rae: np.ndarray) -> np.ndarray:
     """d(x, y, z)/d(range, azimuth, elevation) in the camera frame at ``rae`` (3,)."""
     d, az, el = (float(v) for v in rae)
     sa, ca, se, ce = math.sin(az), math.cos(az), math.sin(el), math.cos(el)
-    return np.array([[ce * sa, d * ce * ca, -d * se * sa],
-                     [-se, 0.0, -d * ce],
-                     [ce * ca, -d * ce * sa, -d * se * ca]])
+    return np.array(
+        [[ce * sa, d * ce * ca, -d * se * sa], [-se, 0.0, -d * ce], [ce * ca, -d * ce * sa, -d * se * ca]]
+    )
 
 
 def direction_to_azel(v: np.ndarray) -> tuple[ArrayLike, ArrayLike]:
@@ -440,9 +493,15 @@ def _robust_sqrt(P: np.ndarray) -> np.ndarray:
         return (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
 
 
-def unscented_transform(fn: Callable[[np.ndarray], np.ndarray], mean: np.ndarray, cov: np.ndarray, *,
-                        alpha: float = 1.0, beta: float = 2.0, kappa: float | None = None
-                        ) -> tuple[np.ndarray, np.ndarray]:
+def unscented_transform(
+    fn: Callable[[np.ndarray], np.ndarray],
+    mean: np.ndarray,
+    cov: np.ndarray,
+    *,
+    alpha: float = 1.0,
+    beta: float = 2.0,
+    kappa: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Mean and covariance of ``fn(x)`` for x ~ N(mean, cov) by the scaled unscented transform.
 
     ``fn`` maps sigma points (2n+1, n) to outputs (2n+1, m). Sigma points come from filterpy's
@@ -453,16 +512,18 @@ def unscented_transform(fn: Callable[[np.ndarray], np.ndarray], mean: np.ndarray
     mean = np.asarray(mean, dtype=float).ravel()
     n = mean.size
     cov = _check_cov("cov", cov, n)
-    pts = MerweScaledSigmaPoints(n, alpha=alpha, beta=beta, kappa=(3.0 - n) if kappa is None else kappa,
-                                 sqrt_method=_robust_sqrt)
+    pts = MerweScaledSigmaPoints(
+        n, alpha=alpha, beta=beta, kappa=(3.0 - n) if kappa is None else kappa, sqrt_method=_robust_sqrt
+    )
     sig = pts.sigma_points(mean, cov)
     out = np.asarray(fn(sig), dtype=float)
     m, c = _filterpy_ut(out, pts.Wm, pts.Wc)
     return m, 0.5 * (c + c.T)
 
 
-def spherical_to_cartesian_ut(s: np.ndarray, cov: np.ndarray, **kwargs: float
-                              ) -> tuple[np.ndarray, np.ndarray]:
+def spherical_to_cartesian_ut(
+    s: np.ndarray, cov: np.ndarray, **kwargs: float
+) -> tuple[np.ndarray, np.ndarray]:
     """(mean xyz, Σ_cart) from (rho, theta, phi) and its covariance by the unscented transform."""
     return unscented_transform(spherical_to_cartesian, s, cov, **kwargs)
 
@@ -476,6 +537,7 @@ def camera_rae_to_xyz_ut(rae: np.ndarray, cov: np.ndarray, **kwargs: float) -> t
 # Geodetic <-> local ENU / NED
 # --------------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class GeodeticOrigin(Config):
     """The world frame's origin on the WGS-84 ellipsoid (default: PX4's SITL home, Zurich)."""
@@ -485,8 +547,9 @@ class GeodeticOrigin(Config):
     alt_m: float = option(488.0, ge=-1000.0, le=100000.0, doc="ellipsoidal altitude (m)")
 
 
-def geodetic_to_enu(lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike, origin: GeodeticOrigin
-                    ) -> np.ndarray:
+def geodetic_to_enu(
+    lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike, origin: GeodeticOrigin
+) -> np.ndarray:
     """WGS-84 lat/lon (deg)/altitude (m) to local ENU (..., 3) around ``origin`` (pymap3d, exact)."""
     e, n, u = pymap3d.geodetic2enu(lat_deg, lon_deg, alt_m, origin.lat_deg, origin.lon_deg, origin.alt_m)
     return np.stack(np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (e, n, u))), axis=-1)
@@ -496,8 +559,9 @@ def enu_to_geodetic(enu: np.ndarray, origin: GeodeticOrigin) -> tuple[ArrayLike,
     """Local ENU (..., 3) around ``origin`` to (lat_deg, lon_deg, alt_m) (pymap3d, exact)."""
     enu = np.asarray(enu, dtype=float)
     _check_shape("enu", enu, (3,))
-    lat, lon, h = pymap3d.enu2geodetic(enu[..., 0], enu[..., 1], enu[..., 2],
-                                       origin.lat_deg, origin.lon_deg, origin.alt_m)
+    lat, lon, h = pymap3d.enu2geodetic(
+        enu[..., 0], enu[..., 1], enu[..., 2], origin.lat_deg, origin.lon_deg, origin.alt_m
+    )
     if enu.ndim == 1:
         return float(lat), float(lon), float(h)
     return np.asarray(lat), np.asarray(lon), np.asarray(h)
@@ -512,8 +576,9 @@ def enu_to_ned(enu: np.ndarray) -> np.ndarray:
 ned_to_enu = enu_to_ned  # the map is its own inverse
 
 
-def geodetic_to_ned(lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike, origin: GeodeticOrigin
-                    ) -> np.ndarray:
+def geodetic_to_ned(
+    lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike, origin: GeodeticOrigin
+) -> np.ndarray:
     """WGS-84 lat/lon/alt to local NED (..., 3) around ``origin``."""
     return enu_to_ned(geodetic_to_enu(lat_deg, lon_deg, alt_m, origin))
 
@@ -528,16 +593,21 @@ def _flat_radii(origin: GeodeticOrigin, radius_m: float | None) -> tuple[float, 
     phi = math.radians(origin.lat_deg)
     if radius_m is None:
         s2 = math.sin(phi) ** 2
-        rn = WGS84_A / math.sqrt(1.0 - WGS84_E2 * s2)       # prime vertical radius of curvature
-        rm = rn * (1.0 - WGS84_E2) / (1.0 - WGS84_E2 * s2)   # meridian radius of curvature
+        rn = WGS84_A / math.sqrt(1.0 - WGS84_E2 * s2)  # prime vertical radius of curvature
+        rm = rn * (1.0 - WGS84_E2) / (1.0 - WGS84_E2 * s2)  # meridian radius of curvature
         return rm + origin.alt_m, (rn + origin.alt_m) * math.cos(phi)
     if not radius_m > 0:
         raise ValueError(f"radius_m: {radius_m!r} is not allowed; expected > 0 or None")
     return radius_m, radius_m * math.cos(phi)
 
 
-def flat_earth_geodetic_to_enu(lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike,
-                               origin: GeodeticOrigin, radius_m: float | None = None) -> np.ndarray:
+def flat_earth_geodetic_to_enu(
+    lat_deg: ArrayLike,
+    lon_deg: ArrayLike,
+    alt_m: ArrayLike,
+    origin: GeodeticOrigin,
+    radius_m: float | None = None,
+) -> np.ndarray:
     """Flat-earth small-distance approximation of :func:`geodetic_to_enu`, for comparison only.
 
     north = R_M·Δlat, east = R_N·cos(lat0)·Δlon, up = Δalt. With ``radius_m=None`` R_M and R_N
@@ -549,12 +619,14 @@ def flat_earth_geodetic_to_enu(lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: Ar
     rm, re = _flat_radii(origin, radius_m)
     dlat = np.radians(np.asarray(lat_deg, dtype=float) - origin.lat_deg)
     dlon = wrap_angle(np.radians(np.asarray(lon_deg, dtype=float) - origin.lon_deg))
-    return np.stack(np.broadcast_arrays(re * dlon, rm * dlat, np.asarray(alt_m, dtype=float) - origin.alt_m),
-                    axis=-1)
+    return np.stack(
+        np.broadcast_arrays(re * dlon, rm * dlat, np.asarray(alt_m, dtype=float) - origin.alt_m), axis=-1
+    )
 
 
-def flat_earth_enu_to_geodetic(enu: np.ndarray, origin: GeodeticOrigin, radius_m: float | None = None
-                               ) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+def flat_earth_enu_to_geodetic(
+    enu: np.ndarray, origin: GeodeticOrigin, radius_m: float | None = None
+) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
     """Inverse of :func:`flat_earth_geodetic_to_enu` (comparison only)."""
     enu = np.asarray(enu, dtype=float)
     _check_shape("enu", enu, (3,))

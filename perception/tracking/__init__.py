@@ -1,1 +1,22 @@
-"""tracking (see the README's Architecture section)."""
+"""Tracking: constant-velocity Kalman filter (filterpy), gating, fusion of camera and radar
+position measurements, multi-target track management and a moving-average baseline."""
+
+from perception.tracking.kalman import ConstantVelocityKF, KalmanConfig, UpdateResult, process_noise
+from perception.tracking.measurements import PositionMeasurement, camera_measurement, radar_measurement
+from perception.tracking.smoothing import MovingAverage, moving_average
+from perception.tracking.track_manager import Track, TrackManager, TrackManagerConfig
+
+__all__ = [
+    "ConstantVelocityKF",
+    "KalmanConfig",
+    "UpdateResult",
+    "process_noise",
+    "PositionMeasurement",
+    "camera_measurement",
+    "radar_measurement",
+    "MovingAverage",
+    "moving_average",
+    "Track",
+    "TrackManager",
+    "TrackManagerConfig",
+]

@@ -1,0 +1,332 @@
+"""Constant-velocity Kalman filter for one target, fusing world-frame position measurements.
+
+State (x, y, z, vx, vy, vz) in the world frame (ENU, m and m/s); measurement (x, y, z) with a
+per-measurement covariance R. The filter is a filterpy ``KalmanFilter`` (dim_x 6, dim_z 3) with
+F the CV transition and Q from ``Q_discrete_white_noise(2, dt, accel_std², block_size=3,
+order_by_dim=False)``, predicted to each measurement's own time stamp (variable dt).
+
+Hot path: with ``hot_path='lean'`` (the default) predict/gate/update run as plain numpy on the
+same matrices (identical results to filterpy's predict()/update(), a few times faster); with
+``hot_path='filterpy'`` every step calls filterpy's generic ``predict``/``update``.
+
+Each measurement passes three checks before it updates the state, or it is rejected and the
+state is left untouched:
+
+* ``gate``: Mahalanobis distance d² = yᵀS⁻¹y above the χ²(3) quantile of ``gate_probability``;
+* ``speed``: the target would have to exceed ``max_speed`` to get from the last estimate to the
+  measured position: |z − p| > v_max·dt + k·σ, with σ² = uᵀ(P_pp + R)u along the jump u;
+* ``accel``: the deviation from the constant-velocity prediction needs more than ``max_accel``:
+  |z − p̂| > a_max·dt²/2 + k·σ, σ² = uᵀ(FPFᵀ_pp + R)u (the prediction without process noise).
+
+k is ``physical_sigmas``. After an update the speed estimate is clamped to ``max_speed``
+(``clamp_speed``), a projection of the estimate onto the physically possible set.
+
+Out-of-order (late) measurements: the filter keeps the last ``history_length`` measurements
+with the state before each. A measurement older than the newest one is inserted at its place in
+time, the state is restored to just before it and all later measurements are re-processed (with
+their gating) in time order, so the result equals in-order processing exactly. A measurement
+older than the whole history is rejected as ``too_old``; one older than the first measurement
+of the track (while it is still in the history) re-initialises the track and re-runs the rest.
+"""
+
+from __future__ import annotations
+
+import bisect
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import KalmanFilter
+from scipy.stats import chi2
+
+from perception.tracking.measurements import PositionMeasurement
+from perception.validation import Config, option
+
+_I3 = np.eye(3)
+_MA = np.kron(np.array([[1.0, 0.0], [0.0, 0.0]]), _I3)
+_MB = np.kron(np.array([[0.0, 1.0], [1.0, 0.0]]), _I3)
+_MC = np.kron(np.array([[0.0, 0.0], [0.0, 1.0]]), _I3)
+_H = np.hstack([_I3, np.zeros((3, 3))])
+_QBASIS = np.stack([_MA.ravel(), _MB.ravel(), _MC.ravel()])
+
+
+@functools.lru_cache(maxsize=64)
+def _chi2_3(p: float) -> float:
+    return float(chi2.ppf(p, df=3))
+
+
+def _inv3(S: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric positive-definite 3x3 matrix by cofactors (faster than np.linalg.inv)."""
+    (a, b, c), (_, d, e), (_, _, f) = S.tolist()
+    A, B, C = d * f - e * e, c * e - b * f, b * e - c * d
+    inv_det = 1.0 / (a * A + b * B + c * C)
+    D, E, G = a * f - c * c, b * c - a * e, a * d - b * b
+    return np.array([[A, B, C], [B, D, E], [C, E, G]]) * inv_det
+
+
+@dataclass(frozen=True)
+class KalmanConfig(Config):
+    """Constant-velocity filter settings (SI units)."""
+
+    accel_std: float = option(
+        2.0, gt=0, doc="σ of the white-noise acceleration per axis (m/s²), Q's variance"
+    )
+    init_speed_std: float = option(10.0, gt=0, doc="σ of each velocity component of a new track (m/s)")
+    gate_probability: float = option(0.999, gt=0, lt=1, doc="χ²(3) probability inside the Mahalanobis gate")
+    max_speed: float = option(40.0, gt=0, doc="largest possible target speed (m/s)")
+    max_accel: float = option(30.0, gt=0, doc="largest possible target acceleration (m/s²)")
+    physical_sigmas: float = option(4.0, gt=0, doc="noise allowance (in σ) of the speed/accel checks")
+    clamp_speed: bool = option(True, doc="clamp the estimated speed to max_speed after each update")
+    history_length: int = option(64, ge=1, doc="measurements kept for re-processing late ones")
+    hot_path: str = option("lean", choices=("lean", "filterpy"), doc="numpy algebra or filterpy's generic KF")
+
+    PRESETS = {
+        "default": {},
+        "agile": {"accel_std": 6.0, "max_accel": 60.0, "max_speed": 60.0},
+        "smooth": {"accel_std": 0.7},
+    }
+
+    @property
+    def gate_threshold(self) -> float:
+        """The χ²(3) gate on d²."""
+        return _chi2_3(self.gate_probability)
+
+
+@dataclass(frozen=True, slots=True)
+class UpdateResult:
+    """Outcome of one measurement: ``reason`` is 'init', 'accepted', 'gate', 'speed', 'accel' or 'too_old'."""
+
+    accepted: bool
+    reason: str
+    d2: float
+
+
+@dataclass(slots=True)
+class _Eval:
+    reason: str
+    d2: float
+    xp: np.ndarray | None = None
+    Pp: np.ndarray | None = None
+    y: np.ndarray | None = None
+    S: np.ndarray | None = None
+    Sinv: np.ndarray | None = None
+    dt: float = 0.0
+
+
+def process_noise(dt: float, accel_std: float) -> np.ndarray:
+    """Q (6x6) for state (x, y, z, vx, vy, vz): accel_std²·[[dt⁴/4, dt³/2], [dt³/2, dt²]] per axis.
+
+    Equal to ``Q_discrete_white_noise(2, dt, accel_std**2, block_size=3, order_by_dim=False)``.
+    """
+    var = accel_std * accel_std
+    dt2 = dt * dt
+    return (0.25 * var * dt2 * dt2) * _MA + (0.5 * var * dt2 * dt) * _MB + (var * dt2) * _MC
+
+
+class ConstantVelocityKF:
+    """One target's CV Kalman filter; feed it :class:`PositionMeasurement` s through :meth:`process`."""
+
+    def __init__(self, config: KalmanConfig | None = None, first: PositionMeasurement | None = None):
+        self.config = config or KalmanConfig()
+        self._gate = self.config.gate_threshold
+        self._accel_var = self.config.accel_std**2
+        self._F = np.eye(6)
+        self.kf = KalmanFilter(dim_x=6, dim_z=3)
+        self.kf.H = _H.copy()
+        self.x = np.zeros(6)
+        self.P = np.eye(6)
+        self.t = -math.inf
+        self.initialized = False
+        self.n_updates = 0
+        self.last_update_t = -math.inf
+        # history entries: (measurement, state before it: (t, x, P, n, last_t) or None for the init one)
+        self._hist: list[tuple[PositionMeasurement, tuple | None]] = []
+        self._hist_t: list[float] = []
+        self._cache: tuple | None = None
+        if first is not None:
+            self.process(first)
+
+    # ---- state access -------------------------------------------------------------------
+    @property
+    def position(self) -> np.ndarray:
+        """Estimated position (3,) at :attr:`t`."""
+        return self.x[:3].copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Estimated velocity (3,) at :attr:`t`."""
+        return self.x[3:].copy()
+
+    def predicted(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(x, P) predicted to ``t`` without changing the filter (the current state if t <= :attr:`t`)."""
+        if not self.initialized:
+            raise ValueError("predicted: the filter has no state yet; process a measurement first")
+        dt = t - self.t
+        if dt <= 0:
+            return self.x.copy(), self.P.copy()
+        return self._predict(self.x, self.P, dt)
+
+    # ---- core algebra -------------------------------------------------------------------
+    def _predict(self, x: np.ndarray, P: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        F = self._F
+        F[0, 3] = F[1, 4] = F[2, 5] = dt
+        var = self._accel_var
+        dt2 = dt * dt
+        Q = (np.array([0.25 * var * dt2 * dt2, 0.5 * var * dt2 * dt, var * dt2]) @ _QBASIS).reshape(6, 6)
+        return F @ x, F @ P @ F.T + Q
+
+    def _evaluate(self, m: PositionMeasurement, state: tuple[float, np.ndarray, np.ndarray]) -> _Eval:
+        """Predict ``state`` to m.t and run the three checks."""
+        t0, x, P = state
+        cfg = self.config
+        dt = m.t - t0
+        if dt > 0:
+            xp, Pp = self._predict(x, P, dt)
+        else:
+            dt, xp, Pp = 0.0, x, P
+        y = m.z - xp[:3]
+        S = Pp[:3, :3] + m.R
+        Sinv = _inv3(S)
+        d2 = float(y @ Sinv @ y)
+        if d2 > self._gate:
+            return _Eval("gate", d2)
+        k = cfg.physical_sigmas
+        jump = m.z - x[:3]
+        dist2 = float(jump @ jump)
+        reach = cfg.max_speed * dt
+        if dist2 > reach * reach:  # only then can the speed limit bind
+            var = float(jump @ (P[:3, :3] + m.R) @ jump) / dist2
+            if math.sqrt(dist2) > reach + k * math.sqrt(var):
+                return _Eval("speed", d2)
+        ny2 = float(y @ y)
+        slack = 0.5 * cfg.max_accel * dt * dt
+        if ny2 > slack * slack:
+            var = float(y @ S @ y) / ny2 - 0.25 * self._accel_var * dt**4
+            if math.sqrt(ny2) > slack + k * math.sqrt(max(var, 0.0)):
+                return _Eval("accel", d2)
+        return _Eval("accepted", d2, xp, Pp, y, S, Sinv, dt)
+
+    def _apply(self, m: PositionMeasurement, ev: _Eval) -> None:
+        """Update with an accepted evaluation (lean numpy or filterpy's generic KF)."""
+        if self.config.hot_path == "filterpy":
+            kf = self.kf
+            kf.x = self.x.reshape(6, 1).copy()
+            kf.P = self.P.copy()
+            if ev.dt > 0:
+                F = np.eye(6)
+                F[:3, 3:] = ev.dt * _I3
+                kf.predict(
+                    F=F, Q=Q_discrete_white_noise(2, ev.dt, self._accel_var, block_size=3, order_by_dim=False)
+                )
+            kf.update(m.z.reshape(3, 1), R=m.R)
+            x, P = kf.x.reshape(6).copy(), kf.P.copy()
+        else:
+            Pp = ev.Pp
+            K = Pp[:, :3] @ ev.Sinv
+            x = ev.xp + K @ ev.y
+            P = Pp - K @ Pp[:3, :]
+        P += P.T
+        P *= 0.5
+        if self.config.clamp_speed:
+            v = x[3:]
+            sp2 = float(v @ v)
+            if sp2 > self.config.max_speed**2:
+                x[3:] = v * (self.config.max_speed / math.sqrt(sp2))
+        self.x, self.P, self.t = x, P, m.t
+        self.n_updates += 1
+        self.last_update_t = m.t
+
+    def _initialize(self, m: PositionMeasurement) -> None:
+        self.x = np.concatenate([m.z, np.zeros(3)])
+        self.P = np.zeros((6, 6))
+        self.P[:3, :3] = m.R
+        self.P[3:, 3:] = self.config.init_speed_std**2 * _I3
+        self.t = m.t
+        self.initialized = True
+        self.n_updates = 1
+        self.last_update_t = m.t
+
+    # ---- public steps -------------------------------------------------------------------
+    def assess(self, m: PositionMeasurement) -> tuple[str, float]:
+        """(reason, d²) that :meth:`process` would give ``m`` now, without changing the filter."""
+        if not self.initialized:
+            return "init", 0.0
+        if not self._hist_t or m.t >= self._hist_t[-1]:
+            ev = self._evaluate(m, (self.t, self.x, self.P))
+            self._cache = (m, self.x, self.P, ev)  # process(m) right after reuses it
+            return ev.reason, ev.d2
+        i = bisect.bisect_right(self._hist_t, m.t)
+        if i == 0:
+            return ("init", 0.0) if self._hist[0][1] is None else ("too_old", math.inf)
+        ev = self._evaluate(m, self._hist[i][1][:3])
+        return ev.reason, ev.d2
+
+    def process(self, m: PositionMeasurement) -> UpdateResult:
+        """Predict to m.t, gate, check the physical limits and update; late measurements are re-ordered."""
+        if not self.initialized:
+            self._initialize(m)
+            self._record(len(self._hist), m, None)
+            return UpdateResult(True, "init", 0.0)
+        if not self._hist_t or m.t >= self._hist_t[-1]:
+            snap = self._snapshot()
+            res = self._step(m)
+            self._record(len(self._hist), m, snap)
+            return res
+        return self._process_late(m)
+
+    def _step(self, m: PositionMeasurement) -> UpdateResult:
+        c = self._cache
+        if c is not None and c[0] is m and c[1] is self.x and c[2] is self.P:
+            ev = c[3]  # state arrays are replaced, never mutated: same objects, same evaluation
+        else:
+            ev = self._evaluate(m, (self.t, self.x, self.P))
+        self._cache = None
+        if ev.reason != "accepted":
+            return UpdateResult(False, ev.reason, ev.d2)
+        self._apply(m, ev)
+        return UpdateResult(True, "accepted", ev.d2)
+
+    def _snapshot(self) -> tuple:
+        return (
+            self.t,
+            self.x,
+            self.P,
+            self.n_updates,
+            self.last_update_t,
+        )  # arrays are replaced, not mutated
+
+    def _restore(self, snap: tuple) -> None:
+        self.t, self.x, self.P, self.n_updates, self.last_update_t = snap
+
+    def _record(self, i: int, m: PositionMeasurement, snap: tuple | None) -> None:
+        self._hist.insert(i, (m, snap))
+        self._hist_t.insert(i, m.t)
+        excess = len(self._hist) - self.config.history_length
+        if excess > 0:
+            del self._hist[:excess]
+            del self._hist_t[:excess]
+
+    def _process_late(self, m: PositionMeasurement) -> UpdateResult:
+        i = bisect.bisect_right(self._hist_t, m.t)
+        if i == 0 and self._hist[0][1] is not None:
+            return UpdateResult(False, "too_old", math.inf)
+        later = self._hist[i:]
+        del self._hist[i:]
+        del self._hist_t[i:]
+        if i == 0:  # older than the track's first measurement: start over from it
+            self.initialized = False
+            self._initialize(m)
+            res = UpdateResult(True, "init", 0.0)
+            self._record(0, m, None)
+        else:
+            self._restore(later[0][1])
+            snap = self._snapshot()
+            res = self._step(m)
+            self._record(len(self._hist), m, snap)
+        for old, _ in later:
+            snap = self._snapshot()
+            self._step(old)
+            self._record(len(self._hist), old, snap)
+        return res

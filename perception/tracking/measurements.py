@@ -1,0 +1,185 @@
+"""Position measurements in the world frame, built from camera or radar observations.
+
+Both sensors end up as a :class:`PositionMeasurement`: a world-frame (ENU) position ``z`` with
+its 3x3 covariance ``R`` and the time stamp ``t`` the observation describes (not the time it
+arrived). The tracker fuses them in one constant-velocity filter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from perception.geometry import (
+    Pose,
+    camera_rae_jacobian,
+    camera_rae_to_xyz,
+    camera_rae_to_xyz_ut,
+    euler_rate_matrix_world,
+    skew,
+    spherical_jacobian,
+    spherical_to_cartesian,
+    spherical_to_cartesian_ut,
+)
+
+SOURCES = ("camera", "radar")
+METHODS = ("jacobian", "unscented")
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class PositionMeasurement:
+    """A world-frame position ``z`` (3,) with covariance ``R`` (3, 3) at time ``t`` (s).
+
+    ``source`` is 'camera' or 'radar'. ``truth_id`` is for scoring in simulation only (-1 for
+    a false alarm); the tracker never reads it.
+    """
+
+    t: float
+    z: np.ndarray
+    R: np.ndarray
+    source: str = "camera"
+    truth_id: int | None = None
+
+    def __post_init__(self) -> None:
+        if (
+            isinstance(self.t, bool)
+            or not isinstance(self.t, int | float | np.floating)
+            or not math.isfinite(self.t)
+        ):
+            raise ValueError(f"PositionMeasurement.t: {self.t!r} is not allowed; expected a finite time (s)")
+        z = np.asarray(self.z, dtype=float).reshape(-1)
+        R = np.asarray(self.R, dtype=float)
+        if z.shape != (3,) or not np.all(np.isfinite(z)):
+            raise ValueError(
+                f"PositionMeasurement.z: {self.z!r} is not allowed; expected 3 finite numbers (m)"
+            )
+        if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+            raise ValueError(
+                f"PositionMeasurement.R: shape {R.shape} is not allowed; expected a finite (3, 3) matrix"
+            )
+        R = 0.5 * (R + R.T)
+        if not _positive_definite(R):
+            raise ValueError(
+                f"PositionMeasurement.R: {R.tolist()} is not allowed; expected positive definite"
+            )
+        if self.source not in SOURCES:
+            raise ValueError(
+                f"PositionMeasurement.source: {self.source!r} is not allowed; choose one of {list(SOURCES)}"
+            )
+        z.setflags(write=False)
+        R.setflags(write=False)
+        object.__setattr__(self, "t", float(self.t))
+        object.__setattr__(self, "z", z)
+        object.__setattr__(self, "R", R)
+
+
+def _positive_definite(R: np.ndarray) -> bool:
+    """Sylvester's criterion for a symmetric 3x3 matrix (cheap: used per measurement)."""
+    a, b, c, d, e, f = R[0, 0], R[0, 1], R[0, 2], R[1, 1], R[1, 2], R[2, 2]
+    m2 = a * d - b * b
+    det = a * (d * f - e * e) - b * (b * f - e * c) + c * (b * e - d * c)
+    return bool(a > 0 and m2 > 0 and det > 0)
+
+
+def _cov3(name: str, cov: np.ndarray | None) -> np.ndarray | None:
+    if cov is None:
+        return None
+    c = np.asarray(cov, dtype=float)
+    if c.shape == (3,):
+        c = np.diag(c)
+    if c.shape != (3, 3) or not np.all(np.isfinite(c)):
+        raise ValueError(f"{name}: shape {c.shape} is not allowed; expected (3, 3) or (3,) variances")
+    return c
+
+
+def _check_method(method: str) -> None:
+    if method not in METHODS:
+        raise ValueError(f"method: {method!r} is not allowed; choose one of {list(METHODS)}")
+
+
+def camera_measurement(
+    t: float,
+    rae: np.ndarray,
+    cov_rae: np.ndarray,
+    camera_pose: Pose,
+    *,
+    method: str = "jacobian",
+    attitude: tuple[float, float, float] | None = None,
+    attitude_cov: np.ndarray | None = None,
+    position_cov: np.ndarray | None = None,
+    truth_id: int | None = None,
+    min_variance: float = 1e-6,
+) -> PositionMeasurement:
+    """A world-frame measurement from camera (range, azimuth, elevation) in the camera frame.
+
+    ``cov_rae`` is the (range, azimuth, elevation) covariance (3x3, or 3 variances); take the
+    range variance from the distance regressor's predicted uncertainty when it has one.
+    ``camera_pose`` is the camera's pose in the world built from the *measured* navigation
+    reading. Navigation errors can be folded into R: ``position_cov`` (GNSS, world ENU, m²) adds
+    directly; ``attitude_cov`` (roll, pitch, yaw variances or 3x3, rad²) at ``attitude`` (the
+    measured roll, pitch, yaw) adds [r]x E Σ Eᵀ [r]xᵀ with r the camera-to-target vector (the
+    lever arm from the body centre to the camera is neglected: an error below offset·σ_att).
+    ``method`` picks the Jacobian (SPEC §4) or the unscented transform for the conversion.
+    """
+    _check_method(method)
+    rae = np.asarray(rae, dtype=float)
+    if rae.shape != (3,) or not np.all(np.isfinite(rae)) or rae[0] <= 0:
+        raise ValueError(f"rae: {rae.tolist()} is not allowed; expected (range > 0, azimuth, elevation)")
+    cov = _cov3("cov_rae", cov_rae)
+    if method == "jacobian":
+        xyz = camera_rae_to_xyz(rae)
+        J = camera_rae_jacobian(rae)
+        cov_c = J @ cov @ J.T
+    else:
+        xyz, cov_c = camera_rae_to_xyz_ut(rae, cov)
+    Rwc = camera_pose.rotation
+    r_world = Rwc @ xyz
+    R = Rwc @ cov_c @ Rwc.T
+    att = _cov3("attitude_cov", attitude_cov)
+    if att is not None:
+        if attitude is None:
+            raise ValueError(
+                "attitude: None is not allowed when attitude_cov is given; pass (roll, pitch, yaw)"
+            )
+        E = euler_rate_matrix_world(*attitude)
+        A = skew(r_world) @ E
+        R = R + A @ att @ A.T
+    pos = _cov3("position_cov", position_cov)
+    if pos is not None:
+        R = R + pos
+    R = R + min_variance * np.eye(3)
+    return PositionMeasurement(t, camera_pose.position + r_world, R, "camera", truth_id)
+
+
+def radar_measurement(
+    t: float,
+    spherical: np.ndarray,
+    cov_spherical: np.ndarray,
+    radar_pose: Pose,
+    *,
+    method: str = "jacobian",
+    truth_id: int | None = None,
+    min_variance: float = 1e-6,
+) -> PositionMeasurement:
+    """A world-frame measurement from a radar detection (rho, theta, phi) in the radar's frame.
+
+    ``spherical`` follows SPEC §4 (theta from the radar frame's zenith, phi from its +x towards
+    +y) with covariance ``cov_spherical`` in the same order. ``radar_pose`` maps the radar frame
+    to the world.
+    """
+    _check_method(method)
+    s = np.asarray(spherical, dtype=float)
+    if s.shape != (3,) or not np.all(np.isfinite(s)) or s[0] < 0:
+        raise ValueError(f"spherical: {s.tolist()} is not allowed; expected (rho >= 0, theta, phi)")
+    cov = _cov3("cov_spherical", cov_spherical)
+    if method == "jacobian":
+        xyz = spherical_to_cartesian(s)
+        J = spherical_jacobian(s)
+        cov_r = J @ cov @ J.T
+    else:
+        xyz, cov_r = spherical_to_cartesian_ut(s, cov)
+    Rw = radar_pose.rotation
+    R = Rw @ cov_r @ Rw.T + min_variance * np.eye(3)
+    return PositionMeasurement(t, radar_pose.position + Rw @ xyz, R, "radar", truth_id)

@@ -34,12 +34,15 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
 
     result = run(steps=args.steps, rounds=args.rounds, seed=args.seed)
     sp = result["speed"]
-    print(f"env (oracle, no render): {sp['env_steps_per_s']:.0f} steps/s")
-    print(f"bare PyBullet loop:      {sp['bare_steps_per_s']:.0f} steps/s")
-    print(f"ratio env/bare:          {sp['ratio_env_over_bare']:.2f} (min {sp['ratio_min']:.2f}, "
-          f"max {sp['ratio_max']:.2f})")
+    print(f"env (oracle, no render):            {sp['env_steps_per_s']:6.0f} steps/s")
+    print(f"bare loop, BulletClient calls:      {sp['bare_bullet_client_steps_per_s']:6.0f} steps/s   "
+          f"ratio env/bare {sp['ratio_env_over_bare_bullet_client']:.2f}")
+    print(f"bare loop, raw pybullet calls:      {sp['bare_raw_steps_per_s']:6.0f} steps/s   "
+          f"ratio env/bare {sp['ratio_env_over_bare_raw']:.2f} (rounds {sp['ratio_raw_min']:.2f}.."
+          f"{sp['ratio_raw_max']:.2f})")
     s240 = result["speed_attitude_240hz"]
-    print(f"with 240 Hz attitude loop: {s240['env_steps_per_s']:.0f} steps/s, ratio {s240['ratio_env_over_bare']:.2f}")
+    print(f"with a 240 Hz attitude loop: {s240['env_steps_per_s']:.0f} steps/s, ratio (raw) "
+          f"{s240['ratio_env_over_bare_raw']:.2f}")
     for hz, models in result["flight_quality"].items():
         for model, q in models.items():
             print(f"  attitude {hz:5.0f} Hz {model:9s} t90={q['t90_s']:.2f}s overshoot={q['overshoot_pct']:.1f}% "

@@ -6,7 +6,10 @@ env, bare, env, ...) so a busy machine slows both sides alike; the medians are r
 * **bare loop**: the same bodies in the same PyBullet client, the same physics sub-steps;
   per sub-step and per body it reads the base pose and velocity and applies one force and
   one torque (what any force-controlled drone simulator must do at the least), then
-  ``stepSimulation``. No controller, no rotors, no env.
+  ``stepSimulation``. No controller, no rotors, no env. Measured twice: written with
+  ``BulletClient`` method calls (the usual one-client-per-env idiom; this is the reference
+  of ~7,000 steps/s quoted for these machines) and with raw ``pybullet`` calls plus
+  ``physicsClientId`` (the fastest possible form, the one the env itself uses).
 * **env**: ``PursuitEnv.step`` in oracle mode, no rendering, one observer + one target,
   30 Hz control / 240 Hz physics, seeded random actions.
 """
@@ -27,15 +30,26 @@ from cuav_env.envs.pursuit import PursuitEnv
 from cuav_env.world import World
 
 
-def bare_loop(env: PursuitEnv, steps: int) -> float:
+def bare_loop(env: PursuitEnv, steps: int, bullet_client: bool = False) -> float:
     """Seconds per env step of the bare PyBullet loop on ``env``'s own bodies."""
     cid = env.world.client
     bodies = [(d.body_id, d.mass * 9.81) for d in env.world.drones]
     substeps = env.config.substeps
-    get_pose, get_vel = p.getBasePositionAndOrientation, p.getBaseVelocity
-    force, torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
     frame = p.LINK_FRAME
     t0 = time.perf_counter()
+    if bullet_client:
+        bc = env.world.bullet
+        for _ in range(steps):
+            for _ in range(substeps):
+                for body, weight in bodies:
+                    bc.getBasePositionAndOrientation(body)
+                    bc.getBaseVelocity(body)
+                    bc.applyExternalForce(body, -1, (0.0, 0.0, weight), (0.0, 0.0, 0.0), frame)
+                    bc.applyExternalTorque(body, -1, (0.0, 0.0, 0.0), frame)
+                bc.stepSimulation()
+        return (time.perf_counter() - t0) / steps
+    get_pose, get_vel = p.getBasePositionAndOrientation, p.getBaseVelocity
+    force, torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
     for _ in range(steps):
         for _ in range(substeps):
             for body, weight in bodies:
@@ -64,20 +78,25 @@ def speed(config: EnvConfig, steps: int, rounds: int, seed: int) -> dict[str, An
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     env_loop(env, 200, rng)  # warm-up
-    bare, envs = [], []
+    bare, bare_bc, envs = [], [], []
     for _ in range(rounds):
         env.reset(seed=seed)
         bare.append(bare_loop(env, steps))
         env.reset(seed=seed)
+        bare_bc.append(bare_loop(env, steps, bullet_client=True))
+        env.reset(seed=seed)
         envs.append(env_loop(env, steps, rng))
     env.close()
     ratios = [b / e for b, e in zip(bare, envs, strict=True)]
+    ratios_bc = [b / e for b, e in zip(bare_bc, envs, strict=True)]
     return {
         "env_steps_per_s": 1.0 / float(np.median(envs)),
-        "bare_steps_per_s": 1.0 / float(np.median(bare)),
-        "ratio_env_over_bare": float(np.median(ratios)),
-        "ratio_min": float(np.min(ratios)),
-        "ratio_max": float(np.max(ratios)),
+        "bare_bullet_client_steps_per_s": 1.0 / float(np.median(bare_bc)),
+        "ratio_env_over_bare_bullet_client": float(np.median(ratios_bc)),
+        "bare_raw_steps_per_s": 1.0 / float(np.median(bare)),
+        "ratio_env_over_bare_raw": float(np.median(ratios)),
+        "ratio_raw_min": float(np.min(ratios)),
+        "ratio_raw_max": float(np.max(ratios)),
         "attitude_hz": config.attitude_hz,
         "physics_hz": config.physics_hz,
         "control_hz": config.control_hz,

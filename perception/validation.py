@@ -138,6 +138,17 @@ def _coerce(name: str, value: Any, tp: Any) -> Any:
     return value
 
 
+def _deep_merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``override``; nested mappings merge key by key instead of replacing."""
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
 class Config:
     """Mixin for frozen dataclasses: validation on construction, ``from_dict``, presets.
 
@@ -200,11 +211,9 @@ class Config:
             raise ConfigError(path or cls.__name__, f"{data!r} is not a mapping")
         if "preset" in data and cls.PRESETS:
             name = data.pop("preset")
-            base = dict(cls.PRESETS.get(name, {})) if isinstance(name, str) else {}
-            if isinstance(name, str) and name not in cls.PRESETS:
-                cls.preset(name, field=f"{path}.preset" if path else "preset")
-            base.update(data)
-            data = base
+            if not isinstance(name, str) or name not in cls.PRESETS:
+                cls.preset(str(name), field=f"{path}.preset" if path else "preset")
+            data = _deep_merge(cls.PRESETS[name], data)
         hints = typing.get_type_hints(cls)
         fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
         names = list(fields)

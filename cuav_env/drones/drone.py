@@ -84,12 +84,14 @@ class Drone:
         self.omega_cmd = list(self.omega)
         self._tick = 0
         self._drag = (0.0, 0.0, 0.0)
+        self._fresh: tuple | None = None
         self.state = self.read_state()
 
     def read_state(self) -> DroneState:
         """Fresh kinematic state from the physics engine."""
         pos, quat = self._get_pose(self.body_id, physicsClientId=self.client)
         vel, angvel = self._get_vel(self.body_id, physicsClientId=self.client)
+        self._fresh = (pos, quat, vel, angvel)  # reused by the next physics_step if no physics ran between
         return DroneState(pos, quat, vel, angvel)
 
     # --- set-points (forwarded to the controller) -------------------------------------
@@ -112,9 +114,13 @@ class Drone:
         """Advance controller (when due) and rotors by one physics step; apply the forces.
         Call before each ``stepSimulation``."""
         cid, body = self.client, self.body_id
+        fresh, self._fresh = self._fresh, None
         if self._tick % self.control_every == 0:
-            pos, quat = self._get_pose(body, physicsClientId=cid)
-            vel, angvel = self._get_vel(body, physicsClientId=cid)
+            if fresh is not None:  # read_state() just ran: same physics state, skip the query
+                pos, quat, vel, angvel = fresh
+            else:
+                pos, quat = self._get_pose(body, physicsClientId=cid)
+                vel, angvel = self._get_vel(body, physicsClientId=cid)
             ctrl = self.controller
             qx, qy, qz, qw = quat
             if self._tick == 0:

@@ -31,6 +31,7 @@ from cuav_env.envs.spaces import (
     action_space,
     action_to_setpoint,
     observation_space,
+    parse_action,
     scale_observation,
 )
 from cuav_env.envs.truth import Truth, compute_truth
@@ -72,6 +73,7 @@ class PursuitEnv(gym.Env):
                                                   position=(30.0, 0.0, 30.0))
         self.behaviour = make_behaviour(self.scenario.behaviour, tc.speed)
         self.camera = Camera(self.world.client, cfg.camera)
+        self._max_yaw_rate = math.radians(self.observer.spec.max_yaw_rate_deg)
         self._truth: Truth | None = None
 
     # ---------------------------------------------------------------------------------
@@ -115,16 +117,11 @@ class PursuitEnv(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         cfg = self.config
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (4,) or not np.all(np.isfinite(a)):
-            raise ValueError(f"action: {action!r} is not allowed; expected 4 finite values in [-1, 1]")
-        a = np.clip(a, -1.0, 1.0)
-        act = (float(a[0]), float(a[1]), float(a[2]), float(a[3]))
+        act = parse_action(action)
         spec = self.observer.spec
-        truth = self._truth
-        assert truth is not None, "call reset() before step()"
-        vx, vy, vz, yaw_rate = action_to_setpoint(a, truth.observer_yaw, spec.max_speed, spec.max_climb,
-                                                  spec.max_descent, math.radians(spec.max_yaw_rate_deg))
+        truth = self.truth
+        vx, vy, vz, yaw_rate = action_to_setpoint(act, truth.observer_yaw, spec.max_speed, spec.max_climb,
+                                                  spec.max_descent, self._max_yaw_rate)
         self.observer.command_velocity(vx, vy, vz, yaw_rate)
         self.behaviour.update(self.world.time, self.target, truth.target, truth.observer)
         self.world.step(cfg.substeps)

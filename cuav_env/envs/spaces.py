@@ -51,6 +51,7 @@ OBS_FIELDS: tuple[tuple[str, str, float], ...] = (
 OBS_NAMES: tuple[str, ...] = tuple(f[0] for f in OBS_FIELDS)
 OBS_INDEX: dict[str, int] = {name: i for i, name in enumerate(OBS_NAMES)}
 OBS_SCALE = np.array([f[2] for f in OBS_FIELDS], dtype=np.float64)
+_INV_SCALE32 = (1.0 / OBS_SCALE).astype(np.float32)
 OBS_LIMIT = 10.0  # scaled values are clipped to +-OBS_LIMIT
 TIME_SINCE_SEEN_CAP = 10.0
 
@@ -67,9 +68,9 @@ def action_space() -> spaces.Box:
 
 def scale_observation(values: list[float]) -> np.ndarray:
     """Physical values in ``OBS_FIELDS`` order -> the clipped float32 observation."""
-    obs = np.asarray(values, dtype=np.float64) / OBS_SCALE
-    np.clip(obs, -OBS_LIMIT, OBS_LIMIT, out=obs)
-    return obs.astype(np.float32)
+    obs = np.array(values, dtype=np.float32)
+    obs *= _INV_SCALE32
+    return np.clip(obs, -OBS_LIMIT, OBS_LIMIT, out=obs)
 
 
 def unscale_observation(obs: np.ndarray) -> dict[str, float]:
@@ -77,15 +78,26 @@ def unscale_observation(obs: np.ndarray) -> dict[str, float]:
     return {name: float(v) * scale for (name, _, scale), v in zip(OBS_FIELDS, obs, strict=True)}
 
 
-def action_to_setpoint(action: np.ndarray, yaw: float, max_speed: float, max_climb: float,
+def action_to_setpoint(action: tuple[float, float, float, float], yaw: float, max_speed: float, max_climb: float,
                        max_descent: float, max_yaw_rate: float) -> tuple[float, float, float, float]:
-    """Normalised action (heading frame) -> world velocity set-point and yaw rate.
+    """Normalised action in [-1, 1] (heading frame) -> world velocity set-point and yaw rate.
 
     forward/left scale to ``max_speed``; up scales to ``max_climb`` (positive) or
     ``max_descent`` (negative); yaw to ``max_yaw_rate`` (rad/s, positive = turn left).
     """
-    a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-    fwd, left = float(a[0]) * max_speed, float(a[1]) * max_speed
-    up = float(a[2]) * (max_climb if a[2] >= 0 else max_descent)
+    fwd, left, up, yaw_rate = (max(-1.0, min(1.0, float(a))) for a in action)
+    fwd, left = fwd * max_speed, left * max_speed
+    up *= max_climb if up >= 0 else max_descent
     c, s = math.cos(yaw), math.sin(yaw)
-    return c * fwd - s * left, s * fwd + c * left, up, float(a[3]) * max_yaw_rate
+    return c * fwd - s * left, s * fwd + c * left, up, yaw_rate * max_yaw_rate
+
+
+def parse_action(action: object) -> tuple[float, float, float, float]:
+    """A 4-vector of finite numbers, clipped to [-1, 1]; ValueError naming it otherwise."""
+    try:
+        values = np.asarray(action, dtype=np.float64).reshape(-1).tolist()
+    except (TypeError, ValueError):
+        values = []
+    if len(values) != 4 or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"action: {action!r} is not allowed; expected 4 finite values in [-1, 1]")
+    return tuple(max(-1.0, min(1.0, v)) for v in values)  # type: ignore[return-value]

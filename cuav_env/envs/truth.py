@@ -85,22 +85,23 @@ def compute_truth(t: float, camera: Camera, cam_pose: CameraPose, observer: Dron
     yaw = math.atan2(2 * (qx * qy + qw * qz), 1 - 2 * (qy * qy + qz * qz))
     c, s = math.cos(yaw), math.sin(yaw)
     dx, dy, dz = tx - ox, ty - oy, tz - oz
-    vx = target.velocity[0] - observer.velocity[0]
-    vy = target.velocity[1] - observer.velocity[1]
-    vz = target.velocity[2] - observer.velocity[2]
+    ov, tv = observer.velocity, target.velocity
+    vx, vy, vz = tv[0] - ov[0], tv[1] - ov[1], tv[2] - ov[2]
     rel_pos = (c * dx + s * dy, -s * dx + c * dy, dz)
     rel_vel = (c * vx + s * vy, -s * vx + c * vy, vz)
-    # target centre and bounding points in the camera frame
+    # the target's bounding points in the camera frame: p_c = Rc^T (Rt p_b + t - c)
     rc = cam_pose.rotation
-    pc = (tx - cam_pose.position[0], ty - cam_pose.position[1], tz - cam_pose.position[2])
-    xc = pc[0] * rc[0, 0] + pc[1] * rc[1, 0] + pc[2] * rc[2, 0]
-    yc = pc[0] * rc[0, 1] + pc[1] * rc[1, 1] + pc[2] * rc[2, 1]
-    zc = pc[0] * rc[0, 2] + pc[1] * rc[1, 2] + pc[2] * rc[2, 2]
+    m = rc.T @ _rotation(target.quaternion)
+    offset = rc.T @ (np.asarray(target.position) - cam_pose.position)
+    xc, yc, zc = offset.tolist()  # the target centre
     distance = math.sqrt(xc * xc + yc * yc + zc * zc)
     azimuth = math.atan2(xc, zc)
     elevation = math.atan2(-yc, math.hypot(xc, zc))
-    points = target_points_world(target_drone, target)
-    box, truncated = camera.box_of_camera_points((points - cam_pose.position) @ rc)
+    points = target_drone.built.extent_array @ m.T + offset
+    if target_drone.built.payload_link >= 0:
+        swing = target_points_world(target_drone, target)[8:]
+        points = np.vstack([points, (swing - cam_pose.position) @ rc])
+    box, truncated = camera.box_of_camera_points(points)
     return Truth(t=t, observer=observer, target=target, camera_position=cam_pose.position, distance=distance,
                  azimuth=azimuth, elevation=elevation, box=box, truncated=truncated, rel_pos_heading=rel_pos,
                  rel_vel_heading=rel_vel, observer_yaw=yaw)

@@ -55,20 +55,21 @@ class RandomWaypoints:
         self.centre = start.copy()
         self.waypoint = self._draw()
 
-    def _draw(self) -> np.ndarray:
+    def _draw(self) -> tuple[float, float, float]:
         h = self.half_width
         lo, hi = self.altitude_band
-        x, y = self.centre[:2] + self.rng.uniform(-h, h, size=2)
-        return np.array([x, y, self.rng.uniform(max(lo, MIN_ALTITUDE), hi)])
+        dx, dy = self.rng.uniform(-h, h, size=2).tolist()
+        return (float(self.centre[0]) + dx, float(self.centre[1]) + dy,
+                float(self.rng.uniform(max(lo, MIN_ALTITUDE), hi)))
 
     def update(self, t: float, drone: Drone, target: DroneState, observer: DroneState) -> None:
-        pos = np.asarray(target.position)
-        delta = self.waypoint - pos
-        if float(np.linalg.norm(delta)) < self.reach:
+        x, y, z = target.position
+        wx, wy, wz = self.waypoint
+        if math.dist((wx, wy, wz), (x, y, z)) < self.reach:
             self.waypoint = self._draw()
-            delta = self.waypoint - pos
-        yaw = math.atan2(delta[1], delta[0]) if math.hypot(delta[0], delta[1]) > 1.0 else None
-        drone.command_position(*self.waypoint, yaw=yaw, speed=self.speed)
+            wx, wy, wz = self.waypoint
+        yaw = math.atan2(wy - y, wx - x) if math.hypot(wx - x, wy - y) > 1.0 else None
+        drone.command_position(wx, wy, wz, yaw=yaw, speed=self.speed)
 
 
 class Evasive(RandomWaypoints):
@@ -86,8 +87,8 @@ class Evasive(RandomWaypoints):
         if dist < self.trigger and dist > 1e-6:
             side = np.array([-away[1], away[0], 0.0]) / max(math.hypot(away[0], away[1]), 1e-6)
             jink = side * self.rng.uniform(-15.0, 15.0) + np.array([0.0, 0.0, self.rng.uniform(-8.0, 8.0)])
-            self.waypoint = pos + away / dist * 40.0 + jink
-            self.waypoint[2] = max(self.waypoint[2], MIN_ALTITUDE + 5.0)
+            wx, wy, wz = (pos + away / dist * 40.0 + jink).tolist()
+            self.waypoint = (wx, wy, max(wz, MIN_ALTITUDE + 5.0))
         super().update(t, drone, target, observer)
         drone.command_position(*self.waypoint, speed=drone.spec.max_speed if dist < self.trigger else self.speed)
 

@@ -80,10 +80,10 @@ class Camera:
         if self.config.mount == "gimbal":  # level in roll and pitch, follows the heading
             n = math.hypot(r00, r10)
             c, s = (r00 / n, r10 / n) if n > 1e-9 else (1.0, 0.0)
-            base = np.array(((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0)))
+            base = ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
         else:
-            base = np.array(((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)))
-        return CameraPose(position, base @ self._tilt)
+            base = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
+        return CameraPose(position, np.dot(base, self._tilt))
 
     def to_camera(self, points_world: np.ndarray, pose: CameraPose) -> np.ndarray:
         """World points (N, 3) in the camera's optical frame (N, 3)."""
@@ -107,20 +107,20 @@ class Camera:
 
     def box_of_camera_points(self, pc: np.ndarray) -> tuple[Box | None, bool]:
         """:meth:`box_of` for points already in the camera frame (N, 3)."""
-        z = pc[:, 2]
         near = self.config.near
         k = self.intrinsics
-        all_front = bool(z.min() > near)
-        if not all_front:
-            front = z > near
-            if not front.any():
-                return None, False
-            pc = pc[front]
-            z = pc[:, 2]
-        u = pc[:, 0] / z
-        v = pc[:, 1] / z
-        x0, x1 = k.cx + k.fx * float(u.min()), k.cx + k.fx * float(u.max())
-        y0, y1 = k.cy + k.fy * float(v.min()), k.cy + k.fy * float(v.max())
+        us, vs = [], []
+        all_front = True
+        for x, y, z in pc.tolist():  # a handful of points: plain floats beat small-array NumPy calls
+            if z > near:
+                us.append(x / z)
+                vs.append(y / z)
+            else:
+                all_front = False
+        if not us:
+            return None, False
+        x0, x1 = k.cx + k.fx * min(us), k.cx + k.fx * max(us)
+        y0, y1 = k.cy + k.fy * min(vs), k.cy + k.fy * max(vs)
         cx0, cy0 = max(x0, 0.0), max(y0, 0.0)
         cx1, cy1 = min(x1, float(k.width)), min(y1, float(k.height))
         if cx1 <= cx0 or cy1 <= cy0:

@@ -440,12 +440,12 @@ def _clouds(
     np.copyto(ix, noise, casting="unsafe")
     alpha = np.take(alpha_lut, ix, out=_scratch("c_alpha", sub))
     thick = np.take(thick_lut, ix, out=_scratch("c_thick", sub))
-    # fade = smooth(ss / sin(fade)) / (1 + foot^2), foot = 0.5 k pix / ss^2, ss = max(s, 0.02):
-    # toward the horizon, and where one output pixel spans several texels, the clouds blend
-    # into a uniform band of the mean cover.
+    # fade = smooth(ss / sin(fade)) / (1 + foot^2), ss = max(s, 0.02): toward the horizon, and
+    # where one output pixel spans a good part of a cloud (k pix / ss^2 texels radially; a
+    # cloud is _TEX_FEATURE texels), the clouds blend into a uniform band of the mean cover.
     ss = np.maximum(s[sl], f32(0.02), out=_scratch("c_ss", sub))
     foot = np.multiply(ss, ss, out=a)
-    np.divide(f32(0.5 * k * pix), foot, out=foot)
+    np.divide(f32(k * pix / (_TEX_FEATURE / 6.0)), foot, out=foot)
     foot *= foot
     foot += f32(1.0)
     fade = np.multiply(ss, f32(1.0 / math.sin(math.radians(config.cloud_fade_deg))), out=b)

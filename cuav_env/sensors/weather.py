@@ -16,14 +16,18 @@ normalised full-frame units, so the effects look the same at any resolution.
 
 Exact for ROIs (bit for bit, tested): colour shift, fog, rain / snow particles, lens drops,
 sensor noise. Approximately equal: motion blur and JPEG need pixels outside the ROI. Render
-the ROI with :func:`roi_margin` extra pixels on every side, apply, then crop the margin away:
-motion blur then matches the full frame to within 1 level; JPEG blocks are aligned to the
-full frame's 16-pixel grid (pass the expanded ROI's ``x0, y0``), and pixels at least one
-margin inside the expanded ROI match to within a few levels (the entropy coder is
-block-local, but chroma up-sampling and the DCT rounding differ by a level or two).
+the ROI with :func:`roi_margin` extra pixels on every side (``ceil(max|blur|/2) + 1`` for
+the blur, plus 16 for JPEG), apply with the *expanded* ROI's ``x0, y0``, then crop the
+margin away. JPEG blocks are then aligned with the full frame's 16-pixel grid (the image is
+padded on the top/left to the grid); in our tests the cropped result then equals the full
+frame's crop exactly for both effects, but only "within a level or two" is promised
+(OpenCV switches to an FFT convolution for kernels of 11 px and more; libjpeg builds differ).
+
+Per-pixel arithmetic is elementwise numpy on float32 (no OpenCV for those steps: its SIMD
+and scalar code paths can round differently at row ends, which breaks ROI == crop).
 
 Order inside :func:`apply_weather`: colour -> fog -> motion blur -> rain / snow -> lens drops
--> sensor noise -> JPEG (the last two only with a :class:`SensorConfig`).
+-> sensor noise -> JPEG (blur, noise and JPEG only with a :class:`SensorConfig`).
 """
 
 from __future__ import annotations

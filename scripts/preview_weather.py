@@ -104,9 +104,11 @@ def main() -> None:
         full_w = apply_weather(full, full_depth, 0, 0, W, H, 0, cfg, args.seed, x1=W, y1=H, sensor=sensor)
         ms_full = (time.perf_counter() - t) * 1e3
         roi_img, roi_depth = render_scene(sky_cfg, ROI, (rw, rh))
-        tiles = [label(full_w, f"{name}  (sky: {SKY_FOR_WEATHER[name]}, {ms_full:.1f} ms at {disp[0]}x{disp[1]})")]
+        title = f"{name}  (sky: {SKY_FOR_WEATHER[name]}, {ms_full:.1f} ms at {disp[0]}x{disp[1]})"
+        tiles = [label(full_w, title)]
         for frame in (0, 3):
-            out = apply_weather(roi_img, roi_depth, ROI[0], ROI[1], W, H, frame, cfg, args.seed, sensor=sensor)
+            out = apply_weather(roi_img, roi_depth, ROI[0], ROI[1], W, H, frame, cfg, args.seed,
+                                sensor=sensor)
             big = cv2.resize(out, (rw * 4, rh * 4), interpolation=cv2.INTER_NEAREST)
             pad = np.zeros((disp[1], rw * 4, 3), dtype=np.uint8)
             pad[: rh * 4] = big

@@ -34,11 +34,12 @@ from cuav_env.envs.spaces import (
     parse_action,
     scale_observation,
 )
-from cuav_env.envs.truth import Truth, compute_truth
 from cuav_env.envs.views import chase_view, draw_overlay
+from cuav_env.estimation import Estimate, OracleEstimator, world_to_heading
 from cuav_env.scenarios.behaviours import make_behaviour
 from cuav_env.scenarios.presets import SCENARIOS, sample_start
 from cuav_env.sensors.camera import Camera, CameraPose
+from cuav_env.truth import Truth, compute_truth
 from cuav_env.world import World
 
 CRASH_ALTITUDE = 0.3  # m above ground: the observer's legs touch down
@@ -74,7 +75,9 @@ class PursuitEnv(gym.Env):
         self.behaviour = make_behaviour(self.scenario.behaviour, tc.speed)
         self.camera = Camera(self.world.client, cfg.camera)
         self._max_yaw_rate = math.radians(self.observer.spec.max_yaw_rate_deg)
+        self.estimator = OracleEstimator(self.target_payload.loaded)
         self._truth: Truth | None = None
+        self._estimate: Estimate | None = None
 
     # ---------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -102,8 +105,9 @@ class PursuitEnv(gym.Env):
         self._last_seen_t = 0.0  # a target never seen counts as lost since the episode start
         self._steps = 0
         truth = self._observe_truth()
-        obs = self._observation(truth)
-        return obs, self._info(truth, {}, crashed=None)
+        self.estimator.reset(self.np_random, truth)
+        estimate = self._estimate_now(truth)
+        return self._observation(truth, estimate), self._info(truth, estimate, {}, crashed=None)
 
     @staticmethod
     def _start_option(name: str, value: Any) -> tuple[float, float, float, float]:
@@ -129,27 +133,33 @@ class PursuitEnv(gym.Env):
 
         truth = self._observe_truth()
         crashed = self._crash_reason(truth)
-        box_u, box_v = self._box_uv(truth)
+        box_u, box_v = self._box_uv(truth.box)
         reward, terms = pursuit_reward(cfg.reward, in_view=truth.in_view, box_u=box_u, box_v=box_v,
                                        distance=truth.distance, action=act, prev_action=self._prev_action,
                                        crashed=crashed is not None)
         self._prev_action = act
         terminated = crashed is not None
-        if cfg.lost_timeout_s is not None and self._time_since_seen(truth) >= cfg.lost_timeout_s:
+        estimate = self._estimate_now(truth)
+        if cfg.lost_timeout_s is not None and self._time_since_seen(truth.t) >= cfg.lost_timeout_s:
             terminated = True
-        obs = self._observation(truth)
-        return obs, float(reward), terminated, False, self._info(truth, terms, crashed)
+        obs = self._observation(truth, estimate)
+        return obs, float(reward), terminated, False, self._info(truth, estimate, terms, crashed)
 
     # ---------------------------------------------------------------------------------
     def _observe_truth(self) -> Truth:
         observer, target = self.observer.read_state(), self.target.read_state()
         cam_pose = self.camera.pose(observer.position, observer.quaternion)
         truth = compute_truth(self.world.time, self.camera, cam_pose, observer, self.target, target)
-        if truth.in_view:
-            self._last_seen_t = truth.t
         self._truth = truth
         self._cam_pose = cam_pose
         return truth
+
+    def _estimate_now(self, truth: Truth) -> Estimate:
+        estimate = self.estimator.update(truth, self.camera, self._cam_pose)
+        if estimate.in_view:
+            self._last_seen_t = estimate.t
+        self._estimate = estimate
+        return estimate
 
     @property
     def truth(self) -> Truth:
@@ -164,14 +174,14 @@ class PursuitEnv(gym.Env):
         self.truth  # noqa: B018 - raises before reset
         return self._cam_pose
 
-    def _time_since_seen(self, truth: Truth) -> float:
-        return min(TIME_SINCE_SEEN_CAP, truth.t - self._last_seen_t)
+    def _time_since_seen(self, t: float) -> float:
+        return min(TIME_SINCE_SEEN_CAP, t - self._last_seen_t)
 
-    def _box_uv(self, truth: Truth) -> tuple[float, float]:
-        if truth.box is None:
+    def _box_uv(self, box: tuple[float, float, float, float] | None) -> tuple[float, float]:
+        if box is None:
             return 0.0, 0.0
         k = self.camera.intrinsics
-        x0, y0, x1, y1 = truth.box
+        x0, y0, x1, y1 = box
         return (0.5 * (x0 + x1) - k.cx) / (0.5 * k.width), (0.5 * (y0 + y1) - k.cy) / (0.5 * k.height)
 
     def _crash_reason(self, truth: Truth) -> str | None:
@@ -187,34 +197,32 @@ class PursuitEnv(gym.Env):
             return "collision"
         return None
 
-    def _observation(self, truth: Truth) -> np.ndarray:
-        """Oracle: the target part is the truth (zero uncertainty)."""
-        box_u, box_v = self._box_uv(truth)
-        width = (truth.box[2] - truth.box[0]) if truth.box is not None else 0.0
+    def _observation(self, truth: Truth, est: Estimate) -> np.ndarray:
+        """Target part from the estimate, observer part from the observer's own state."""
+        box_u, box_v = self._box_uv(est.box)
+        width = (est.box[2] - est.box[0]) if est.box is not None else 0.0
         obs_state = truth.observer
         q = obs_state.quaternion
         roll = math.atan2(2 * (q[3] * q[0] + q[1] * q[2]), 1 - 2 * (q[0] * q[0] + q[1] * q[1]))
         pitch = math.asin(max(-1.0, min(1.0, 2 * (q[3] * q[1] - q[2] * q[0]))))
-        c, s = math.cos(truth.observer_yaw), math.sin(truth.observer_yaw)
-        v = obs_state.velocity
         ox, oy, oz = obs_state.position
         values = [
-            *truth.rel_pos_heading, *truth.rel_vel_heading,
-            0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-            1.0 if truth.in_view else 0.0, box_u, box_v, width,
-            self._time_since_seen(truth),
-            1.0 if self.target_payload.loaded else 0.0,
-            1.0,
-            c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2],
+            *est.rel_pos_heading, *est.rel_vel_heading, *est.pos_std_heading, *est.vel_std_heading,
+            1.0 if est.in_view else 0.0, box_u, box_v, width,
+            self._time_since_seen(est.t),
+            est.payload_prob,
+            1.0 if est.has_track else 0.0,
+            *world_to_heading(obs_state.velocity, truth.observer_yaw),
             roll, pitch, obs_state.angular_velocity[2],
             oz - self.world.ground_height(ox, oy),
             *self._prev_action,
         ]
         return scale_observation(values)
 
-    def _info(self, truth: Truth, terms: dict[str, float], crashed: str | None) -> dict[str, Any]:
+    def _info(self, truth: Truth, est: Estimate, terms: dict[str, float], crashed: str | None) -> dict[str, Any]:
         return {
             "truth": truth.as_info(self.target.spec.name, self.target_payload.kind),
+            "estimate": est.as_info(),
             "reward_terms": terms,
             "crash": crashed,
             "time": truth.t,

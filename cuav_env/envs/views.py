@@ -7,8 +7,8 @@ import math
 import cv2
 import numpy as np
 
-from cuav_env.envs.truth import Truth
 from cuav_env.sensors.camera import Camera, CameraPose
+from cuav_env.truth import Truth
 from perception.camera_model import Intrinsics
 
 BOX_COLOR = (255, 60, 40)

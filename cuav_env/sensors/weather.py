@@ -63,6 +63,7 @@ __all__ = [
     "apply_sensor",
     "apply_weather",
     "motion_blur_kernel",
+    "range_image",
     "roi_margin",
 ]
 
@@ -73,7 +74,7 @@ _STREAM_RAIN, _STREAM_SNOW, _STREAM_DROPS, _STREAM_NOISE = 0x7A11, 0x5A0E, 0xD20
 
 _JPEG_GRID = 16  # JPEG MCU size with 4:2:0 chroma subsampling (OpenCV's default)
 
-_scratch = _Scratch(max_keep=1 << 20)  # reusable per-pixel temporaries (images up to ~1 Mpx)
+_scratch = _Scratch(max_keep=1 << 18)  # reusable per-pixel temporaries (images up to 262k px, <= ~12 MB)
 
 
 # ----------------------------------------------------------------------------- configs
@@ -447,6 +448,41 @@ def _fog(img: np.ndarray, depth: np.ndarray, cfg: FogConfig) -> None:
         ch += fog
 
 
+def range_image(
+    z_depth_m: np.ndarray,
+    intrinsics: Sequence[float],
+    roi: Sequence[float],
+    seg: np.ndarray | None = None,
+) -> np.ndarray:
+    """Range along each pixel's ray (m, float32) from a z-buffer depth, ``inf`` where ``seg == -1``.
+
+    ``z_depth_m`` (h, w) is the metric depth along the optical axis (PyBullet:
+    ``far * near / (far - (far - near) * zbuf)``); ``intrinsics`` = (fx, fy, cx, cy) at full
+    resolution; ``roi`` = (x0, y0, x1, y1) the full-frame rectangle the image covers. The
+    result is what :func:`apply_weather` wants as ``depth_m``; it is exact for ROIs.
+    """
+    z = np.asarray(z_depth_m, dtype=np.float32)
+    if z.ndim != 2:
+        raise ValueError(f"z_depth_m: shape {z.shape} not allowed; expected (h, w)")
+    if len(intrinsics) != 4 or not (intrinsics[0] > 0 and intrinsics[1] > 0):
+        raise ValueError(f"intrinsics: {intrinsics!r} must be (fx, fy, cx, cy) with fx, fy > 0")
+    if len(roi) != 4 or not (roi[2] > roi[0] and roi[3] > roi[1]):
+        raise ValueError(f"roi: {roi!r} must be (x0, y0, x1, y1) with x0 < x1 and y0 < y1")
+    h, w = z.shape
+    fx, fy, cx, cy = (float(v) for v in intrinsics)
+    x0, y0, x1, y1 = (float(v) for v in roi)
+    a = (x0 + (np.arange(w) + 0.5) * ((x1 - x0) / w) - cx) / fx
+    b = (y0 + (np.arange(h) + 0.5) * ((y1 - y0) / h) - cy) / fy
+    norm = np.sqrt((b * b)[:, None] + (a * a + 1.0)[None, :]).astype(np.float32)
+    out = z * norm
+    if seg is not None:
+        seg = np.asarray(seg)
+        if seg.shape != z.shape:
+            raise ValueError(f"seg: shape {seg.shape} does not match z_depth_m's {z.shape}")
+        out[seg == -1] = np.inf
+    return out
+
+
 def apply_fog(image: np.ndarray, depth_m: np.ndarray, config: FogConfig) -> np.ndarray:
     """Koschmieder fog from the per-pixel range along the ray (m; inf where nothing was drawn).
 
@@ -465,6 +501,7 @@ def apply_fog(image: np.ndarray, depth_m: np.ndarray, config: FogConfig) -> np.n
 # ----------------------------------------------------------------------------- particles
 
 
+@functools.lru_cache(maxsize=8)  # the full frame and every ROI of a frame share one state
 def _particle_state(cfg: ParticleConfig, key: int, frame: int, aspect: float) -> dict[str, np.ndarray]:
     """Positions (frame-height units) and looks of every particle of the volume at ``frame``.
 
@@ -492,7 +529,10 @@ def _particle_state(cfg: ParticleConfig, key: int, frame: int, aspect: float) ->
     if cfg.wobble > 0.0:
         x = x + cfg.wobble * p * np.sin(2.0 * math.pi * (frame * (0.01 + 0.02 * u[3]) + u[4]))
     alpha = cfg.opacity * (0.35 + 0.65 * p) * (0.7 + 0.3 * u[5])
-    return {"x": x, "y": y, "dx": -streak * tanw, "dy": -streak, "r": radius, "alpha": alpha, "depth": depth}
+    out = {"x": x, "y": y, "dx": -streak * tanw, "dy": -streak, "r": radius, "alpha": alpha, "depth": depth}
+    for a in out.values():
+        a.setflags(write=False)  # cached: shared between calls
+    return out
 
 
 def _draw_particles(
@@ -588,6 +628,7 @@ def apply_particles(
 # ----------------------------------------------------------------------------- lens drops
 
 
+@functools.lru_cache(maxsize=8)
 def _drops_state(cfg: LensDropsConfig, key: int, frame: int, aspect: float) -> dict[str, np.ndarray]:
     """Centre (frame-height units), radius and envelope of each slot's current drop."""
     n = cfg.count
@@ -602,7 +643,10 @@ def _drops_state(cfg: LensDropsConfig, key: int, frame: int, aspect: float) -> d
     y = _hash_u01(_key(key, 4), ck) * (1.0 + cfg.slide) - cfg.slide + cfg.slide * age
     r = cfg.radius_min + (cfg.radius_max - cfg.radius_min) * _hash_u01(_key(key, 5), ck) ** 2
     env = np.clip(np.minimum(age / 0.05, (1.0 - age) / 0.15), 0.0, 1.0)
-    return {"x": x, "y": y, "r": r, "env": env}
+    out = {"x": x, "y": y, "r": r, "env": env}
+    for a in out.values():
+        a.setflags(write=False)  # cached: shared between calls
+    return out
 
 
 def _draw_drops(img: np.ndarray, pl: _Place, cfg: LensDropsConfig, key: int, frame: int) -> None:

@@ -1,0 +1,107 @@
+"""What the observer believes about the target: the observation's target part.
+
+An *estimator* turns one step's situation into an :class:`Estimate`. The oracle copies the
+truth; the sensor-based estimators (``classical``, later ``learned``) run detector model ->
+perception pipeline -> tracker on simulated sensor readings and never look at the truth
+except through those sensors. All of them fill the same :class:`Estimate`, hence the same
+observation layout.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from cuav_env.sensors.camera import Box, Camera, CameraPose
+from cuav_env.truth import Truth
+
+Vec3 = tuple[float, float, float]
+ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Estimate:
+    """The observer's belief about one target at one instant.
+
+    Relative quantities are in the observer's heading frame (forward, left, up); world
+    quantities in the ENU world frame; ``covariance`` is the 6x6 world (position, velocity)
+    covariance; camera-frame range/angles describe the latest camera measurement.
+    """
+
+    t: float
+    has_track: bool
+    in_view: bool  # the target was detected in the current frame
+    rel_pos_heading: Vec3 = ZERO3
+    rel_vel_heading: Vec3 = ZERO3
+    pos_std_heading: Vec3 = ZERO3
+    vel_std_heading: Vec3 = ZERO3
+    box: Box | None = None  # detection box in full-resolution pixels (current frame)
+    payload_prob: float = 0.5
+    position_world: Vec3 | None = None
+    velocity_world: Vec3 | None = None
+    covariance: np.ndarray | None = None
+    distance: float | None = None
+    azimuth: float | None = None  # rad, camera frame
+    elevation: float | None = None
+    source: str = "none"  # oracle | camera | radar | fused | none
+
+    def as_info(self) -> dict[str, Any]:
+        """Plain-data form for ``info["estimate"]`` (degrees for angles)."""
+        return {
+            "t": self.t,
+            "has_track": self.has_track,
+            "in_view": self.in_view,
+            "source": self.source,
+            "position": list(self.position_world) if self.position_world is not None else None,
+            "velocity": list(self.velocity_world) if self.velocity_world is not None else None,
+            "covariance": self.covariance.tolist() if self.covariance is not None else None,
+            "distance": self.distance,
+            "azimuth_deg": math.degrees(self.azimuth) if self.azimuth is not None else None,
+            "elevation_deg": math.degrees(self.elevation) if self.elevation is not None else None,
+            "box": list(self.box) if self.box is not None else None,
+            "payload_prob": self.payload_prob,
+        }
+
+
+class Estimator(Protocol):
+    """Interface every perception mode implements."""
+
+    def reset(self, rng: np.random.Generator, truth: Truth) -> None:
+        """Start an episode (draw per-episode biases etc. from ``rng``)."""
+
+    def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose) -> Estimate:
+        """One control step. ``truth`` feeds the *simulated sensors* only."""
+
+
+class OracleEstimator:
+    """``perception="oracle"``: the truth, with zero uncertainty (for fast RL and baselines)."""
+
+    def __init__(self, loaded: bool):
+        self.payload_prob = 1.0 if loaded else 0.0
+
+    def reset(self, rng: np.random.Generator, truth: Truth) -> None:
+        pass
+
+    def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose) -> Estimate:
+        return Estimate(
+            t=truth.t, has_track=True, in_view=truth.in_view, rel_pos_heading=truth.rel_pos_heading,
+            rel_vel_heading=truth.rel_vel_heading, box=truth.box, payload_prob=self.payload_prob,
+            position_world=truth.target.position, velocity_world=truth.target.velocity,
+            distance=truth.distance, azimuth=truth.azimuth, elevation=truth.elevation, source="oracle")
+
+
+def world_to_heading(vec: Vec3, yaw: float) -> Vec3:
+    """A world-frame vector in the heading frame of an observer with heading ``yaw``."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return (c * vec[0] + s * vec[1], -s * vec[0] + c * vec[1], vec[2])
+
+
+def heading_std(cov3: np.ndarray, yaw: float) -> Vec3:
+    """1-sigma of a world 3x3 covariance along the heading-frame axes."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    d = np.diag(rot @ cov3 @ rot.T)
+    return (math.sqrt(max(d[0], 0.0)), math.sqrt(max(d[1], 0.0)), math.sqrt(max(d[2], 0.0)))

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,6 +12,8 @@ import pybullet as p
 
 from cuav_env.drones.drone import Drone, DroneState
 from cuav_env.sensors.camera import Box, Camera, CameraPose
+
+HideFn = Callable[[Sequence[int]], AbstractContextManager[None]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,6 +32,10 @@ class Truth:
     rel_pos_heading: tuple[float, float, float]  # target - observer, heading frame (m)
     rel_vel_heading: tuple[float, float, float]  # target velocity - observer velocity (m/s)
     observer_yaw: float
+    visible_pixels: int | None = None  # from the segmentation mask (None: box is only projected)
+    visible_fraction: float = 1.0  # visible pixels / pixels without occluders
+    occluded: bool = False
+    exact: bool = False  # box measured on the rendered mask, not projected from the geometry
 
     @property
     def in_view(self) -> bool:
@@ -49,6 +57,10 @@ class Truth:
             "box": list(self.box) if self.box is not None else None,
             "in_view": self.in_view,
             "truncated": self.truncated,
+            "occluded": self.occluded,
+            "visible_pixels": self.visible_pixels,
+            "visible_fraction": self.visible_fraction,
+            "box_source": "mask" if self.exact else "projected",
             "payload": payload,
             "loaded": payload != "none",
             "model": model,
@@ -77,8 +89,15 @@ def target_points_world(target: Drone, state: DroneState) -> np.ndarray:
 
 
 def compute_truth(t: float, camera: Camera, cam_pose: CameraPose, observer: DroneState, target_drone: Drone,
-                  target: DroneState) -> Truth:
-    """Truth for ``target_drone`` seen by ``camera`` at ``cam_pose``."""
+                  target: DroneState, exact: bool = False, hide: HideFn | None = None) -> Truth:
+    """Truth for ``target_drone`` seen by ``camera`` at ``cam_pose``.
+
+    The box is projected from the airframe's bounding points (cheap, slightly loose). With
+    ``exact=True`` a small region around it is rendered and the box, the visible pixel count
+    and occlusion come from the segmentation mask; ``hide`` (a context manager factory that
+    makes bodies invisible, :meth:`World.hidden`) lets the occluders be removed to count the
+    pixels the target would cover without them.
+    """
     ox, oy, oz = observer.position
     tx, ty, tz = target.position
     qx, qy, qz, qw = observer.quaternion
@@ -102,6 +121,22 @@ def compute_truth(t: float, camera: Camera, cam_pose: CameraPose, observer: Dron
         swing = target_points_world(target_drone, target)[8:]
         points = np.vstack([points, (swing - cam_pose.position) @ rc])
     box, truncated = camera.box_of_camera_points(points)
+    visible, fraction, occluded = None, 1.0, False
+    if exact and box is not None:
+        min_depth = max(float(points[:, 2].min()), camera.config.near)
+        measured = camera.exact_box(cam_pose, box, target_drone.body_id, min_depth)
+        if measured is None:
+            box, visible = None, 0
+        else:
+            box, visible = measured.box, measured.visible_pixels
+            if measured.occluders:
+                occluded = True
+                if hide is not None:
+                    with hide(measured.occluders):
+                        clear = camera.exact_box(cam_pose, box, target_drone.body_id, min_depth, margin=8)
+                    if clear is not None:
+                        fraction = min(1.0, visible / clear.visible_pixels)
     return Truth(t=t, observer=observer, target=target, camera_position=cam_pose.position, distance=distance,
                  azimuth=azimuth, elevation=elevation, box=box, truncated=truncated, rel_pos_heading=rel_pos,
-                 rel_vel_heading=rel_vel, observer_yaw=yaw)
+                 rel_vel_heading=rel_vel, observer_yaw=yaw, visible_pixels=visible, visible_fraction=fraction,
+                 occluded=occluded, exact=exact)

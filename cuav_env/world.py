@@ -7,6 +7,9 @@ rebuilds them.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+
 import pybullet as p
 from pybullet_utils import bullet_client
 
@@ -54,6 +57,23 @@ class World:
                       outer_every=self.outer_every, position=position)
         self.drones.append(drone)
         return drone
+
+    @contextmanager
+    def hidden(self, body_ids: Sequence[int]) -> Iterator[None]:
+        """Make bodies invisible to the renderer for the duration (TinyRenderer skips shapes
+        whose colour alpha is 0); colours are restored afterwards."""
+        cid = self.client
+        saved = []
+        for body in body_ids:
+            for shape in p.getVisualShapeData(body, physicsClientId=cid):
+                link, rgba = shape[1], shape[7]
+                saved.append((body, link, rgba))
+                p.changeVisualShape(body, link, rgbaColor=[*rgba[:3], 0.0], physicsClientId=cid)
+        try:
+            yield
+        finally:
+            for body, link, rgba in saved:
+                p.changeVisualShape(body, link, rgbaColor=list(rgba), physicsClientId=cid)
 
     def ground_height(self, x: float, y: float) -> float:
         """Terrain height (m) under (x, y). Flat for now."""

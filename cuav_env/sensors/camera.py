@@ -17,6 +17,7 @@ import pybullet as p
 
 from cuav_env.config import CameraConfig
 from cuav_env.sensors.sky import SkyConfig, composite, sky_image
+from cuav_env.sensors.weather import SensorConfig, WeatherConfig, apply_weather, range_image
 from perception.camera_model import Intrinsics
 from perception.geometry import R_FLU_FROM_OPTICAL, euler_to_matrix
 
@@ -39,6 +40,25 @@ class Frame:
     seg: np.ndarray
     depth: np.ndarray
     roi: tuple[int, int, int, int]  # the full-resolution region this image covers
+
+
+@dataclass(frozen=True, slots=True)
+class ExactBox:
+    """A target's box from the segmentation mask of an ROI render (full-resolution pixels)."""
+
+    box: Box  # (x0, y0, x1, y1) pixel edges of the visible target pixels
+    visible_pixels: int
+    occluders: tuple[int, ...]  # bodies drawn in front of the target inside its box
+
+
+@dataclass(frozen=True)
+class ImageEffects:
+    """Weather and sensor effects applied to every image the camera renders."""
+
+    weather: WeatherConfig | None = None
+    sensor: SensorConfig | None = None
+    seed: int = 0  # per episode
+    frame_index: int = 0  # per frame: the same for the full frame and every ROI of a step
 
 
 @dataclass(frozen=True)
@@ -135,16 +155,34 @@ class Camera:
         return p.computeViewMatrix(eye.tolist(), (eye + forward).tolist(), (-down).tolist(),
                                    physicsClientId=self.client)
 
-    def render_roi(self, pose: CameraPose, roi: tuple[int, int, int, int],
-                   size: tuple[int, int] | None = None) -> Frame:
+    def render_roi(self, pose: CameraPose, roi: tuple[int, int, int, int], size: tuple[int, int] | None = None,
+                   effects: ImageEffects | None = None) -> Frame:
         """Render the full-resolution region ``roi = (x0, y0, x1, y1)`` (pixel edges), at its
-        native size unless ``size = (w, h)`` is given."""
+        native size unless ``size = (w, h)`` is given, with sky and optional weather/sensor
+        effects. At native size the result equals the crop of :meth:`render` pixel for pixel
+        (exact effects only; JPEG and motion blur need the margin of ``weather.roi_margin``)."""
         x0, y0, x1, y1 = roi
         k = self.intrinsics
         if not (0 <= x0 < x1 <= k.width and 0 <= y0 < y1 <= k.height):
             raise ValueError(f"roi: {roi!r} is not allowed; need 0 <= x0 < x1 <= {k.width}, "
                              f"0 <= y0 < y1 <= {k.height}")
         w, h = size if size is not None else (x1 - x0, y1 - y0)
+        rgba, seg, depth = self._raw(pose, roi, (w, h))
+        sky = sky_image(self.sky, pose.rotation, (k.fx, k.fy, k.cx, k.cy), roi=roi, out_size=(w, h))
+        rgb = composite(rgba, seg, sky)
+        if effects is not None and (effects.weather is not None or effects.sensor is not None):
+            rng_m = range_image(depth, (k.fx, k.fy, k.cx, k.cy), roi, seg)
+            weather = effects.weather if effects.weather is not None else WeatherConfig.preset("clear")
+            rgb = apply_weather(rgb, rng_m, x0, y0, k.width, k.height, effects.frame_index, weather, effects.seed,
+                                x1=x1, y1=y1, sensor=effects.sensor)
+        return Frame(rgb, seg, depth, (x0, y0, x1, y1))
+
+    def _raw(self, pose: CameraPose, roi: tuple[int, int, int, int], size: tuple[int, int]
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """TinyRenderer output for ``roi`` at ``size``: RGBA, segmentation ids, z-depth (m)."""
+        x0, y0, x1, y1 = roi
+        w, h = size
+        k = self.intrinsics
         n, f = self.config.near, self.config.far
         proj = p.computeProjectionMatrix(
             left=(x0 - k.cx) * n / k.fx, right=(x1 - k.cx) * n / k.fx,
@@ -160,10 +198,34 @@ class Camera:
         seg = np.asarray(seg, dtype=np.int32).reshape(h, w)
         zbuf = np.asarray(zbuf, dtype=np.float32).reshape(h, w)
         depth = (f * n / (f - (f - n) * zbuf)).astype(np.float32)
-        sky = sky_image(self.sky, pose.rotation, (k.fx, k.fy, k.cx, k.cy), roi=roi, out_size=(w, h))
-        return Frame(composite(rgba, seg, sky), seg, depth, (x0, y0, x1, y1))
+        return rgba, seg, depth
 
-    def render(self, pose: CameraPose, size: tuple[int, int] | None = None) -> Frame:
+    def render(self, pose: CameraPose, size: tuple[int, int] | None = None,
+               effects: ImageEffects | None = None) -> Frame:
         """The whole frame, at full resolution or scaled to ``size = (w, h)``."""
         k = self.intrinsics
-        return self.render_roi(pose, (0, 0, k.width, k.height), size)
+        return self.render_roi(pose, (0, 0, k.width, k.height), size, effects)
+
+    def exact_box(self, pose: CameraPose, approx: Box, body_id: int, min_depth: float, margin: int = 2
+                  ) -> ExactBox | None:
+        """The target's exact box and visible pixel count from the segmentation mask of a
+        small render around its projected box ``approx``; ``None`` when no pixel of
+        ``body_id`` is visible (fully occluded or sub-pixel)."""
+        k = self.intrinsics
+        x0 = max(0, int(math.floor(approx[0])) - margin)
+        y0 = max(0, int(math.floor(approx[1])) - margin)
+        x1 = min(k.width, int(math.ceil(approx[2])) + margin)
+        y1 = min(k.height, int(math.ceil(approx[3])) + margin)
+        if x1 <= x0 or y1 <= y0:
+            return None
+        _, seg, depth = self._raw(pose, (x0, y0, x1, y1), (x1 - x0, y1 - y0))
+        mask = seg == body_id
+        count = int(mask.sum())
+        if count == 0:
+            return None
+        rows = np.flatnonzero(mask.any(axis=1))
+        cols = np.flatnonzero(mask.any(axis=0))
+        front = (seg >= 0) & ~mask & (depth < min_depth)
+        occluders = tuple(int(b) for b in np.unique(seg[front])) if front.any() else ()
+        return ExactBox((float(x0 + cols[0]), float(y0 + rows[0]), float(x0 + cols[-1] + 1), float(y0 + rows[-1] + 1)),
+                        count, occluders)

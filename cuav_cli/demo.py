@@ -36,7 +36,8 @@ def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0,
         log.add(info, reward)
         if writer is not None:
             t0 = time.perf_counter()
-            writer.add(demo_frame(env.camera, env.camera_pose, env.truth, video_size))
+            writer.add(demo_frame(env.camera, env.camera_pose, env.truth, video_size, effects=env.effects(),
+                                  detection=env.estimate.box))
             render_time += time.perf_counter() - t0
         if terminated or truncated:
             break

@@ -30,6 +30,27 @@ NAMED_COLORS: dict[str, tuple[float, float, float]] = {
     "brown": (0.45, 0.3, 0.15),
 }
 PAYLOAD_KINDS = ("none", "attached", "hanging")
+WEATHERS = ("clear", "sunny", "rainy", "snowy", "foggy")
+SENSOR_PRESETS = ("ideal", "default", "poor")
+OBS_MODES = ("vector", "image", "dict")
+
+
+def choice_list(allowed: tuple[str, ...]):
+    """A converter accepting one name or a list of names from ``allowed`` -> tuple of names.
+
+    A list means: draw one per episode with the env's seeded generator.
+    """
+
+    def convert(field: str, value: Any) -> tuple[str, ...]:
+        names = (value,) if isinstance(value, str) else value
+        if not isinstance(names, list | tuple) or not names:
+            raise ConfigError(field, f"{value!r} is not allowed; give one of {list(allowed)} or a non-empty list")
+        for name in names:
+            if name not in allowed:
+                raise ConfigError(field, f"{name!r} is not allowed; choose from {list(allowed)}")
+        return tuple(names)
+
+    return convert
 
 
 def to_rgb(field: str, value: Any) -> tuple[float, float, float]:
@@ -128,6 +149,13 @@ class EnvConfig(Config):
     observer: ObserverConfig = option(default_factory=ObserverConfig)
     camera: CameraConfig = option(default_factory=CameraConfig)
     reward: RewardConfig = option(default_factory=RewardConfig)
+    weather: tuple[str, ...] = option(("sunny",), convert=choice_list(WEATHERS),
+                                      doc="weather preset, or a list to draw one per episode")
+    sensor: str = option("default", choices=SENSOR_PRESETS, doc="camera sensor effects: noise, JPEG")
+    obs_mode: str = option("vector", choices=OBS_MODES,
+                           doc="vector; image (low-res onboard RGB); dict (vector + target crop)")
+    image_size: tuple[int, int] = option((128, 72), ge=36, le=1920, doc="obs_mode=image: width, height (px)")
+    crop_size: int = option(64, ge=16, le=512, doc="obs_mode=dict: side of the square target crop (px)")
     perception: str = option("oracle", choices=("oracle",),
                              doc="oracle = truth; surrogate/classical/learned arrive with later issues")
     render_mode: str | None = option(None, choices=(None, "rgb_array"))

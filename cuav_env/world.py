@@ -16,7 +16,7 @@ from pybullet_utils import bullet_client
 from cuav_env.drones.catalog import DroneSpec
 from cuav_env.drones.drone import Drone
 from cuav_env.drones.payload import NO_PAYLOAD, Payload
-from cuav_env.textures import ground_texture, write_ground_mesh
+from cuav_env.textures import write_ground_mesh
 
 GROUND_HALF_SIZE = 2500.0  # m; beyond it the camera sees the horizon haze
 GROUND_TILE = 25.0  # m per texture repeat
@@ -41,14 +41,13 @@ class World:
         self._step = p.stepSimulation
 
     def _build_ground(self) -> int:
+        """A flat ground drawn white: the camera paints its texture per pixel
+        (:mod:`cuav_env.sensors.ground`), so ROI renders stay exact crops of the full frame."""
         cid = self.client
         mesh = write_ground_mesh(GROUND_HALF_SIZE, GROUND_TILE)
-        visual = p.createVisualShape(p.GEOM_MESH, fileName=str(mesh), physicsClientId=cid)
+        visual = p.createVisualShape(p.GEOM_MESH, fileName=str(mesh), rgbaColor=[1, 1, 1, 1], physicsClientId=cid)
         collision = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
-        ground = p.createMultiBody(0.0, collision, visual, physicsClientId=cid)
-        texture = p.loadTexture(str(ground_texture()), physicsClientId=cid)
-        p.changeVisualShape(ground, -1, textureUniqueId=texture, physicsClientId=cid)
-        return ground
+        return p.createMultiBody(0.0, collision, visual, physicsClientId=cid)
 
     def add_drone(self, spec: DroneSpec, payload: Payload = NO_PAYLOAD,
                   position: tuple[float, float, float] = (0.0, 0.0, 10.0)) -> Drone:

@@ -221,3 +221,35 @@ def test_trains_with_sb3_ppo_on_subprocess_vec_env():
     action, _ = model.predict(obs, deterministic=True)
     vec.close()
     assert model.num_timesteps >= 256 and action.shape == (2, 4)
+
+
+@pytest.mark.parametrize("mode", ["image", "dict"])
+def test_image_and_dict_observations_pass_the_checkers(mode):
+    from gymnasium.utils.env_checker import check_env
+
+    e = gym.make("CUAVPursuit-v0", obs_mode=mode, image_size=(64, 36), crop_size=32).unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(e)
+    obs, _ = e.reset(seed=0)
+    e.close()
+    assert [str(w.message) for w in caught] == []
+    if mode == "image":
+        assert obs.shape == (36, 64, 3) and obs.dtype == np.uint8 and obs.std() > 3
+    else:
+        assert obs["vector"].shape == (len(OBS_NAMES),) and obs["crop"].shape == (32, 32, 3)
+        assert obs["crop"].std() > 3  # the target is in view at reset: a real crop, not zeros
+
+
+def test_weather_list_draws_one_per_episode_reproducibly():
+    e = PursuitEnv(weather=["sunny", "rainy", "snowy", "foggy"])
+    drawn = []
+    for seed in range(12):
+        e.reset(seed=seed)
+        drawn.append(e.conditions.weather_name)
+    again = []
+    for seed in range(12):
+        e.reset(seed=seed)
+        again.append(e.conditions.weather_name)
+    e.close()
+    assert drawn == again and len(set(drawn)) >= 3

@@ -24,6 +24,7 @@ from cuav_env.config import EnvConfig
 from cuav_env.drones.catalog import get_spec
 from cuav_env.drones.drone import Drone
 from cuav_env.drones.payload import Payload
+from cuav_env.envs.conditions import draw_conditions
 from cuav_env.envs.rewards import pursuit_reward
 from cuav_env.envs.spaces import (
     OBS_NAMES,
@@ -34,11 +35,12 @@ from cuav_env.envs.spaces import (
     parse_action,
     scale_observation,
 )
-from cuav_env.envs.views import chase_view, draw_overlay
+from cuav_env.envs.views import chase_view, crop_around, draw_overlay
 from cuav_env.estimation import Estimate, OracleEstimator, world_to_heading
 from cuav_env.scenarios.behaviours import make_behaviour
 from cuav_env.scenarios.presets import SCENARIOS, sample_start
-from cuav_env.sensors.camera import Camera, CameraPose
+from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
+from cuav_env.sensors.ground import GroundConfig
 from cuav_env.truth import Truth, compute_truth
 from cuav_env.world import World
 
@@ -58,7 +60,7 @@ class PursuitEnv(gym.Env):
         cfg = self.config
         self.render_mode = cfg.render_mode
         self.metadata = {**self.metadata, "render_fps": cfg.control_hz}
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(cfg.obs_mode, cfg.image_size, cfg.crop_size)
         self.action_space = action_space()
         self.obs_fields: tuple[str, ...] = OBS_NAMES
         self.control_dt = 1.0 / cfg.control_hz
@@ -74,6 +76,7 @@ class PursuitEnv(gym.Env):
                                                   position=(30.0, 0.0, 30.0))
         self.behaviour = make_behaviour(self.scenario.behaviour, tc.speed)
         self.camera = Camera(self.world.client, cfg.camera)
+        self.camera.ground = (self.world.ground_id, GroundConfig())
         self._max_yaw_rate = math.radians(self.observer.spec.max_yaw_rate_deg)
         self.estimator = OracleEstimator(self.target_payload.loaded)
         self._truth: Truth | None = None
@@ -90,6 +93,8 @@ class PursuitEnv(gym.Env):
         if unknown:
             raise ValueError(f"reset options: {sorted(unknown)} not allowed; allowed: "
                              "['observer_start', 'target_start']")
+        self.conditions = draw_conditions(self.config.weather, self.config.sensor, self.np_random)
+        self.camera.sky, self.camera.lighting = self.conditions.sky, self.conditions.lighting
         obs_pos, obs_yaw, tgt_pos, tgt_yaw = sample_start(self.scenario, self.np_random,
                                                           self.config.observer.start_altitude)
         if "observer_start" in options:
@@ -169,6 +174,13 @@ class PursuitEnv(gym.Env):
         return self._truth
 
     @property
+    def estimate(self) -> Estimate:
+        """The observer's belief at the latest step (what the observation was built from)."""
+        self.truth  # noqa: B018 - raises before reset
+        assert self._estimate is not None
+        return self._estimate
+
+    @property
     def camera_pose(self) -> CameraPose:
         """The onboard camera's pose at the latest step."""
         self.truth  # noqa: B018 - raises before reset
@@ -197,7 +209,7 @@ class PursuitEnv(gym.Env):
             return "collision"
         return None
 
-    def _observation(self, truth: Truth, est: Estimate) -> np.ndarray:
+    def _vector(self, truth: Truth, est: Estimate) -> np.ndarray:
         """Target part from the estimate, observer part from the observer's own state."""
         box_u, box_v = self._box_uv(est.box)
         width = (est.box[2] - est.box[0]) if est.box is not None else 0.0
@@ -218,6 +230,23 @@ class PursuitEnv(gym.Env):
             *self._prev_action,
         ]
         return scale_observation(values)
+
+    def _observation(self, truth: Truth, est: Estimate) -> np.ndarray | dict[str, np.ndarray]:
+        """The observation in the configured ``obs_mode``."""
+        mode = self.config.obs_mode
+        if mode == "vector":
+            return self._vector(truth, est)
+        if mode == "image":
+            return self.camera.render(self._cam_pose, size=self.config.image_size, effects=self.effects()).rgb
+        side = self.config.crop_size
+        crop = np.zeros((side, side, 3), dtype=np.uint8)
+        if est.box is not None:
+            crop = crop_around(self.camera, self._cam_pose, est.box, side, self.effects())
+        return {"vector": self._vector(truth, est), "crop": crop}
+
+    def effects(self) -> ImageEffects:
+        """Weather and sensor effects of the current frame."""
+        return self.conditions.effects(self._steps)
 
     def _info(self, truth: Truth, est: Estimate, terms: dict[str, float], crashed: str | None) -> dict[str, Any]:
         return {
@@ -240,8 +269,8 @@ class PursuitEnv(gym.Env):
         w, h = self.config.render_size
         if self.config.render_view == "chase":
             return chase_view(self.camera, truth, (w, h))
-        frame = self.camera.render(self._cam_pose, size=(w, h))
-        return draw_overlay(frame.rgb, truth, self.camera.intrinsics, (w, h))
+        frame = self.camera.render(self._cam_pose, size=(w, h), effects=self.effects())
+        return draw_overlay(frame.rgb, truth, self.camera.intrinsics, (w, h), detection=self._estimate.box)
 
     def close(self) -> None:
         self.world.close()

@@ -58,8 +58,23 @@ TIME_SINCE_SEEN_CAP = 10.0
 ACTION_FIELDS: tuple[str, ...] = ("vel_fwd", "vel_left", "vel_up", "yaw_rate")
 
 
-def observation_space() -> spaces.Box:
+def vector_space() -> spaces.Box:
     return spaces.Box(-OBS_LIMIT, OBS_LIMIT, shape=(len(OBS_FIELDS),), dtype=np.float32)
+
+
+def observation_space(mode: str = "vector", image_size: tuple[int, int] = (128, 72), crop_size: int = 64
+                      ) -> spaces.Space:
+    """``vector``: the field vector; ``image``: onboard RGB (h, w, 3) uint8; ``dict``: both the
+    vector and a square RGB crop around the target's detection box."""
+    if mode == "vector":
+        return vector_space()
+    if mode == "image":
+        w, h = image_size
+        return spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8)
+    if mode == "dict":
+        return spaces.Dict({"vector": vector_space(),
+                            "crop": spaces.Box(0, 255, shape=(crop_size, crop_size, 3), dtype=np.uint8)})
+    raise ValueError(f"obs_mode: {mode!r} is not allowed; choose one of ['vector', 'image', 'dict']")
 
 
 def action_space() -> spaces.Box:

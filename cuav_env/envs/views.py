@@ -7,23 +7,31 @@ import math
 import cv2
 import numpy as np
 
-from cuav_env.sensors.camera import Camera, CameraPose
+from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
 from cuav_env.truth import Truth
 from perception.camera_model import Intrinsics
 
 BOX_COLOR = (255, 60, 40)
+TRUTH_COLOR = (60, 220, 90)
 
 
-def draw_overlay(rgb: np.ndarray, truth: Truth, intrinsics: Intrinsics, size: tuple[int, int]) -> np.ndarray:
-    """Draw the target's box (scaled from full resolution) and a status line."""
+def _box(img: np.ndarray, box: tuple[float, ...], sx: float, sy: float, color: tuple[int, int, int], pad: int
+         ) -> None:
+    x0, y0, x1, y1 = box
+    cv2.rectangle(img, (int(x0 * sx) - pad, int(y0 * sy) - pad), (int(math.ceil(x1 * sx)) + pad,
+                  int(math.ceil(y1 * sy)) + pad), color, 1, cv2.LINE_AA)
+
+
+def draw_overlay(rgb: np.ndarray, truth: Truth, intrinsics: Intrinsics, size: tuple[int, int],
+                 detection: tuple[float, float, float, float] | None = None) -> np.ndarray:
+    """Draw the detection box (red; the truth box in green when it differs) and a status line."""
     img = np.ascontiguousarray(rgb)
     w, h = size
     sx, sy = w / intrinsics.width, h / intrinsics.height
-    if truth.box is not None:
-        x0, y0, x1, y1 = truth.box
-        pad = 3  # keep tiny boxes visible
-        cv2.rectangle(img, (int(x0 * sx) - pad, int(y0 * sy) - pad), (int(math.ceil(x1 * sx)) + pad,
-                      int(math.ceil(y1 * sy)) + pad), BOX_COLOR, 1, cv2.LINE_AA)
+    if detection is not None:
+        _box(img, detection, sx, sy, BOX_COLOR, 3)  # padded so tiny boxes stay visible
+    if truth.box is not None and truth.box != detection:
+        _box(img, truth.box, sx, sy, TRUTH_COLOR, 5)
     text = f"t={truth.t:5.1f}s  range={truth.distance:5.1f}m  az={math.degrees(truth.azimuth):+5.1f}  " \
            f"el={math.degrees(truth.elevation):+5.1f}"
     cv2.putText(img, text, (6, h - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.4 * max(1.0, w / 640), (255, 255, 255), 1,
@@ -50,22 +58,29 @@ def chase_view(camera: Camera, truth: Truth, size: tuple[int, int]) -> np.ndarra
     return camera.render(pose, size=size).rgb
 
 
-def target_crop(camera: Camera, pose: CameraPose, truth: Truth, out: int = 160, min_side: int = 24
-                ) -> np.ndarray | None:
-    """The target's surroundings rendered at *full* resolution (an ROI of the 1080p frame),
-    enlarged to ``out`` x ``out`` px: what a detector crop of the real frame contains."""
-    if truth.box is None:
-        return None
+def crop_around(camera: Camera, pose: CameraPose, box: tuple[float, float, float, float], out: int,
+                effects: ImageEffects | None = None, min_side: int = 24, scale: float = 2.0) -> np.ndarray:
+    """A square region ``scale`` x the box around ``box``, rendered at *full* resolution (an
+    ROI of the full frame, with the frame's weather), resized to ``out`` x ``out``: what a
+    detector crop of the real frame contains."""
     k = camera.intrinsics
-    x0, y0, x1, y1 = truth.box
-    side = int(max(min_side, 2.0 * max(x1 - x0, y1 - y0)))
+    x0, y0, x1, y1 = box
+    side = int(max(min_side, scale * max(x1 - x0, y1 - y0)))
     side = min(side, k.width, k.height)
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
     rx0 = int(min(max(0, round(cx - side / 2)), k.width - side))
     ry0 = int(min(max(0, round(cy - side / 2)), k.height - side))
-    crop = camera.render_roi(pose, (rx0, ry0, rx0 + side, ry0 + side)).rgb
+    crop = camera.render_roi(pose, (rx0, ry0, rx0 + side, ry0 + side), effects=effects).rgb
     interp = cv2.INTER_NEAREST if side < out else cv2.INTER_AREA
     return cv2.resize(crop, (out, out), interpolation=interp)
+
+
+def target_crop(camera: Camera, pose: CameraPose, truth: Truth, out: int = 160,
+                effects: ImageEffects | None = None) -> np.ndarray | None:
+    """:func:`crop_around` the true box, or ``None`` when the target is out of view."""
+    if truth.box is None:
+        return None
+    return crop_around(camera, pose, truth.box, out, effects)
 
 
 def _paste(img: np.ndarray, inset: np.ndarray, x: int, y: int, label: str) -> None:
@@ -75,13 +90,16 @@ def _paste(img: np.ndarray, inset: np.ndarray, x: int, y: int, label: str) -> No
     cv2.putText(img, label, (x + 3, y + 12), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (255, 255, 255), 1, cv2.LINE_AA)
 
 
-def demo_frame(camera: Camera, pose: CameraPose, truth: Truth, size: tuple[int, int] = (960, 540)) -> np.ndarray:
-    """Onboard view with the box drawn, a full-resolution crop of the target (top right)
+def demo_frame(camera: Camera, pose: CameraPose, truth: Truth, size: tuple[int, int] = (960, 540),
+               effects: ImageEffects | None = None, detection: tuple[float, float, float, float] | None = None
+               ) -> np.ndarray:
+    """Onboard view with the boxes drawn, a full-resolution crop of the target (top right)
     and a chase view of both drones (bottom right)."""
     w, h = size
-    img = draw_overlay(camera.render(pose, size=size).rgb, truth, camera.intrinsics, size)
+    img = draw_overlay(camera.render(pose, size=size, effects=effects).rgb, truth, camera.intrinsics, size,
+                       detection=detection)
     side = h // 3
-    crop = target_crop(camera, pose, truth, out=side)
+    crop = target_crop(camera, pose, truth, out=side, effects=effects)
     if crop is not None:
         _paste(img, crop, w - side - 8, 8, "target, 1080p crop")
     cw, ch = w // 4, h // 4

@@ -16,6 +16,7 @@ import numpy as np
 import pybullet as p
 
 from cuav_env.config import CameraConfig
+from cuav_env.sensors.ground import GroundConfig, ground_albedo, shade_ground
 from cuav_env.sensors.sky import SkyConfig, composite, sky_image
 from cuav_env.sensors.weather import SensorConfig, WeatherConfig, apply_weather, range_image
 from perception.camera_model import Intrinsics
@@ -83,6 +84,7 @@ class Camera:
         self.intrinsics = Intrinsics.from_hfov(config.width, config.height, config.hfov_deg)
         self.sky = sky if sky is not None else SkyConfig.preset("cloudy")
         self.lighting = lighting or Lighting()
+        self.ground: tuple[int, GroundConfig] | None = None  # (body id, texture) of a flat ground at z = 0
         self._tilt = euler_to_matrix(0.0, -math.radians(config.tilt_deg), 0.0) @ R_FLU_FROM_OPTICAL
         self._offset = np.asarray(config.offset, dtype=float)
 
@@ -170,8 +172,19 @@ class Camera:
         rgba, seg, depth = self._raw(pose, roi, (w, h))
         sky = sky_image(self.sky, pose.rotation, (k.fx, k.fy, k.cx, k.cy), roi=roi, out_size=(w, h))
         rgb = composite(rgba, seg, sky)
+        ground_range = None
+        if self.ground is not None:
+            ground_id, ground_cfg = self.ground
+            mask = seg == ground_id
+            if mask.any():
+                albedo, t = ground_albedo(ground_cfg, pose.rotation, (k.fx, k.fy, k.cx, k.cy), float(pose.position[2]),
+                                          roi, (w, h), camera_xy=(float(pose.position[0]), float(pose.position[1])))
+                rgb = shade_ground(rgb, mask, albedo)
+                ground_range = (mask, t)
         if effects is not None and (effects.weather is not None or effects.sensor is not None):
             rng_m = range_image(depth, (k.fx, k.fy, k.cx, k.cy), roi, seg)
+            if ground_range is not None:  # exact range on the ground plane (the z-buffer is not)
+                rng_m[ground_range[0]] = ground_range[1][ground_range[0]]
             weather = effects.weather if effects.weather is not None else WeatherConfig.preset("clear")
             rgb = apply_weather(rgb, rng_m, x0, y0, k.width, k.height, effects.frame_index, weather, effects.seed,
                                 x1=x1, y1=y1, sensor=effects.sensor)

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from cuav_cli.dataset_cmd import add_dataset_parser
 from perception.validation import ConfigError
 
 
@@ -75,6 +76,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--json", default=None, help="write the results here")
     bench.set_defaults(func=_cmd_benchmark)
+
+    add_dataset_parser(sub)
     return parser
 
 
@@ -85,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args))
     except ConfigError as err:  # a user mistake: say what and where, no traceback
         print(f"cuav {args.command}: invalid option {err}", file=sys.stderr)
+        return 2
+    except ValueError as err:  # bad input files, folders, ...
+        print(f"cuav {args.command}: {err}", file=sys.stderr)
         return 2
 
 

@@ -120,6 +120,7 @@ class CameraConfig(Config):
                                                 doc="camera position in the body frame (m)")
     near: float = option(0.05, gt=0.0, le=10.0, doc="near clip plane (m)")
     far: float = option(2000.0, gt=1.0, le=20000.0, doc="far clip plane (m)")
+    supersample: int = option(3, ge=1, le=4, doc="anti-aliasing of native-resolution renders: sub-samples per axis")
 
 
 @dataclass(frozen=True)
@@ -156,8 +157,15 @@ class EnvConfig(Config):
                            doc="vector; image (low-res onboard RGB); dict (vector + target crop)")
     image_size: tuple[int, int] = option((128, 72), ge=36, le=1920, doc="obs_mode=image: width, height (px)")
     crop_size: int = option(64, ge=16, le=512, doc="obs_mode=dict: side of the square target crop (px)")
-    perception: str = option("oracle", choices=("oracle",),
-                             doc="oracle = truth; surrogate/classical/learned arrive with later issues")
+    perception: str = option("oracle", choices=("oracle", "classical"),
+                             doc="oracle = truth; classical = detector model + focal-length range + tracker "
+                                 "(cuav_env/sensing.py); surrogate/learned arrive with later issues")
+    navigation: str = option("consumer", choices=("ideal", "rtk", "consumer"),
+                             doc="observer GNSS/attitude preset (cuav_env/sensors/gnss_imu.py), non-oracle modes")
+    detector: str = option("default", choices=("perfect", "default", "poor"),
+                           doc="detector model preset (cuav_env/sensors/detector.py), non-oracle modes")
+    radar: str | None = option("default", choices=(None, "default", "perfect"),
+                               doc="ground radar preset (cuav_env/sensors/radar.py), None = no radar")
     render_mode: str | None = option(None, choices=(None, "rgb_array"))
     render_view: str = option("onboard", choices=("onboard", "chase"))
     render_size: tuple[int, int] = option((640, 360), ge=16, le=4096, doc="render() width, height (px)")

@@ -67,14 +67,17 @@ class Drone:
 
     # ------------------------------------------------------------------------------
     def reset(self, position: tuple[float, float, float], yaw: float,
-              velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
-        """Place the drone level at ``position`` facing ``yaw``, rotors at hover speed."""
+              velocity: tuple[float, float, float] = (0.0, 0.0, 0.0), roll: float = 0.0, pitch: float = 0.0,
+              swing: tuple[float, float] = (0.0, 0.0)) -> None:
+        """Place the drone at ``position`` facing ``yaw`` (level unless ``roll``/``pitch``),
+        rotors at hover speed; a hanging payload starts ``swing`` = (roll, pitch) rad off vertical."""
         cid = self.client
-        quat = p.getQuaternionFromEuler((0.0, 0.0, yaw))
+        quat = p.getQuaternionFromEuler((roll, pitch, yaw))
         p.resetBasePositionAndOrientation(self.body_id, position, quat, physicsClientId=cid)
         p.resetBaseVelocity(self.body_id, velocity, (0.0, 0.0, 0.0), physicsClientId=cid)
         if self.built.payload_link >= 0:
-            p.resetJointStateMultiDof(self.body_id, self.built.payload_link, targetValue=[0, 0, 0, 1],
+            p.resetJointStateMultiDof(self.body_id, self.built.payload_link,
+                                      targetValue=p.getQuaternionFromEuler((swing[0], swing[1], 0.0)),
                                       targetVelocity=[0, 0, 0], physicsClientId=cid)
         self.controller.reset(yaw)
         if velocity != (0.0, 0.0, 0.0):
@@ -85,7 +88,7 @@ class Drone:
         self._tick = 0
         self._drag = (0.0, 0.0, 0.0)
         self._fresh: tuple | None = None
-        self.state = self.read_state()
+        self.read_state()
 
     def read_state(self) -> DroneState:
         """Fresh kinematic state from the physics engine."""

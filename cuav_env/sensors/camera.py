@@ -43,6 +43,25 @@ class Frame:
     roi: tuple[int, int, int, int]  # the full-resolution region this image covers
 
 
+def _block_mean(img: np.ndarray, s: int) -> np.ndarray:
+    """Mean over s x s blocks (float32): the same sums in the same order for an ROI and its
+    crop of the full frame, so anti-aliasing keeps ROI renders exact."""
+    h, w = img.shape[0] // s, img.shape[1] // s
+    acc = np.zeros((h, w) + img.shape[2:], dtype=np.float32)
+    for i in range(s):
+        for j in range(s):
+            acc += img[i::s, j::s]
+    return acc * np.float32(1.0 / (s * s))
+
+
+def _block_min(img: np.ndarray, s: int) -> np.ndarray:
+    out = img[::s, ::s].copy()
+    for i in range(s):
+        for j in range(s):
+            np.minimum(out, img[i::s, j::s], out=out)
+    return out
+
+
 @dataclass(frozen=True, slots=True)
 class ExactBox:
     """A target's box from the segmentation mask of an ROI render (full-resolution pixels)."""
@@ -160,31 +179,47 @@ class Camera:
     def render_roi(self, pose: CameraPose, roi: tuple[int, int, int, int], size: tuple[int, int] | None = None,
                    effects: ImageEffects | None = None) -> Frame:
         """Render the full-resolution region ``roi = (x0, y0, x1, y1)`` (pixel edges), at its
-        native size unless ``size = (w, h)`` is given, with sky and optional weather/sensor
-        effects. At native size the result equals the crop of :meth:`render` pixel for pixel
-        (exact effects only; JPEG and motion blur need the margin of ``weather.roi_margin``)."""
+        native size unless ``size = (w, h)`` is given, with sky, ground and optional
+        weather/sensor effects. At native size the result equals the crop of :meth:`render`
+        pixel for pixel (exact effects only; JPEG and motion blur need ``weather.roi_margin``).
+
+        Native-size renders are anti-aliased: drawn at ``config.supersample`` x the resolution
+        and averaged over each pixel's sub-samples (a real sensor integrates over its pixel
+        area; TinyRenderer samples one point), before weather and sensor effects.
+        """
         x0, y0, x1, y1 = roi
         k = self.intrinsics
         if not (0 <= x0 < x1 <= k.width and 0 <= y0 < y1 <= k.height):
             raise ValueError(f"roi: {roi!r} is not allowed; need 0 <= x0 < x1 <= {k.width}, "
                              f"0 <= y0 < y1 <= {k.height}")
         w, h = size if size is not None else (x1 - x0, y1 - y0)
-        rgba, seg, depth = self._raw(pose, roi, (w, h))
-        sky = sky_image(self.sky, pose.rotation, (k.fx, k.fy, k.cx, k.cy), roi=roi, out_size=(w, h))
+        ss = self.config.supersample if size is None else 1
+        rgba, seg, depth = self._raw(pose, roi, (w * ss, h * ss))
+        intr = (k.fx, k.fy, k.cx, k.cy)
+        sky = sky_image(self.sky, pose.rotation, intr, roi=roi, out_size=(w * ss, h * ss))
         rgb = composite(rgba, seg, sky)
         ground_range = None
         if self.ground is not None:
             ground_id, ground_cfg = self.ground
             mask = seg == ground_id
             if mask.any():
-                albedo, t = ground_albedo(ground_cfg, pose.rotation, (k.fx, k.fy, k.cx, k.cy), float(pose.position[2]),
-                                          roi, (w, h), camera_xy=(float(pose.position[0]), float(pose.position[1])))
+                albedo, t = ground_albedo(ground_cfg, pose.rotation, intr, float(pose.position[2]), roi,
+                                          (w * ss, h * ss),
+                                          camera_xy=(float(pose.position[0]), float(pose.position[1])))
                 rgb = shade_ground(rgb, mask, albedo)
                 ground_range = (mask, t)
-        if effects is not None and (effects.weather is not None or effects.sensor is not None):
-            rng_m = range_image(depth, (k.fx, k.fy, k.cx, k.cy), roi, seg)
+        wants_effects = effects is not None and (effects.weather is not None or effects.sensor is not None)
+        if wants_effects:
+            rng_m = range_image(depth, intr, roi, seg)
             if ground_range is not None:  # exact range on the ground plane (the z-buffer is not)
                 rng_m[ground_range[0]] = ground_range[1][ground_range[0]]
+        if ss > 1:
+            rgb = _block_mean(rgb.astype(np.float32), ss)
+            rgb = np.clip(rgb + np.float32(0.5), 0, 255).astype(np.uint8)
+            if wants_effects:
+                rng_m = _block_min(rng_m, ss)
+            seg, depth = seg[::ss, ::ss], _block_min(depth, ss)
+        if wants_effects:
             weather = effects.weather if effects.weather is not None else WeatherConfig.preset("clear")
             rgb = apply_weather(rgb, rng_m, x0, y0, k.width, k.height, effects.frame_index, weather, effects.seed,
                                 x1=x1, y1=y1, sensor=effects.sensor)

@@ -1,0 +1,125 @@
+"""Dataset generator: balanced, deterministic, resumable; exporters and stats."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+
+import cv2
+import pytest
+
+from cuav_env.dataset.config import VIEW_ELEVATION_DEG, DatasetConfig
+from cuav_env.dataset.exporters import enu_to_ned, export_coco, export_published, export_yolo
+from cuav_env.dataset.generator import crop_region, generate
+from cuav_env.dataset.manifest import read_manifest
+from cuav_env.dataset.sampling import plan_sequence
+from cuav_env.dataset.stats import dataset_stats, plot_stats
+
+SMALL = {"frames": 40, "sequence_length": 4, "seed": 11, "weathers": ["sunny", "foggy"]}
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ds")
+    summary = generate(DatasetConfig.from_dict(SMALL), out, progress=False)
+    return out, summary
+
+
+def test_plans_are_deterministic_balanced_and_within_the_requested_ranges():
+    cfg = DatasetConfig.from_dict({"frames": 400, "sequence_length": 4, "seed": 5})
+    plans = [plan_sequence(cfg, i) for i in range(cfg.sequences)]
+    assert plans[17] == plan_sequence(cfg, 17)  # the same whatever came before
+    pairs = Counter((pl.model, pl.loaded) for pl in plans)
+    assert len(set(pairs.values())) == 1 and len(pairs) == 10  # each (type, loaded) equally often
+    for pl in plans:
+        lo, hi = cfg.distance_m
+        assert lo <= pl.distance <= hi
+        los = [t - o for t, o in zip(pl.target_position, pl.observer_position, strict=True)]
+        el = math.degrees(math.atan2(los[2], math.hypot(los[0], los[1])))
+        a, b = VIEW_ELEVATION_DEG[pl.view]
+        assert a - 3 <= el <= b + 3, (pl.view, el)  # the camera offset shifts it a little
+        assert pl.observer_position[2] >= 3.9 and pl.target_position[2] >= 3.0
+    assert DatasetConfig.from_dict({"frames": 1, "sequence_length": 1}).sequences == 10
+
+
+def test_generated_samples_are_consistent(dataset):
+    out, summary = dataset
+    rows = read_manifest(out)
+    assert summary["frames_written"] == len(rows) > 30
+    assert abs(sum(r["loaded"] for r in rows) / len(rows) - 0.5) < 0.15
+    for r in rows:
+        img = cv2.imread(str(out / r["crop_file"]))
+        side = r["crop_x1"] - r["crop_x0"]
+        assert img.shape[:2] == (r["crop_y1"] - r["crop_y0"], side) and side >= 32
+        # the exact box lies inside its crop and has the reported visible pixels
+        assert r["crop_x0"] <= r["box_x0"] < r["box_x1"] <= r["crop_x1"]
+        assert r["crop_y0"] <= r["box_y0"] < r["box_y1"] <= r["crop_y1"]
+        assert 0 < r["visible_pixels"] <= (r["box_x1"] - r["box_x0"]) * (r["box_y1"] - r["box_y0"])
+        d = math.dist((r["cam_x"], r["cam_y"], r["cam_z"]), (r["tgt_x"], r["tgt_y"], r["tgt_z"]))
+        assert d == pytest.approx(r["distance_m"], rel=1e-3)
+        assert r["weather"] in ("sunny", "foggy")
+
+
+def test_resume_skips_done_sequences_and_reproduces_a_lost_one(dataset, tmp_path):
+    out, _ = dataset
+    again = generate(DatasetConfig.from_dict(SMALL), out, progress=False)
+    assert again["sequences_generated"] == 0
+    # copy, drop the last sequence from the manifest, regenerate: identical pixels
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    lines = (copy / "manifest.csv").read_text().splitlines()
+    last_seq = read_manifest(copy)[-1]["sequence"]
+    kept = [ln for ln in lines if f"s{last_seq:06d}_" not in ln]
+    (copy / "manifest.csv").write_text("\n".join(kept) + "\n")
+    lost = [r for r in read_manifest(out) if r["sequence"] == last_seq]
+    for r in lost:
+        (copy / r["crop_file"]).unlink()
+    summary = generate(DatasetConfig.from_dict(SMALL), copy, progress=False)
+    assert summary["sequences_generated"] == 1
+    for r in lost:
+        assert (copy / r["crop_file"]).read_bytes() == (out / r["crop_file"]).read_bytes()
+    with pytest.raises(ValueError, match="different configuration"):
+        generate(DatasetConfig.from_dict({**SMALL, "seed": 12}), out, progress=False)
+
+
+def test_exporters_and_stats(dataset):
+    out, _ = dataset
+    rows = read_manifest(out)
+    labels = export_yolo(out, classes="payload")
+    r = rows[0]
+    cls, cx, cy, w, h = (float(v) for v in (labels / f"{r['sample_id']}.txt").read_text().split())
+    side = r["crop_x1"] - r["crop_x0"]
+    assert cls == r["loaded"] and w == pytest.approx((r["box_x1"] - r["box_x0"]) / side, abs=1e-5)
+    assert cx == pytest.approx(((r["box_x0"] + r["box_x1"]) / 2 - r["crop_x0"]) / side, abs=1e-5)
+    coco = json.loads(export_coco(out).read_text())
+    assert len(coco["images"]) == len(coco["annotations"]) == len(rows)
+    folder = export_published(out)
+    first = (folder / f"sequence_{r['sequence']:06d}.txt").read_text().splitlines()
+    assert first[0] == "Frame Flag Xtl Ytl Xbr Ybr Xcam Ycam Zcam Xdrone Ydrone Zdrone"
+    fields = first[1].split()
+    assert len(fields) == 12 and fields[1] == "1"
+    assert float(fields[8]) == pytest.approx(-r["cam_z"], abs=1e-3)  # NED: z down
+    assert enu_to_ned(1.0, 2.0, 3.0) == (2.0, 1.0, -3.0)
+    stats = dataset_stats(out)
+    assert stats["samples"] == len(rows) and set(stats["by_weather"]) <= {"sunny", "foggy"}
+    plot_stats(out, out / "stats.png")
+    assert cv2.imread(str(out / "stats.png")).shape[0] > 400
+
+
+def test_crop_region_stays_inside_the_frame():
+    assert crop_region((0.0, 0.0, 4.0, 4.0), 0.5, 32, 1920, 1080) == (0, 0, 32, 32)
+    assert crop_region((1900.0, 1070.0, 1920.0, 1080.0), 0.5, 32, 1920, 1080) == (1880, 1040, 1920, 1080)
+    x0, y0, x1, y1 = crop_region((900.0, 500.0, 1000.0, 540.0), 0.5, 32, 1920, 1080)
+    assert x1 - x0 == y1 - y0 == 200
+
+
+def test_bad_dataset_options_are_named():
+    with pytest.raises(ValueError, match=r"models: 'drone' is not allowed; choose from \['phantom'"):
+        DatasetConfig.from_dict({"models": ["drone"]})
+    with pytest.raises(ValueError, match=r"distance_m: \(50\.0, 20\.0\) must be \(min, max\)"):
+        DatasetConfig.from_dict({"distance_m": [50, 20]})
+    with pytest.raises(ValueError, match="does not exist"):
+        read_manifest(__import__("pathlib").Path("/nonexistent"))

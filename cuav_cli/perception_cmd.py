@@ -1,0 +1,138 @@
+"""``cuav train payload|distance`` and ``cuav evaluate perception``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+WEIGHTS = Path(__file__).resolve().parents[1] / "perception" / "weights"
+DEFAULT_PAYLOAD = WEIGHTS / "payload.pt"
+DEFAULT_DISTANCE = WEIGHTS / "distance.pt"
+
+
+def _command() -> str:
+    return "cuav " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def train_model(task: str, data: Path, out: Path, *, backbone: str = "mobilenet_v3_small", input_size: int = 64,
+                classes: int = 2, arch: str = "ours", loss: str = "nll", epochs: int = 20, batch_size: int = 128,
+                lr: float = 2e-3, seed: int = 0, log: Path | None = None, progress: bool = True,
+                command: str | None = None) -> dict[str, Any]:
+    """Train one model on the dataset folder ``data``; returns the training summary."""
+    from perception.data import load_crops
+    from perception.distance.models import DistanceConfig
+    from perception.payload.models import ClassifierConfig
+    from perception.train import DistanceTask, PayloadTask, PublishedDistanceTask, TrainConfig
+    from perception.train import train as run_training
+
+    crops = load_crops(data)
+    cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed)
+    if task == "payload":
+        arch_cfg = ClassifierConfig(backbone=backbone, input_size=input_size, num_classes=classes)
+        job, arch_dict = PayloadTask(crops, arch_cfg), arch_cfg.to_dict()
+    elif task == "distance" and arch == "ours":
+        arch_cfg = DistanceConfig(loss=loss)
+        job, arch_dict = DistanceTask(crops, arch_cfg), arch_cfg.to_dict()
+    elif task == "distance" and arch == "published":
+        job, arch_dict = PublishedDistanceTask(crops, with_box_size=True), {"with_box_size": True}
+    else:
+        raise ValueError(f"task: {task!r} / arch {arch!r} is not allowed; "
+                         "payload, or distance with arch ours|published")
+    meta = {"command": command or _command(), "data": str(data), "data_info": _data_info(data), "seed": seed}
+    _, summary = run_training(job, cfg, out, meta, log_csv=log, arch_config=arch_dict, progress=progress)
+    return summary
+
+
+def _data_info(data: Path) -> dict[str, Any]:
+    info = Path(data) / "dataset.json"
+    if info.is_file():
+        return json.loads(info.read_text()).get("config", {})
+    return {}
+
+
+def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distance_weights: Path,
+                        baseline_weights: Path | None = None) -> dict[str, Any]:
+    """All perception metrics on the dataset ``data``: JSON-ready dict, and PNGs in ``out_dir``."""
+    from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
+    from perception.data import load_crops
+    from perception.evaluate import (
+        distance_metrics,
+        payload_metrics,
+        plot_confusion,
+        plot_distance,
+        predict_classical,
+        predict_distance,
+        predict_payload,
+        predict_published,
+    )
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    crops = load_crops(data)
+    t0 = time.perf_counter()
+    payload_model = load_payload(payload_weights)
+    distance_model = load_distance(distance_weights)
+    prob = predict_payload(payload_model, crops)
+    dist, sigma = predict_distance(distance_model, crops)
+    classical = predict_classical(crops)
+    pm = payload_metrics(prob, crops)
+    dm = distance_metrics(dist, crops, sigma)
+    cm = distance_metrics(classical, crops)
+    result: dict[str, Any] = {
+        "data": str(data), "data_info": _data_info(data), "samples": len(crops),
+        "weights": {"payload": str(payload_weights), "distance": str(distance_weights)},
+        "payload": pm,
+        "distance": {**dm, "classical_rmse_m": cm["rmse_m"], "classical": cm},
+    }
+    preds = {"ours": dist, "classical (0.5 m)": classical}
+    if baseline_weights is not None and Path(baseline_weights).is_file():
+        base = predict_published(load_published_distance(baseline_weights), crops)
+        bm = distance_metrics(base, crops)
+        result["distance"]["baseline_rmse_m"] = bm["rmse_m"]
+        result["distance"]["baseline"] = bm
+        result["weights"]["baseline"] = str(baseline_weights)
+        preds["published CNN"] = base
+    result["seconds"] = time.perf_counter() - t0
+    for name, path in (("payload", payload_weights), ("distance", distance_weights)):
+        result.setdefault("training", {})[name] = {k: v for k, v in checkpoint_meta(path, name).items()
+                                                   if k in ("command", "seed", "train_seconds", "epochs_run")}
+    plot_confusion(pm["confusion"]["matrix"], pm["confusion"]["labels"], out_dir / "confusion.png",
+                   f"payload, accuracy {pm['accuracy']:.3f}")
+    true = np.array([r["distance_m"] for r in crops.rows])
+    plot_distance(true, preds, crops.box_width(), out_dir / "distance.png")
+    return result
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    summary = train_model(args.task, Path(args.data), Path(args.out), backbone=args.backbone,
+                          input_size=args.input_size, classes=args.classes, arch=args.arch, loss=args.loss,
+                          epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+                          log=Path(args.log) if args.log else None)
+    print(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=2))
+    print(f"wrote {args.out}")
+    return 0
+
+
+def add_train_parser(sub: argparse._SubParsersAction) -> None:
+    tr = sub.add_parser("train", help="train the payload classifier or a distance regressor")
+    tr.add_argument("task", choices=("payload", "distance"))
+    tr.add_argument("--data", required=True, help="dataset folder (cuav dataset generate)")
+    tr.add_argument("--out", required=True, help="checkpoint file to write")
+    tr.add_argument("--backbone", default="mobilenet_v3_small", help="payload: torchvision backbone")
+    tr.add_argument("--input-size", type=int, default=64, help="payload: square input side (px)")
+    tr.add_argument("--classes", type=int, default=2, choices=(2, 3), help="payload: 2 or 3 (none/attached/hanging)")
+    tr.add_argument("--arch", default="ours", choices=("ours", "published"), help="distance: our model or the "
+                                                                                  "published CNN")
+    tr.add_argument("--loss", default="nll", choices=("nll", "huber", "mse"), help="distance (ours) loss")
+    tr.add_argument("--epochs", type=int, default=20)
+    tr.add_argument("--batch-size", type=int, default=128)
+    tr.add_argument("--lr", type=float, default=2e-3)
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--log", help="CSV file of per-epoch losses")
+    tr.set_defaults(func=_cmd_train)

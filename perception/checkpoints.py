@@ -1,0 +1,87 @@
+"""Checkpoints that load without executing code and say clearly what they contain.
+
+A checkpoint is a plain dict of tensors and primitives saved with ``torch.save`` and read
+with ``torch.load(..., weights_only=True)``: ``{"format", "kind", "config", "state_dict",
+"meta"}``. Loading checks the kind and rebuilds the architecture from ``config`` before
+loading the weights, so a mismatch is reported as such, not as a shape error deep in torch.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN
+from perception.payload.models import ClassifierConfig, PayloadNet
+
+FORMAT = "cuav-perception/1"
+KINDS = ("payload", "distance", "published_distance")
+
+
+def save_checkpoint(path: Path, kind: str, model: nn.Module, config: dict[str, Any], meta: dict[str, Any]) -> None:
+    """Write ``model`` (weights as float32 tensors) with its architecture and metadata."""
+    if kind not in KINDS:
+        raise ValueError(f"kind: {kind!r} is not allowed; choose one of {list(KINDS)}")
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+    torch.save({"format": FORMAT, "kind": kind, "config": config, "state_dict": state, "meta": meta}, str(path))
+
+
+def read_checkpoint(path: Path, kind: str) -> dict[str, Any]:
+    """The checkpoint dict, checked to be a ``kind`` checkpoint of our format."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"weights: {str(path)!r} does not exist")
+    try:
+        ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
+    except Exception as err:  # pickle/format errors: not a checkpoint we can trust
+        raise ValueError(f"weights: {str(path)!r} is not a loadable checkpoint ({type(err).__name__}: {err})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        raise ValueError(f"weights: {str(path)!r} is not a {FORMAT} checkpoint")
+    if ckpt.get("kind") != kind:
+        raise ValueError(f"weights: {str(path)!r} holds a {ckpt.get('kind')!r} model; expected a {kind!r} model")
+    return ckpt
+
+
+def _load_state(model: nn.Module, ckpt: dict[str, Any], path: Path) -> nn.Module:
+    try:
+        model.load_state_dict(ckpt["state_dict"])
+    except RuntimeError as err:
+        first = str(err).splitlines()[0]
+        raise ValueError(f"weights: {str(path)!r} does not match the architecture {ckpt['config']}: {first}") from None
+    return model.eval()
+
+
+def load_payload(path: Path, expect: ClassifierConfig | None = None) -> PayloadNet:
+    """A trained :class:`PayloadNet`; with ``expect``, ValueError unless the checkpoint's
+    architecture is exactly that one."""
+    ckpt = read_checkpoint(path, "payload")
+    cfg = ClassifierConfig.from_dict(ckpt["config"])
+    if expect is not None and cfg != expect:
+        raise ValueError(f"weights: {str(path)!r} is a {cfg.backbone} at {cfg.input_size} px with "
+                         f"{cfg.num_classes} classes; the requested architecture is {expect.backbone} at "
+                         f"{expect.input_size} px with {expect.num_classes} classes")
+    return _load_state(PayloadNet(cfg), ckpt, path)  # type: ignore[return-value]
+
+
+def load_distance(path: Path, expect: DistanceConfig | None = None) -> DistanceNet:
+    """A trained :class:`DistanceNet` (see :func:`load_payload` for ``expect``)."""
+    ckpt = read_checkpoint(path, "distance")
+    cfg = DistanceConfig.from_dict(ckpt["config"])
+    if expect is not None and cfg != expect:
+        raise ValueError(f"weights: {str(path)!r} has architecture {cfg.to_dict()}; requested {expect.to_dict()}")
+    return _load_state(DistanceNet(cfg), ckpt, path)  # type: ignore[return-value]
+
+
+def load_published_distance(path: Path) -> PublishedDistanceCNN:
+    """A trained published-architecture distance CNN."""
+    ckpt = read_checkpoint(path, "published_distance")
+    return _load_state(PublishedDistanceCNN(bool(ckpt["config"].get("with_box_size", True))), ckpt, path)  # type: ignore[return-value]
+
+
+def checkpoint_meta(path: Path, kind: str) -> dict[str, Any]:
+    """The metadata (training command, data, seed, metrics) stored with a checkpoint."""
+    return dict(read_checkpoint(path, kind).get("meta", {}))

@@ -1,0 +1,171 @@
+"""Crop datasets for the learned models, from simulated or real data alike.
+
+A dataset is a folder with ``manifest.csv`` and crop images. Required columns (what
+``cuav dataset generate`` writes; real data only needs the same columns):
+``sample_id, sequence, crop_file, box_x0, box_y0, box_x1, box_y1`` (full-resolution box),
+``crop_x0, crop_y0`` (where the crop sits in the full frame), ``loaded, payload,
+distance_m, model, image_width, image_height, fx``. Other columns (world, weather, view,
+payload_color, ...) are kept for slicing the evaluation.
+
+The network inputs are cut from the crop by the same functions at training and at run
+time (:func:`square_region`, :func:`cut`), so what the model sees in the env or on real
+frames is what it was trained on.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+REQUIRED = ("sample_id", "sequence", "crop_file", "box_x0", "box_y0", "box_x1", "box_y1", "crop_x0", "crop_y0",
+            "loaded", "payload", "distance_m", "model", "image_width", "image_height", "fx")
+_NUMERIC = {"sequence": int, "loaded": int, "image_width": int, "image_height": int, "crop_x0": int, "crop_y0": int,
+            "crop_x1": int, "crop_y1": int, "frame": int, "visible_pixels": int, "truncated": int, "occluded": int}
+
+
+def _convert(key: str, value: str) -> Any:
+    if key in _NUMERIC:
+        return _NUMERIC[key](value)
+    try:
+        return float(value) if key not in ("sample_id", "crop_file", "frame_file") else value
+    except ValueError:
+        return value
+
+
+@dataclass
+class CropSet:
+    """Crops in memory with their rows (manifest order)."""
+
+    root: Path
+    rows: list[dict[str, Any]]
+    images: list[np.ndarray]  # RGB uint8 crops
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def subset(self, index: Sequence[int]) -> CropSet:
+        return CropSet(self.root, [self.rows[i] for i in index], [self.images[i] for i in index])
+
+    def box_in_crop(self, i: int) -> tuple[float, float, float, float]:
+        r = self.rows[i]
+        return (r["box_x0"] - r["crop_x0"], r["box_y0"] - r["crop_y0"], r["box_x1"] - r["crop_x0"],
+                r["box_y1"] - r["crop_y0"])
+
+    def box_width(self) -> np.ndarray:
+        return np.array([r["box_x1"] - r["box_x0"] for r in self.rows])
+
+
+def load_crops(root: Path, limit: int | None = None) -> CropSet:
+    """Read ``root/manifest.csv`` and its crops; ValueError naming what is missing."""
+    root = Path(root)
+    path = root / "manifest.csv"
+    if not path.is_file():
+        raise ValueError(f"data: {str(path)!r} does not exist; generate a dataset first (cuav dataset generate)")
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        missing = set(REQUIRED) - set(reader.fieldnames or ())
+        if missing:
+            raise ValueError(f"data: {str(path)!r} lacks the columns {sorted(missing)}")
+        rows = [{k: _convert(k, v) for k, v in row.items()} for row in reader]
+    if limit is not None:
+        rows = rows[:limit]
+    if not rows:
+        raise ValueError(f"data: {str(path)!r} has no samples")
+    images = []
+    for r in rows:
+        img = cv2.imread(str(root / r["crop_file"]), cv2.IMREAD_COLOR)
+        if img is None:
+            raise ValueError(f"data: crop {str(root / r['crop_file'])!r} is missing or unreadable")
+        images.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
+    return CropSet(root, rows, images)
+
+
+def split_by_sequence(rows: Sequence[dict[str, Any]], fractions: tuple[float, float, float] = (0.7, 0.15, 0.15),
+                      seed: int = 0) -> tuple[list[int], list[int], list[int]]:
+    """Train/val/test indices with every sequence wholly in one split (neighbouring frames
+    are near copies: splitting by frame would leak the test set into training)."""
+    if not math.isclose(sum(fractions), 1.0, abs_tol=1e-6) or min(fractions) < 0:
+        raise ValueError(f"fractions: {fractions!r} must be three non-negative numbers summing to 1")
+    splits: tuple[list[int], list[int], list[int]] = ([], [], [])
+    for i, r in enumerate(rows):
+        h = int(hashlib.sha1(f"{seed}:{r['sequence']}".encode()).hexdigest()[:8], 16) / 0xFFFFFFFF
+        k = 0 if h < fractions[0] else (1 if h < fractions[0] + fractions[1] else 2)
+        splits[k].append(i)
+    return splits
+
+
+def square_region(box: Sequence[float], context: float, min_side: float = 12.0) -> tuple[float, float, float, float]:
+    """A square (x0, y0, x1, y1) centred on ``box`` with side = context x its longer side."""
+    x0, y0, x1, y1 = box
+    side = max(min_side, context * max(x1 - x0, y1 - y0))
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    return cx - side / 2, cy - side / 2, cx + side / 2, cy + side / 2
+
+
+def cut(image: np.ndarray, region: Sequence[float], size: tuple[int, int], interpolation: int = cv2.INTER_LINEAR
+        ) -> np.ndarray:
+    """``region`` of ``image`` (sub-pixel, edges replicated outside) resampled to ``size`` = (w, h)."""
+    x0, y0, x1, y1 = region
+    w, h = size
+    sx, sy = (x1 - x0) / w, (y1 - y0) / h
+    # affine map from output pixel centres to input coordinates
+    m = np.array([[sx, 0.0, x0 + 0.5 * sx - 0.5], [0.0, sy, y0 + 0.5 * sy - 0.5]], dtype=np.float64)
+    if sx > 1.5 or sy > 1.5:  # shrinking a lot: pre-blur to avoid aliasing
+        k = int(2 * round(max(sx, sy) / 2) + 1)
+        image = cv2.GaussianBlur(image, (k, k), 0)
+    return cv2.warpAffine(image, m, (w, h), flags=interpolation | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
+
+
+def to_tensor_layout(batch: np.ndarray) -> np.ndarray:
+    """(N, H, W, 3) uint8 -> (N, 3, H, W) float32 in [0, 1]."""
+    return np.ascontiguousarray(batch.transpose(0, 3, 1, 2), dtype=np.float32) * np.float32(1.0 / 255.0)
+
+
+@dataclass(frozen=True)
+class Augment:
+    """Training-time perturbations that matter here: detector-like box jitter, blur, JPEG,
+    noise, colour and contrast (haze) changes, horizontal flips. All draws from ``rng``."""
+
+    box_shift: float = 0.08  # std of the box centre shift, in box sizes
+    box_scale: float = 0.10  # std of log box scale
+    blur_p: float = 0.3
+    jpeg_p: float = 0.3
+    noise_p: float = 0.3
+    haze_p: float = 0.2
+    flip: bool = True
+
+    def jitter_box(self, box: Sequence[float], rng: np.random.Generator) -> tuple[float, float, float, float]:
+        x0, y0, x1, y1 = box
+        w, h = x1 - x0, y1 - y0
+        cx = 0.5 * (x0 + x1) + rng.normal(0.0, self.box_shift) * w
+        cy = 0.5 * (y0 + y1) + rng.normal(0.0, self.box_shift) * h
+        w, h = w * math.exp(rng.normal(0.0, self.box_scale)), h * math.exp(rng.normal(0.0, self.box_scale))
+        return cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2
+
+    def image(self, img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        out = img
+        if rng.random() < self.blur_p:
+            out = cv2.GaussianBlur(out, (0, 0), float(rng.uniform(0.3, 1.2)))
+        f = out.astype(np.float32)
+        gain = rng.uniform(0.8, 1.2) * rng.uniform(0.95, 1.05, size=3)
+        mean = f.mean()
+        f = (f - mean) * rng.uniform(0.8, 1.2) + mean
+        f = f * gain.astype(np.float32)
+        if rng.random() < self.haze_p:
+            a = rng.uniform(0.05, 0.35)
+            f = f * (1 - a) + a * rng.uniform(150, 220)
+        if rng.random() < self.noise_p:
+            f = f + rng.normal(0.0, rng.uniform(1.0, 5.0), size=f.shape).astype(np.float32)
+        out = np.clip(f, 0, 255).astype(np.uint8)
+        if rng.random() < self.jpeg_p:
+            ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(40, 96))])
+            out = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if ok else out
+        return out

@@ -1,0 +1,103 @@
+"""Distance regressors: the published CNN (baseline) and ours.
+
+**Published** (SPEC §3): crop resized (bicubic) to 80 x 150, conv3x3(8)-BN-ReLU-avgpool2,
+conv3x3(16)-BN-ReLU-avgpool2, conv3x3(32)-BN-ReLU-avgpool2, conv3x3(32)-BN-ReLU, dropout 0.2,
+fully connected -> 1 scalar (metres); optionally the box width and height in pixels beside
+the crop (which helped most in the paper).
+
+**Ours**: a square crop with context around the box plus the box geometry *normalised by
+the focal length* -- log(fx / w), log(fx / h), h / w, and the box centre's offset from the
+principal point / fx -- so one model serves cameras of any FOV and resolution. It regresses
+log-distance relative to the pinhole prior ``log(fx / w)`` (the network learns the drone's
+apparent size from its look, and the corrections for yaw, roll and truncation) and a
+log-variance, trained with the Gaussian negative log-likelihood (or Huber on the mean), so
+its sigma is a calibrated measurement noise for the tracker.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from perception.validation import Config, option
+
+PUBLISHED_INPUT = (80, 150)  # rows x cols
+N_GEOMETRY = 5
+
+
+class PublishedDistanceCNN(nn.Module):
+    """The published architecture, exactly; ``with_box_size`` appends (w, h) px before the FC."""
+
+    def __init__(self, with_box_size: bool = True):
+        super().__init__()
+        self.with_box_size = with_box_size
+
+        def block(cin: int, cout: int, pool: bool) -> list[nn.Module]:
+            layers: list[nn.Module] = [nn.Conv2d(cin, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.ReLU()]
+            return layers + ([nn.AvgPool2d(2)] if pool else [])
+
+        self.features = nn.Sequential(*block(3, 8, True), *block(8, 16, True), *block(16, 32, True),
+                                      *block(32, 32, False), nn.Dropout(0.2), nn.Flatten())
+        rows, cols = PUBLISHED_INPUT
+        n = 32 * (rows // 8) * (cols // 8)
+        self.fc = nn.Linear(n + (2 if with_box_size else 0), 1)
+
+    def forward(self, x: torch.Tensor, box_wh: torch.Tensor | None = None) -> torch.Tensor:
+        """Distance (m), shape (N,), from crops (N, 3, 80, 150) in [0, 1] and box sizes (N, 2) px."""
+        f = self.features(x - 0.5)
+        if self.with_box_size:
+            if box_wh is None:
+                raise ValueError("box_wh: required by a PublishedDistanceCNN built with_box_size=True")
+            f = torch.cat([f, box_wh / 100.0], dim=1)
+        return self.fc(f).squeeze(1)
+
+
+@dataclass(frozen=True)
+class DistanceConfig(Config):
+    """Architecture of our distance regressor (stored in its checkpoint)."""
+
+    input_size: int = option(48, ge=16, le=256, doc="square crop side (px)")
+    context: float = option(1.6, ge=1.0, le=4.0, doc="crop side = context x the box's longer side")
+    width: int = option(32, ge=8, le=256, doc="channels of the last conv block")
+    loss: str = option("nll", choices=("nll", "huber", "mse"), doc="nll learns a calibrated sigma too")
+
+
+def geometry_features(box: torch.Tensor, fx: torch.Tensor, cx: torch.Tensor, cy: torch.Tensor) -> torch.Tensor:
+    """(N, 5) focal-normalised box geometry from boxes (N, 4) px and intrinsics (N,)."""
+    w = (box[:, 2] - box[:, 0]).clamp(min=0.5)
+    h = (box[:, 3] - box[:, 1]).clamp(min=0.5)
+    u = 0.5 * (box[:, 0] + box[:, 2])
+    v = 0.5 * (box[:, 1] + box[:, 3])
+    return torch.stack([torch.log(fx / w), torch.log(fx / h), h / w, (u - cx) / fx, (v - cy) / fx], dim=1)
+
+
+class DistanceNet(nn.Module):
+    """Our regressor: crop + focal-normalised geometry -> (distance m, sigma m)."""
+
+    def __init__(self, cfg: DistanceConfig):
+        super().__init__()
+        self.cfg = cfg
+        c = cfg.width
+
+        def block(cin: int, cout: int) -> list[nn.Module]:
+            return [nn.Conv2d(cin, cout, 3, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(), nn.MaxPool2d(2)]
+
+        self.features = nn.Sequential(*block(3, c // 4), *block(c // 4, c // 2), *block(c // 2, c),
+                                      nn.Conv2d(c, c, 3, padding=1), nn.ReLU(), nn.AdaptiveAvgPool2d(1), nn.Flatten())
+        self.geometry = nn.Sequential(nn.Linear(N_GEOMETRY, 32), nn.ReLU())
+        self.head = nn.Sequential(nn.Linear(c + 32, 64), nn.ReLU(), nn.Linear(64, 2))
+
+    def forward(self, x: torch.Tensor, geom: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(log-distance mean, log-variance of log-distance), each (N,)."""
+        out = self.head(torch.cat([self.features(x - 0.5), self.geometry(geom)], dim=1))
+        prior = geom[:, 0] + math.log(0.5)  # pinhole prior for a 0.5 m wide drone: log(0.5 fx / w)
+        return prior + out[:, 0], out[:, 1].clamp(-12.0, 4.0)
+
+    @staticmethod
+    def to_metres(mu: torch.Tensor, log_var: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Distance (median of the log-normal) and its 1-sigma in metres."""
+        d = torch.exp(mu)
+        return d, d * torch.sqrt(torch.expm1(log_var.exp()).clamp(min=0.0))

@@ -1,0 +1,239 @@
+"""Evaluation of the learned perception: metrics by slice, the published error table, figures.
+
+Works on any :class:`~perception.data.CropSet` (simulated or real). Every metric is also
+reported against box width, where the information limit of small targets shows.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from perception.data import CropSet
+from perception.distance.classical import ClassicalDistance, ClassicalDistanceConfig
+from perception.distance.models import DistanceNet, PublishedDistanceCNN
+from perception.inputs import distance_patch, geometry_tensor, images_to_tensor, payload_patch, published_patch
+from perception.payload.models import PayloadNet
+
+WIDTH_BINS = (0.0, 4.0, 8.0, 12.0, 20.0, 40.0, 80.0, 1e9)
+
+
+def _batches(n: int, size: int) -> list[slice]:
+    return [slice(k, min(n, k + size)) for k in range(0, n, size)]
+
+
+def predict_payload(model: PayloadNet, data: CropSet, batch: int = 256) -> np.ndarray:
+    """P(loaded) per sample (calibrated)."""
+    out = []
+    with torch.no_grad():
+        for s in _batches(len(data), batch):
+            patches = [payload_patch(data.images[i], data.box_in_crop(i), model.cfg) for i in range(s.start, s.stop)]
+            out.append(model.prob_loaded(images_to_tensor(patches)).numpy())
+    return np.concatenate(out)
+
+
+def predict_distance(model: DistanceNet, data: CropSet, batch: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """Distance and sigma (m) per sample."""
+    ds, ss = [], []
+    with torch.no_grad():
+        for s in _batches(len(data), batch):
+            idx = range(s.start, s.stop)
+            rows = [data.rows[i] for i in idx]
+            x = images_to_tensor([distance_patch(data.images[i], data.box_in_crop(i), model.cfg) for i in idx])
+            g = geometry_tensor([(r["box_x0"], r["box_y0"], r["box_x1"], r["box_y1"]) for r in rows],
+                                [r["fx"] for r in rows], [r["image_width"] for r in rows],
+                                [r["image_height"] for r in rows])
+            d, sigma = DistanceNet.to_metres(*model(x, g))
+            ds.append(d.numpy())
+            ss.append(sigma.numpy())
+    return np.concatenate(ds), np.concatenate(ss)
+
+
+def predict_published(model: PublishedDistanceCNN, data: CropSet, batch: int = 256) -> np.ndarray:
+    out = []
+    with torch.no_grad():
+        for s in _batches(len(data), batch):
+            idx = range(s.start, s.stop)
+            boxes = [data.box_in_crop(i) for i in idx]
+            x = images_to_tensor([published_patch(data.images[i], b) for i, b in zip(idx, boxes, strict=True)])
+            wh = torch.tensor([[b[2] - b[0], b[3] - b[1]] for b in boxes], dtype=torch.float32)
+            out.append(model(x, wh).numpy())
+    return np.concatenate(out)
+
+
+def predict_classical(data: CropSet, config: ClassicalDistanceConfig | None = None) -> np.ndarray:
+    """The focal-length method with the default assumed width (the type is unknown)."""
+    from perception.camera_model import Intrinsics
+    from perception.types import Detection
+
+    method = ClassicalDistance(config)
+    out = []
+    for r in data.rows:
+        k = Intrinsics(width=r["image_width"], height=r["image_height"], fx=r["fx"], fy=r["fx"],
+                       cx=r["image_width"] / 2, cy=r["image_height"] / 2)
+        det = Detection((r["box_x0"], r["box_y0"], r["box_x1"], r["box_y1"]), 1.0, 0.0)
+        out.append(method.estimate(det, None, k)[0])
+    return np.asarray(out, dtype=float)
+
+
+def _bin_label(edges: Sequence[float], k: int, unit: str) -> str:
+    hi = edges[k + 1]
+    return f"{edges[k]:g}-{hi:g}{unit}" if hi < 1e8 else f">={edges[k]:g}{unit}"
+
+
+def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> dict[str, Any]:
+    """Accuracy overall and by slice, confusion matrix, calibration error."""
+    y = np.array([r["loaded"] for r in data.rows])
+    pred = (prob >= threshold).astype(int)
+    correct = pred == y
+    width = data.box_width()
+    dist = np.array([r["distance_m"] for r in data.rows])
+
+    def by(key: str) -> dict[str, float]:
+        groups: dict[str, list[bool]] = defaultdict(list)
+        for r, c in zip(data.rows, correct, strict=True):
+            groups[str(r.get(key))].append(bool(c))
+        return {k: float(np.mean(v)) for k, v in sorted(groups.items())}
+
+    def binned(values: np.ndarray, edges: Sequence[float], unit: str) -> dict[str, dict[str, float]]:
+        out = {}
+        for k in range(len(edges) - 1):
+            m = (values >= edges[k]) & (values < edges[k + 1])
+            if m.any():
+                out[_bin_label(edges, k, unit)] = {"accuracy": float(correct[m].mean()), "n": int(m.sum())}
+        return out
+
+    in_range = (dist >= 20) & (dist <= 100)
+    conf = np.zeros((2, 2), dtype=int)
+    for t, p_ in zip(y, pred, strict=True):
+        conf[t, p_] += 1
+    # expected calibration error over 10 bins of confidence
+    ece, conf_p = 0.0, np.where(pred == 1, prob, 1 - prob)
+    for k in range(10):
+        m = (conf_p >= 0.5 + 0.05 * k) & (conf_p < 0.5 + 0.05 * (k + 1) + (1e-9 if k == 9 else 0))
+        if m.any():
+            ece += m.mean() * abs(correct[m].mean() - conf_p[m].mean())
+    return {
+        "accuracy": float(correct.mean()),
+        "accuracy_20_100m": float(correct[in_range].mean()) if in_range.any() else None,
+        "accuracy_ge12px": float(correct[width >= 12].mean()) if (width >= 12).any() else None,
+        "accuracy_ge12px_20_100m": float(correct[(width >= 12) & in_range].mean())
+        if ((width >= 12) & in_range).any() else None,
+        "accuracy_lt12px": float(correct[width < 12].mean()) if (width < 12).any() else None,
+        "accuracy_by_model": by("model"),
+        "accuracy_by_payload": by("payload"),
+        "accuracy_by_color": by("payload_color"),
+        "accuracy_by_world": by("world"),
+        "accuracy_by_weather": by("weather"),
+        "accuracy_by_distance": binned(dist, (0, 20, 40, 60, 80, 100, 130), " m"),
+        "accuracy_by_width": binned(width, WIDTH_BINS, " px"),
+        "confusion": {"labels": ["unloaded", "loaded"], "matrix": conf.tolist()},
+        "ece": float(ece),
+        "n": len(y),
+    }
+
+
+def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None = None) -> dict[str, Any]:
+    """RMSE, MAE, bias, R^2 overall, per 10 m bin (published table format) and per width bin."""
+    true = np.array([r["distance_m"] for r in data.rows])
+    width = data.box_width()
+    err = pred - true
+    rel = err / true
+
+    def summary(m: np.ndarray) -> dict[str, float]:
+        e = err[m]
+        return {"rmse_m": float(np.sqrt(np.mean(e * e))), "mae_m": float(np.mean(np.abs(e))),
+                "bias_m": float(np.mean(e)), "std_m": float(np.std(e)),
+                "rel_rmse": float(np.sqrt(np.mean(rel[m] ** 2))), "n": int(m.sum())}
+
+    table = []
+    for lo in range(0, 130, 10):
+        m = (true >= lo) & (true < lo + 10)
+        if m.any():
+            s = summary(m)
+            table.append({"distance_m": f"{lo}-{lo + 10}", "mean_error_m": s["bias_m"], "std_m": s["std_m"],
+                          "rmse_m": s["rmse_m"], "n": s["n"]})
+    by_width = {}
+    for k in range(len(WIDTH_BINS) - 1):
+        m = (width >= WIDTH_BINS[k]) & (width < WIDTH_BINS[k + 1])
+        if m.any():
+            by_width[_bin_label(WIDTH_BINS, k, " px")] = summary(m)
+    in_range = (true >= 20) & (true <= 100)
+    ss_res, ss_tot = float(np.sum(err**2)), float(np.sum((true - true.mean()) ** 2))
+    out: dict[str, Any] = {
+        **summary(np.ones_like(true, dtype=bool)),
+        "r2": 1.0 - ss_res / ss_tot if ss_tot > 0 else math.nan,
+        "rmse_20_100m": summary(in_range)["rmse_m"] if in_range.any() else None,
+        "rel_rmse_ge12px": summary(width >= 12)["rel_rmse"] if (width >= 12).any() else None,
+        "rel_rmse_lt12px": summary(width < 12)["rel_rmse"] if (width < 12).any() else None,
+        "rmse_by_bin": {row["distance_m"]: row["rmse_m"] for row in table},
+        "error_table": table,
+        "by_width": by_width,
+    }
+    if sigma is not None:  # calibration of the predicted uncertainty: fraction within 1 sigma (ideal 0.68)
+        out["within_1sigma"] = float(np.mean(np.abs(err) <= sigma))
+        out["mean_sigma_m"] = float(np.mean(sigma))
+    return out
+
+
+def plot_confusion(matrix: list[list[int]], labels: list[str], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    m = np.asarray(matrix)
+    fig, ax = plt.subplots(figsize=(4, 3.6), constrained_layout=True)
+    ax.imshow(m, cmap="Blues")
+    for i in range(m.shape[0]):
+        for j in range(m.shape[1]):
+            ax.text(j, i, str(m[i, j]), ha="center", va="center", color="k" if m[i, j] < m.max() / 2 else "w")
+    ax.set_xticks(range(len(labels)), labels)
+    ax.set_yticks(range(len(labels)), labels)
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_distance(true: np.ndarray, preds: dict[str, np.ndarray], width: np.ndarray, path: Path) -> None:
+    """Estimated vs true (scatter) and relative error vs box width, for each method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
+    for name, p_ in preds.items():
+        axes[0].scatter(true, p_, s=4, alpha=0.4, label=name)
+    lim = [0, float(true.max()) * 1.05]
+    axes[0].plot(lim, lim, "k--", lw=1)
+    axes[0].set_xlim(lim)
+    axes[0].set_ylim(lim)
+    axes[0].set_xlabel("true distance (m)")
+    axes[0].set_ylabel("estimated distance (m)")
+    axes[0].legend(markerscale=4)
+    centres = []
+    for k in range(len(WIDTH_BINS) - 1):
+        m = (width >= WIDTH_BINS[k]) & (width < WIDTH_BINS[k + 1])
+        centres.append((k, m))
+    for name, p_ in preds.items():
+        rel = (p_ - true) / true
+        vals = [float(np.sqrt(np.mean(rel[m] ** 2))) if m.any() else np.nan for _, m in centres]
+        axes[1].plot(range(len(vals)), vals, "o-", label=name)
+    axes[1].set_xticks(range(len(centres)), [_bin_label(WIDTH_BINS, k, "") for k, _ in centres], rotation=30)
+    axes[1].set_xlabel("box width (px)")
+    axes[1].set_ylabel("relative RMSE")
+    axes[1].set_yscale("log")
+    axes[1].axhline(0.05, color="tab:green", ls=":", label="5 %")
+    axes[1].axhline(0.10, color="tab:orange", ls=":", label="10 %")
+    axes[1].legend()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,46 @@
+"""Network inputs from an image and a box, the same at training and at run time."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import cv2
+import numpy as np
+import torch
+
+from perception.data import cut, square_region, to_tensor_layout
+from perception.distance.models import PUBLISHED_INPUT, DistanceConfig, geometry_features
+from perception.payload.models import ClassifierConfig
+
+Box = Sequence[float]
+
+
+def payload_patch(image: np.ndarray, box: Box, cfg: ClassifierConfig) -> np.ndarray:
+    """Square context crop around ``box`` (image pixels), bilinear, (S, S, 3) uint8."""
+    return cut(image, square_region(box, cfg.context), (cfg.input_size, cfg.input_size), cv2.INTER_LINEAR)
+
+
+def distance_patch(image: np.ndarray, box: Box, cfg: DistanceConfig) -> np.ndarray:
+    """Square context crop around ``box`` for :class:`DistanceNet`, (S, S, 3) uint8."""
+    return cut(image, square_region(box, cfg.context), (cfg.input_size, cfg.input_size), cv2.INTER_LINEAR)
+
+
+def published_patch(image: np.ndarray, box: Box) -> np.ndarray:
+    """The box itself resized (bicubic) to 80 x 150 (rows x cols), as published."""
+    rows, cols = PUBLISHED_INPUT
+    return cut(image, tuple(box), (cols, rows), cv2.INTER_CUBIC)
+
+
+def images_to_tensor(patches: Sequence[np.ndarray]) -> torch.Tensor:
+    """A list of (H, W, 3) uint8 patches -> (N, 3, H, W) float tensor in [0, 1]."""
+    return torch.from_numpy(to_tensor_layout(np.stack(patches)))
+
+
+def geometry_tensor(boxes_full: Sequence[Box], fx: Sequence[float], width: Sequence[float],
+                    height: Sequence[float]) -> torch.Tensor:
+    """:func:`geometry_features` for full-resolution boxes of cameras (fx, W, H); cx = W/2, cy = H/2."""
+    b = torch.tensor(np.asarray(boxes_full, dtype=np.float32))
+    f = torch.tensor(np.asarray(fx, dtype=np.float32))
+    cx = torch.tensor(np.asarray(width, dtype=np.float32)) / 2
+    cy = torch.tensor(np.asarray(height, dtype=np.float32)) / 2
+    return geometry_features(b, f, cx, cy)

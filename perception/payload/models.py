@@ -1,0 +1,73 @@
+"""Payload classifier: a factory over torchvision backbones, trained from scratch by us.
+
+Nothing is downloaded: every backbone is built with ``weights=None``. The head is binary
+(loaded / unloaded) or three-way (none / attached / hanging); probabilities are calibrated
+by a temperature fitted on the validation split (stored in the checkpoint).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch import nn
+from torchvision import models
+
+from perception.validation import Config, ConfigError, option
+
+BACKBONES = ("resnet18", "resnet34", "resnet50", "resnet101", "efficientnet_b0", "efficientnet_b2",
+             "mobilenet_v3_small", "mobilenet_v3_large")
+CLASS_NAMES = {2: ("unloaded", "loaded"), 3: ("none", "attached", "hanging")}
+
+
+@dataclass(frozen=True)
+class ClassifierConfig(Config):
+    """Architecture of a payload classifier (stored in its checkpoint)."""
+
+    backbone: str = option("mobilenet_v3_small", choices=BACKBONES)
+    input_size: int = option(64, ge=32, le=512, doc="square input side (px); published: 255")
+    num_classes: int = option(2, choices=(2, 3), doc="2: unloaded/loaded; 3: none/attached/hanging")
+    width_mult: float = option(1.0, gt=0.1, le=2.0, doc="channel multiplier (MobileNetV3 only)")
+    context: float = option(1.6, ge=1.0, le=4.0, doc="crop side = context x the box's longer side")
+
+    def validate(self) -> None:
+        if self.width_mult != 1.0 and not self.backbone.startswith("mobilenet"):
+            raise ConfigError("width_mult", f"{self.width_mult!r} is only allowed for mobilenet backbones")
+
+
+def build_classifier(cfg: ClassifierConfig) -> nn.Module:
+    """An untrained network of ``cfg``'s architecture (N, 3, S, S) -> (N, num_classes) logits."""
+    ctor = getattr(models, cfg.backbone)
+    kwargs: dict[str, Any] = {"weights": None, "num_classes": cfg.num_classes}
+    if cfg.backbone.startswith("mobilenet"):
+        kwargs["width_mult"] = cfg.width_mult
+    return ctor(**kwargs)
+
+
+class PayloadNet(nn.Module):
+    """Backbone plus the input normalisation and the calibration temperature."""
+
+    MEAN = (0.5, 0.5, 0.5)
+    STD = (0.25, 0.25, 0.25)
+
+    def __init__(self, cfg: ClassifierConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.backbone = build_classifier(cfg)
+        self.register_buffer("mean", torch.tensor(self.MEAN).view(1, 3, 1, 1))
+        self.register_buffer("std", torch.tensor(self.STD).view(1, 3, 1, 1))
+        self.register_buffer("temperature", torch.ones(()))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Raw logits for images in [0, 1], shape (N, 3, S, S)."""
+        return self.backbone((x - self.mean) / self.std)
+
+    def probabilities(self, x: torch.Tensor) -> torch.Tensor:
+        """Calibrated class probabilities (softmax of logits / temperature)."""
+        return torch.softmax(self.forward(x) / self.temperature, dim=1)
+
+    def prob_loaded(self, x: torch.Tensor) -> torch.Tensor:
+        """P(loaded) per image: the loaded class, or attached + hanging for three classes."""
+        probs = self.probabilities(x)
+        return probs[:, 1] if self.cfg.num_classes == 2 else probs[:, 1:].sum(dim=1)

@@ -1,0 +1,288 @@
+"""Training of the payload classifier and the distance regressors (``cuav train ...``).
+
+Deterministic given the seed (single process, deterministic kernels, all draws from seeded
+generators); the split is by sequence; progress with tqdm; one CSV row per epoch; early
+stopping on the validation loss keeps the best epoch; checkpoints load with
+``weights_only=True``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from perception.checkpoints import save_checkpoint
+from perception.data import Augment, CropSet, split_by_sequence
+from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN
+from perception.inputs import distance_patch, geometry_tensor, images_to_tensor, payload_patch, published_patch
+from perception.payload.models import ClassifierConfig, PayloadNet
+from perception.validation import Config, option
+
+Batch = dict[str, torch.Tensor]
+
+
+@dataclass(frozen=True)
+class TrainConfig(Config):
+    """Optimisation settings (the architecture has its own config)."""
+
+    epochs: int = option(20, ge=1, le=1000)
+    batch_size: int = option(128, ge=1, le=4096)
+    lr: float = option(2e-3, gt=0.0, le=1.0)
+    weight_decay: float = option(1e-4, ge=0.0, le=1.0)
+    optimizer: str = option("adamw", choices=("adamw", "sgd"), doc="published: SGD lr 0.03 (payload)")
+    patience: int = option(5, ge=1, le=1000, doc="epochs without validation improvement before stopping")
+    seed: int = option(0, ge=0)
+    split: tuple[float, float, float] = option((0.7, 0.15, 0.15), ge=0.0, le=1.0, doc="train/val/test by sequence")
+    augment: bool = option(True)
+    threads: int = option(2, ge=1, le=64, doc="torch CPU threads")
+
+
+class Task(ABC):
+    """What differs between the three models: inputs, forward, loss, predictions."""
+
+    kind = ""
+
+    def __init__(self, data: CropSet):
+        self.data = data
+
+    @abstractmethod
+    def batch(self, idx: np.ndarray, rng: np.random.Generator | None, augment: Augment | None) -> Batch:
+        """Tensors for samples ``idx`` (augmented when ``augment`` and ``rng`` are given)."""
+
+    @abstractmethod
+    def model(self) -> nn.Module:
+        """A fresh, untrained model."""
+
+    @abstractmethod
+    def loss(self, model: nn.Module, b: Batch) -> torch.Tensor:
+        """Mean training loss of a batch."""
+
+    @abstractmethod
+    def predict(self, model: nn.Module, b: Batch) -> dict[str, torch.Tensor]:
+        """Predictions and targets of a batch."""
+
+    def _boxes(self, idx: np.ndarray, rng: np.random.Generator | None, augment: Augment | None
+               ) -> tuple[list[np.ndarray], list[tuple[float, ...]], list[tuple[float, ...]]]:
+        """Images (augmented) and the (jittered) box in crop and in full-frame pixels."""
+        images, crop_boxes, full_boxes = [], [], []
+        for i in idx:
+            r = self.data.rows[i]
+            box = self.data.box_in_crop(i)
+            img = self.data.images[i]
+            if augment is not None and rng is not None:
+                box = augment.jitter_box(box, rng)
+                img = augment.image(img, rng)
+                if augment.flip and self.kind == "payload" and rng.random() < 0.5:
+                    w = img.shape[1]
+                    img = np.ascontiguousarray(img[:, ::-1])
+                    box = (w - box[2], box[1], w - box[0], box[3])
+            images.append(img)
+            crop_boxes.append(box)
+            full_boxes.append((box[0] + r["crop_x0"], box[1] + r["crop_y0"], box[2] + r["crop_x0"],
+                               box[3] + r["crop_y0"]))
+        return images, crop_boxes, full_boxes
+
+
+class PayloadTask(Task):
+    kind = "payload"
+
+    def __init__(self, data: CropSet, cfg: ClassifierConfig):
+        super().__init__(data)
+        self.cfg = cfg
+
+    def label(self, r: dict[str, Any]) -> int:
+        if self.cfg.num_classes == 2:
+            return int(r["loaded"])
+        return ("none", "attached", "hanging").index(r["payload"])
+
+    def batch(self, idx, rng, augment):
+        images, boxes, _ = self._boxes(idx, rng, augment)
+        x = images_to_tensor([payload_patch(im, b, self.cfg) for im, b in zip(images, boxes, strict=True)])
+        y = torch.tensor([self.label(self.data.rows[i]) for i in idx])
+        return {"x": x, "y": y}
+
+    def model(self):
+        return PayloadNet(self.cfg)
+
+    def loss(self, model, b):
+        return nn.functional.cross_entropy(model(b["x"]), b["y"])
+
+    def predict(self, model, b):
+        logits = model(b["x"])
+        return {"logits": logits, "y": b["y"]}
+
+
+class DistanceTask(Task):
+    kind = "distance"
+
+    def __init__(self, data: CropSet, cfg: DistanceConfig):
+        super().__init__(data)
+        self.cfg = cfg
+
+    def batch(self, idx, rng, augment):
+        images, boxes, full = self._boxes(idx, rng, augment)
+        rows = [self.data.rows[i] for i in idx]
+        x = images_to_tensor([distance_patch(im, b, self.cfg) for im, b in zip(images, boxes, strict=True)])
+        g = geometry_tensor(full, [r["fx"] for r in rows], [r["image_width"] for r in rows],
+                            [r["image_height"] for r in rows])
+        d = torch.tensor([r["distance_m"] for r in rows], dtype=torch.float32)
+        return {"x": x, "g": g, "d": d}
+
+    def model(self):
+        return DistanceNet(self.cfg)
+
+    def loss(self, model, b):
+        mu, log_var = model(b["x"], b["g"])
+        err = mu - torch.log(b["d"])
+        if self.cfg.loss == "nll":
+            return (0.5 * (err * err * torch.exp(-log_var) + log_var)).mean()
+        if self.cfg.loss == "huber":
+            return nn.functional.huber_loss(mu, torch.log(b["d"]), delta=0.1) + 0.01 * log_var.pow(2).mean()
+        return (err * err).mean() + 0.01 * log_var.pow(2).mean()
+
+    def predict(self, model, b):
+        mu, log_var = model(b["x"], b["g"])
+        d, sigma = DistanceNet.to_metres(mu, log_var)
+        return {"distance": d, "sigma": sigma, "true": b["d"]}
+
+
+class PublishedDistanceTask(Task):
+    kind = "published_distance"
+
+    def __init__(self, data: CropSet, with_box_size: bool = True):
+        super().__init__(data)
+        self.with_box_size = with_box_size
+
+    def batch(self, idx, rng, augment):
+        images, boxes, _ = self._boxes(idx, rng, augment)
+        x = images_to_tensor([published_patch(im, b) for im, b in zip(images, boxes, strict=True)])
+        wh = torch.tensor([[b[2] - b[0], b[3] - b[1]] for b in boxes], dtype=torch.float32)
+        d = torch.tensor([self.data.rows[i]["distance_m"] for i in idx], dtype=torch.float32)
+        return {"x": x, "wh": wh, "d": d}
+
+    def model(self):
+        return PublishedDistanceCNN(self.with_box_size)
+
+    def loss(self, model, b):
+        return nn.functional.mse_loss(model(b["x"], b["wh"]) / 100.0, b["d"] / 100.0)
+
+    def predict(self, model, b):
+        return {"distance": model(b["x"], b["wh"]), "true": b["d"]}
+
+
+def evaluate_loss(task: Task, model: nn.Module, idx: np.ndarray, batch_size: int) -> float:
+    model.eval()
+    total, n = 0.0, 0
+    with torch.no_grad():
+        for k in range(0, len(idx), batch_size):
+            b = task.batch(idx[k:k + batch_size], None, None)
+            total += float(task.loss(model, b)) * len(idx[k:k + batch_size])
+            n += len(idx[k:k + batch_size])
+    return total / max(n, 1)
+
+
+def fit_temperature(task: PayloadTask, model: PayloadNet, idx: np.ndarray, batch_size: int) -> float:
+    """Temperature minimising the validation NLL (calibration); stored in the model."""
+    logits, labels = [], []
+    model.eval()
+    with torch.no_grad():
+        for k in range(0, len(idx), batch_size):
+            out = task.predict(model, task.batch(idx[k:k + batch_size], None, None))
+            logits.append(out["logits"])
+            labels.append(out["y"])
+    z, y = torch.cat(logits), torch.cat(labels)
+    log_t = torch.zeros((), requires_grad=True)
+    opt = torch.optim.LBFGS([log_t], lr=0.1, max_iter=100)
+
+    def closure() -> torch.Tensor:
+        opt.zero_grad()
+        loss = nn.functional.cross_entropy(z / log_t.exp(), y)
+        loss.backward()
+        return loss
+
+    opt.step(closure)
+    t = float(log_t.exp().clamp(0.05, 20.0))
+    model.temperature.fill_(t)
+    return t
+
+
+def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv: Path | None = None,
+          arch_config: dict[str, Any] | None = None, progress: bool = True,
+          on_epoch: Callable[[dict[str, Any]], None] | None = None) -> tuple[nn.Module, dict[str, Any]]:
+    """Train ``task`` and write the best checkpoint to ``out``; returns (model, summary)."""
+    torch.manual_seed(cfg.seed)
+    torch.use_deterministic_algorithms(True)
+    torch.set_num_threads(cfg.threads)
+    rng = np.random.default_rng(cfg.seed)
+    tr, va, te = (np.asarray(s) for s in split_by_sequence(task.data.rows, cfg.split, cfg.seed))
+    if len(tr) == 0 or len(va) == 0:
+        raise ValueError(f"data: {len(task.data)} samples in {len({r['sequence'] for r in task.data.rows})} "
+                         "sequences are too few for a train/val split; generate more")
+    model = task.model()
+    params = [p for p in model.parameters() if p.requires_grad]
+    if cfg.optimizer == "adamw":
+        opt: torch.optim.Optimizer = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    else:
+        opt = torch.optim.SGD(params, lr=cfg.lr, momentum=0.9, weight_decay=cfg.weight_decay)
+    steps = cfg.epochs * math.ceil(len(tr) / cfg.batch_size)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=steps, pct_start=0.15)
+    augment = Augment() if cfg.augment else None
+    best, best_state, stale, history = math.inf, None, 0, []
+    t0 = time.perf_counter()
+    log = open(log_csv, "w", newline="") if log_csv else None
+    writer = csv.DictWriter(log, fieldnames=["epoch", "train_loss", "val_loss", "lr", "seconds"]) if log else None
+    if writer:
+        writer.writeheader()
+    bar = tqdm(range(cfg.epochs), desc=f"train {task.kind}", unit="epoch", disable=not progress)
+    for epoch in bar:
+        model.train()
+        order = rng.permutation(tr)
+        total = 0.0
+        for k in range(0, len(order), cfg.batch_size):
+            b = task.batch(order[k:k + cfg.batch_size], rng, augment)
+            opt.zero_grad()
+            loss = task.loss(model, b)
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += loss.item() * len(order[k:k + cfg.batch_size])
+        val = evaluate_loss(task, model, va, cfg.batch_size)
+        row = {"epoch": epoch + 1, "train_loss": total / len(tr), "val_loss": val, "lr": sched.get_last_lr()[0],
+               "seconds": time.perf_counter() - t0}
+        history.append(row)
+        if writer:
+            writer.writerow(row)
+            log.flush()  # type: ignore[union-attr]
+        if on_epoch:
+            on_epoch(row)
+        bar.set_postfix(train=f"{row['train_loss']:.4f}", val=f"{val:.4f}")
+        if val < best - 1e-6:
+            best, stale = val, 0
+            best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+        else:
+            stale += 1
+            if stale >= cfg.patience:
+                break
+    if log:
+        log.close()
+    assert best_state is not None
+    model.load_state_dict(best_state)
+    extra: dict[str, Any] = {}
+    if isinstance(task, PayloadTask):
+        extra["temperature"] = fit_temperature(task, model, va, cfg.batch_size)  # type: ignore[arg-type]
+    summary = {"epochs_run": len(history), "best_val_loss": best, "train_seconds": time.perf_counter() - t0,
+               "samples": {"train": len(tr), "val": len(va), "test": len(te)}, "history": history, **extra}
+    save_checkpoint(out, task.kind, model, arch_config or {}, {**meta, "train_config": cfg.to_dict(),
+                                                               **{k: v for k, v in summary.items() if k != "history"}})
+    return model.eval(), summary

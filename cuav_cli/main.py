@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 
 from cuav_cli.dataset_cmd import add_dataset_parser
+from cuav_cli.evaluate_tracking import add_evaluate_parser
+from cuav_cli.perception_cmd import add_train_parser
 from perception.validation import ConfigError
 
 
@@ -78,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=_cmd_benchmark)
 
     add_dataset_parser(sub)
+    add_train_parser(sub)
+    add_evaluate_parser(sub)
     return parser
 
 

@@ -36,9 +36,10 @@ from cuav_env.envs.spaces import (
     scale_observation,
 )
 from cuav_env.envs.views import chase_view, crop_around, draw_overlay
-from cuav_env.estimation import Estimate, OracleEstimator, world_to_heading
+from cuav_env.estimation import Estimate, world_to_heading
 from cuav_env.scenarios.behaviours import make_behaviour
 from cuav_env.scenarios.presets import SCENARIOS, sample_start
+from cuav_env.sensing import make_estimator
 from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
 from cuav_env.sensors.ground import GroundConfig
 from cuav_env.truth import Truth, compute_truth
@@ -78,7 +79,7 @@ class PursuitEnv(gym.Env):
         self.camera = Camera(self.world.client, cfg.camera)
         self.camera.ground = (self.world.ground_id, GroundConfig())
         self._max_yaw_rate = math.radians(self.observer.spec.max_yaw_rate_deg)
-        self.estimator = OracleEstimator(self.target_payload.loaded)
+        self.estimator = make_estimator(cfg, self.target_payload.loaded)
         self._truth: Truth | None = None
         self._estimate: Estimate | None = None
 
@@ -154,7 +155,9 @@ class PursuitEnv(gym.Env):
     def _observe_truth(self) -> Truth:
         observer, target = self.observer.read_state(), self.target.read_state()
         cam_pose = self.camera.pose(observer.position, observer.quaternion)
-        truth = compute_truth(self.world.time, self.camera, cam_pose, observer, self.target, target)
+        exact = self.config.perception != "oracle"  # sensor modes need the mask box and visibility
+        truth = compute_truth(self.world.time, self.camera, cam_pose, observer, self.target, target, exact=exact,
+                              hide=self.world.hidden if exact else None)
         self._truth = truth
         self._cam_pose = cam_pose
         return truth

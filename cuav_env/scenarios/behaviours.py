@@ -126,8 +126,76 @@ class ApproachRetreat:
         drone.command_position(*goal, speed=self.speed)
 
 
+class OffsetHolds:
+    """Flight-test offsets (SPEC §6): from its start the target flies to each offset in turn and
+    hovers there ``hold`` s. Offsets are (along the line of sight, to its left, up) in metres,
+    the line of sight being horizontal from the observer's start to the target's start."""
+
+    def __init__(self, speed: float, offsets: tuple[tuple[float, float, float], ...], hold: float = 5.0,
+                 reach: float = 0.7):
+        self.speed = speed
+        self.offsets = offsets
+        self.hold = hold
+        self.reach = reach
+
+    def reset(self, rng: np.random.Generator, start: np.ndarray, observer_start: np.ndarray) -> None:
+        los = start - observer_start
+        los[2] = 0.0
+        fwd = los / max(float(np.linalg.norm(los)), 1e-6)
+        self.frame = np.stack([fwd, np.array([-fwd[1], fwd[0], 0.0]), np.array([0.0, 0.0, 1.0])])
+        self.start = start.copy()
+        self.leg = 0
+        self.arrived_at: float | None = None
+
+    def goal(self) -> np.ndarray:
+        """World position of the current leg's offset."""
+        goal = self.start + np.asarray(self.offsets[self.leg], dtype=float) @ self.frame
+        goal[2] = max(float(goal[2]), MIN_ALTITUDE)
+        return goal
+
+    def update(self, t: float, drone: Drone, target: DroneState, observer: DroneState) -> None:
+        goal = self.goal()
+        if float(np.linalg.norm(goal - np.asarray(target.position))) < self.reach:
+            if self.arrived_at is None:
+                self.arrived_at = t
+            elif t - self.arrived_at >= self.hold and self.leg < len(self.offsets) - 1:
+                self.leg += 1
+                self.arrived_at = None
+                goal = self.goal()
+        drone.command_position(*goal, speed=self.speed)
+
+
+class TurnInPlace:
+    """Hover at the start and turn on the spot (SPEC §6: changes its look): ``turns`` full turns at
+    ``yaw_rate`` rad/s after a ``settle`` s hover, then hover again."""
+
+    def __init__(self, yaw_rate: float = math.radians(30.0), turns: float = 1.0, settle: float = 2.0):
+        self.yaw_rate = yaw_rate
+        self.turns = turns
+        self.settle = settle
+
+    def reset(self, rng: np.random.Generator, start: np.ndarray, observer_start: np.ndarray) -> None:
+        self.hold = start.copy()
+        self.t0: float | None = None
+        self.yaw0 = 0.0
+
+    def update(self, t: float, drone: Drone, target: DroneState, observer: DroneState) -> None:
+        if self.t0 is None:
+            qx, qy, qz, qw = target.quaternion
+            self.yaw0 = math.atan2(2 * (qx * qy + qw * qz), 1 - 2 * (qy * qy + qz * qz))
+            self.t0 = t
+        turn = min(max(t - self.t0 - self.settle, 0.0) * self.yaw_rate, 2 * math.pi * self.turns)
+        yaw = (self.yaw0 + turn + math.pi) % (2 * math.pi) - math.pi
+        drone.command_position(*self.hold, yaw=yaw)
+
+
+UP_DOWN = ((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), (0.0, 0.0, -10.0), (0.0, 0.0, 0.0))
+LEFT_RIGHT = ((0.0, 10.0, 0.0), (0.0, 0.0, 0.0), (0.0, -10.0, 0.0), (0.0, 0.0, 0.0))
+
+
 def make_behaviour(name: str, speed: float) -> Behaviour:
-    """The behaviour called ``name`` ("hover", "waypoints", "evasive", "approach_retreat")."""
+    """The behaviour called ``name`` ("hover", "waypoints", "evasive", "approach_retreat", "up_down",
+    "left_right", "turn_in_place")."""
     if name == "hover":
         return Hover()
     if name == "waypoints":
@@ -136,5 +204,12 @@ def make_behaviour(name: str, speed: float) -> Behaviour:
         return Evasive(speed)
     if name == "approach_retreat":
         return ApproachRetreat(speed)
+    if name == "up_down":
+        return OffsetHolds(min(speed, 3.0), UP_DOWN)
+    if name == "left_right":
+        return OffsetHolds(min(speed, 3.0), LEFT_RIGHT)
+    if name == "turn_in_place":
+        return TurnInPlace()
     raise ValueError(f"behaviour: {name!r} is not allowed; choose one of "
-                     "['hover', 'waypoints', 'evasive', 'approach_retreat']")
+                     "['hover', 'waypoints', 'evasive', 'approach_retreat', 'up_down', 'left_right', "
+                     "'turn_in_place']")

@@ -35,6 +35,15 @@ SCENARIOS: dict[str, ScenarioPreset] = {
     "approach_retreat": ScenarioPreset("approach_retreat", "approach_retreat", (20.0, 20.0), (0.0, 0.0),
                                        (30.0, 30.0), observer_yaw_deg=(0.0, 0.0),
                                        description="published flight-test pattern: hovers at 20..100 m"),
+    "up_down": ScenarioPreset("up_down", "up_down", (35.0, 35.0), (0.0, 0.0), (30.0, 30.0),
+                              observer_yaw_deg=(0.0, 0.0),
+                              description="flight-test pattern: hovers 10 m above and below its start"),
+    "left_right": ScenarioPreset("left_right", "left_right", (35.0, 35.0), (0.0, 0.0), (30.0, 30.0),
+                                 observer_yaw_deg=(0.0, 0.0),
+                                 description="flight-test pattern: hovers 10 m left and right of its start"),
+    "turn_in_place": ScenarioPreset("turn_in_place", "turn_in_place", (35.0, 35.0), (0.0, 0.0), (30.0, 30.0),
+                                    observer_yaw_deg=(0.0, 0.0),
+                                    description="flight-test pattern: one slow turn on the spot"),
 }
 
 

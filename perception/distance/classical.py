@@ -45,12 +45,13 @@ pixel error gives ``σ_D ∝ D²`` (1 px on a 0.5 m drone at 100 m, P ≈ 5.5 px
 model (:func:`range_sigma`) combines, in quadrature, a fixed pixel error (``box_abs_std_px``), a
 relative box error (``box_rel_std``, detector jitter) and the width assumption
 (``width_rel_std``: yaw and type spread), so the tracker's R is honest. The width term is a bias
-for one target: it does not average out over the frames a tracker fuses, so it is inflated by
-``width_inflation`` (≈ the square root of the number of frames in the tracker's memory, ~25 at
-30 Hz); without that a tracker fusing 30 camera ranges per second with 5 radar ranges would treat
-the shared width error as independent and pull the track most of the way to the biased camera range.
-Estimating the target's true width from radar-ranged frames (the published one-reference calibration
-done online) would remove the bias; it is not done here.
+for one target: it does not average out over the frames a tracker fuses. A tracker fusing 30
+camera ranges per second with 5 radar ranges would treat the shared width error as independent and
+pull the track most of the way to the biased camera range; :class:`perception.pipeline.Perception`
+therefore inflates the camera range σ of radar-supported tracks (``radar_range_priority``), and
+``width_inflation`` here inflates the width term for every use. Estimating the target's true width
+from radar-ranged frames (the published one-reference calibration, done online) would remove the
+bias; it is not done here.
 """
 
 from __future__ import annotations
@@ -143,8 +144,8 @@ class ClassicalDistanceConfig(Config):
     box_abs_std_px: float = option(1.0, ge=0, doc="fixed σ of the box width (px)")
     box_rel_std: float = option(0.05, ge=0, le=1, doc="σ of the box width as a fraction of it (detector jitter)")
     width_rel_std: float = option(0.15, ge=0, le=2, doc="σ of the true width about real_width_m (yaw, type)")
-    width_inflation: float = option(5.0, ge=1, doc="factor on the width term in σ_D: it is a bias shared by "
-                                                     "the ~25 frames a tracker averages (≈ sqrt(25))")
+    width_inflation: float = option(1.0, ge=1, doc="factor on the width term in σ_D (it is a bias shared by the "
+                                                     "frames a tracker averages; see the module docstring)")
     border_px: float = option(1.0, ge=0, doc="a box this close to the image border counts as truncated (px)")
     truncated_rel_std: float = option(1.0, gt=0, doc="σ_D / D of a truncated box (uninformative)")
     min_width_px: float = option(1.0, gt=0, doc="narrower boxes are treated as this wide")
@@ -190,6 +191,11 @@ class ClassicalDistance:
         except TypeError as err:
             raise ConfigError("distance", f"{overrides!r} is not allowed: {err}") from None
         return cls(cfg)
+
+    @property
+    def bias_rel_std(self) -> float:
+        """The part of σ_D / D that is a bias shared by all frames of one target (the width assumption)."""
+        return self.config.width_inflation * self.config.width_rel_std
 
     def truncated(self, box: Box, intr: Intrinsics) -> bool:
         """Whether the box touches the image border (its width is then not the target's)."""

@@ -1,0 +1,85 @@
+"""``cuav evaluate tracking``: the tracking evaluation (logic in :mod:`cuav_env.evaluation.tracking`).
+
+The chase pattern is flown by :class:`policies.scripted.PurePursuit` from the estimated
+observation (the env package may not import policies, so the policy is plugged in here).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+NAVIGATIONS = ("consumer", "ideal", "rtk")
+
+
+def _fmt(x: float | None, spec: str = ".2f") -> str:
+    return "n/a" if x is None else format(x, spec)
+
+
+def print_summary(result: dict[str, Any]) -> None:
+    """The headline numbers, the hover-distance table and the targets, as text."""
+    pos, rng = result["position_rmse_m"], result["range_rmse_m"]
+    print(f"tracking evaluation ({result['distance_model']} range, {result['navigation']} navigation, "
+          f"{result['episodes_per_pattern']} episode(s) x {', '.join(result['patterns'])})")
+    print(f"  azimuth RMSE   tracked {_fmt(result['azimuth_rmse_deg'], '.3f')} deg   "
+          f"raw {_fmt(result['raw_azimuth_rmse_deg'], '.3f')} deg")
+    print(f"  elevation RMSE tracked {_fmt(result['elevation_rmse_deg'], '.3f')} deg   "
+          f"raw {_fmt(result['raw_elevation_rmse_deg'], '.3f')} deg")
+    print(f"  range RMSE     tracked {_fmt(rng['tracked'])} m   raw {_fmt(rng['raw'])} m")
+    print(f"  3D RMSE        tracked {_fmt(pos['tracked'])} m   raw {_fmt(pos['raw'])} m   "
+          f"(common steps: camera only {_fmt(pos['camera_only'])}, radar only {_fmt(pos['radar_only'])}, "
+          f"fused {_fmt(pos['fused'])})")
+    for nav, r in result["by_navigation"].items():
+        print(f"  [{nav:8s}] az {_fmt(r['azimuth_rmse_deg'], '.3f')} deg, el {_fmt(r['elevation_rmse_deg'], '.3f')} "
+              f"deg, range {_fmt(r['range_rmse_m']['tracked'])} m, 3D {_fmt(r['position_rmse_m']['tracked'])} m")
+    print("  hover distance | raw range: mean err, std, RMSE (m) | tracked range: mean err, std, RMSE (m)")
+    for row in result["by_hover_distance"]:
+        a, b = row["range_raw"], row["range_tracked"]
+        print(f"  {row['distance_m']:6.0f} m       | {_fmt(a['mean_error']):>7s} {_fmt(a['std']):>6s} "
+              f"{_fmt(a['rmse']):>6s}            | {_fmt(b['mean_error']):>7s} {_fmt(b['std']):>6s} "
+              f"{_fmt(b['rmse']):>6s}")
+    for name, t in result["targets"].items():
+        print(f"  target {'MET   ' if t['met'] else 'MISSED'} {name}: {_fmt(t['value'], '.3f')} "
+              f"(limit {_fmt(t['limit'], '.3f')})")
+    print(f"  classical env speed: {_fmt(result['env_steps_per_s'], '.0f')} steps/s")
+
+
+def _cmd_tracking(args: argparse.Namespace) -> int:
+    from cuav_env.evaluation.tracking import PATTERNS, evaluate_tracking, write_figures
+    from cuav_env.recording import write_json
+    from policies.scripted import PurePursuit
+
+    patterns = tuple(p.strip() for p in args.patterns.split(",") if p.strip()) if args.patterns else PATTERNS
+    compare = () if args.no_compare else tuple(n for n in ("ideal",) if n != args.navigation)
+    result, records = evaluate_tracking(seed=args.seed, episodes=args.episodes, navigation=args.navigation,
+                                        compare_navigation=compare, patterns=patterns, chase_policy=PurePursuit(),
+                                        seconds=args.seconds)
+    out = Path(args.out)
+    result["figures"] = [str(out / f) for f in write_figures(result, records[args.navigation], out)]
+    path = Path(args.json)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_json(path, result)
+    print_summary(result)
+    print(f"wrote {path} and {len(result['figures'])} figures to {out}")
+    return 0
+
+
+def add_evaluate_parser(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
+    """``cuav evaluate tracking ...``; returns the ``evaluate`` sub-commands so others (perception) can join."""
+    ev = sub.add_parser("evaluate", help="evaluations (tracking)")
+    what = ev.add_subparsers(dest="evaluation", required=True)
+    tr = what.add_parser("tracking", help="raw vs tracked range/azimuth/elevation/3D on the flight-test patterns "
+                                          "and a chase; camera vs radar vs fused; JSON + PNGs")
+    tr.add_argument("--json", required=True, help="write the results here")
+    tr.add_argument("--out", default="runs/evaluate_tracking", help="folder for the figures")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--navigation", default="consumer", choices=NAVIGATIONS, help="navigation preset (headline)")
+    tr.add_argument("--episodes", type=int, default=3, help="episodes per pattern and navigation (default 3)")
+    tr.add_argument("--patterns", default=None,
+                    help="comma-separated subset of approach_retreat,up_down,left_right,turn_in_place,chase")
+    tr.add_argument("--seconds", type=float, default=None, help="cut every episode to this length (quick runs)")
+    tr.add_argument("--no-compare", action="store_true", help="skip the ideal-navigation comparison")
+    tr.set_defaults(func=_cmd_tracking)
+    return what
+

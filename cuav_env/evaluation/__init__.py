@@ -1,0 +1,1 @@
+"""Offline evaluations of the simulator's perception modes (``cuav evaluate ...``)."""

@@ -1,0 +1,301 @@
+"""Sensor-based estimation: simulated sensors -> :class:`perception.pipeline.Perception` -> :class:`Estimate`.
+
+:class:`SensorEstimator` is the ``perception="classical"`` :class:`~cuav_env.estimation.Estimator`.
+It owns the observer's navigation sensors (GNSS + attitude), the detector model, an optional
+ground radar and a perception pipeline, and looks at the truth *only* to drive those sensors:
+
+* navigation sensors get the true observer pose every step (they add their noise, bias, rate and
+  latency); the pipeline sees their readings;
+* gimbal encoders: the camera's rotation relative to the body is read exactly (real encoders are
+  precise); the pipeline composes it with the *measured* body attitude, so the camera attitude
+  error equals the attitude sensor's error;
+* the detector model turns the exact truth box (segmentation mask, visible fraction, truncation)
+  into detections with jitter, misses and false alarms, with the env's random generator;
+* the radar scans the true target position at its own rate;
+* velocity aiding: the observer's autopilot knows its velocity well (GNSS Doppler and inertial
+  sensors, which :mod:`cuav_env.sensors.gnss_imu` does not model); it is modelled here as the true
+  velocity plus white noise of σ ``velocity_std`` ("auto": 0 with ideal GNSS, 0.02 m/s for RTK-class,
+  0.1 m/s otherwise; None: no aiding, the own position then comes from the GNSS fixes alone).
+
+Frames come at the camera's ``fps``. With ``time_alignment="interpolate"`` (default) a frame is
+processed one control step after it was taken, when the navigation readings around its time stamp
+have arrived (GNSS and attitude have 20 ms latency with the ``consumer`` preset), and the reading
+is interpolated to the frame's stamp (SPEC §4: time-align by interpolation); the estimate is the
+track predicted to the current time. ``"hold"`` processes each frame at once with the newest
+available reading (no delay, a timing error of up to one reading period plus the latency).
+
+The estimate: the best trusted track (see :mod:`perception.pipeline`) predicted to now, relative to
+the observer's *estimated* position and heading; without one, a radar cue (a tentative radar track)
+so a policy can fly to it; otherwise nothing (``has_track`` False).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from cuav_env.config import EnvConfig
+from cuav_env.estimation import Estimate, Estimator, OracleEstimator, heading_std, world_to_heading
+from cuav_env.sensors.camera import Camera, CameraPose
+from cuav_env.sensors.detector import DetectorConfig, DetectorModel, TruthBox
+from cuav_env.sensors.gnss_imu import NavigationConfig, NavigationSensors
+from cuav_env.sensors.radar import Radar, RadarConfig
+from cuav_env.truth import Truth
+from perception.camera_model import Intrinsics
+from perception.geometry import R_FLU_FROM_OPTICAL, Mount, matrix_to_euler, quat_to_matrix
+from perception.pipeline import (
+    DistanceEstimator,
+    NavigationNoise,
+    NavSample,
+    PayloadClassifier,
+    Perception,
+    PerceptionConfig,
+    PerceptionResult,
+)
+from perception.tracking import PositionMeasurement
+from perception.types import Detection
+
+__all__ = ["TARGET_RCS_M2", "CameraFrame", "SensorEstimator", "SensorInputs", "make_estimator",
+           "navigation_noise"]
+
+TARGET_ID = 1
+"""truth_id of the env's single target in detections and radar returns (scoring only)."""
+
+VELOCITY_STD_CONSUMER = 0.1
+"""σ (m/s) of the autopilot's velocity estimate with consumer GNSS (Doppler velocity, typical 0.05–0.1 m/s)."""
+VELOCITY_STD_RTK = 0.02
+"""σ (m/s) of the velocity estimate with RTK-class GNSS."""
+
+TARGET_RCS_M2: dict[str, float] = {"phantom": 0.05, "quadrotor": 0.08, "inspire": 0.15, "mavic": 0.02,
+                                   "fpv": 0.02}
+"""Assumed radar cross-sections (m²) per target type: typical published X-band values for small
+multirotors (0.01–0.1 m², growing with size and metal content). A modelling choice, not a measurement."""
+
+
+def navigation_noise(config: NavigationConfig) -> NavigationNoise:
+    """The σ the pipeline assumes for a navigation preset: white noise and bias in quadrature."""
+    g, a = config.gnss, config.attitude
+    return NavigationNoise(
+        horizontal_std=math.hypot(g.horizontal_std, g.bias_std_horizontal),
+        vertical_std=math.hypot(g.vertical_std, g.bias_std_vertical),
+        roll_std_deg=math.hypot(a.roll_std_deg, a.roll_pitch_bias_std_deg),
+        pitch_std_deg=math.hypot(a.pitch_std_deg, a.roll_pitch_bias_std_deg),
+        yaw_std_deg=math.hypot(a.yaw_std_deg, a.yaw_bias_std_deg),
+    )
+
+
+def _config(cls: type, value: Any, field: str) -> Any:
+    if isinstance(value, cls):
+        return value
+    if isinstance(value, str):
+        return cls.preset(value, field=field)
+    if isinstance(value, Mapping):
+        return cls.from_dict(value, path=field)
+    raise ValueError(f"{field}: {value!r} is not allowed; expected a {cls.__name__}, a preset name "
+                     f"{sorted(cls.PRESETS)} or a mapping")
+
+
+@dataclass(frozen=True, eq=False)
+class CameraFrame:
+    """One camera frame as the pipeline gets it: stamp, detections, interpolated navigation, intrinsics, mount."""
+
+    t: float
+    detections: list[Detection]
+    nav: NavSample | None
+    intrinsics: Intrinsics
+    mount: Mount
+
+
+@dataclass(frozen=True, eq=False)
+class SensorInputs:
+    """Everything one :meth:`SensorEstimator.update` gave its pipeline, in order (to feed other pipelines)."""
+
+    t: float
+    velocity: tuple[float, np.ndarray, float] | None
+    fix: tuple[float, np.ndarray] | None
+    frame: CameraFrame | None
+    radar: tuple[float, list[PositionMeasurement]] | None
+    radar_coverage: Callable[[np.ndarray], bool] | None
+    result: PerceptionResult | None  # the estimator's own pipeline's result for ``frame``
+
+    def feed(self, perception: Perception) -> PerceptionResult | None:
+        """Give ``perception`` the same inputs in the same order; its result for the frame (None: no frame)."""
+        if self.velocity is not None:
+            perception.add_velocity(*self.velocity)
+        if self.fix is not None:
+            perception.add_fix(*self.fix)
+        res = None
+        if self.frame is not None:
+            f = self.frame
+            res = perception.update(f.t, f.detections, f.nav, f.intrinsics, f.mount)
+        if self.radar is not None:
+            perception.update_radar(self.radar[0], self.radar[1], self.radar_coverage)
+        return res
+
+
+class SensorEstimator:
+    """``perception="classical"``: navigation sensors, detector model, ground radar and a Perception pipeline.
+
+    ``navigation``, ``detector`` and ``radar`` are preset names, configs or mappings (``radar=None``:
+    no radar). ``perception`` configures the pipeline; its assumed navigation noise is replaced by
+    the navigation preset's (the pipeline knows its sensors' data sheet). ``distance`` and
+    ``payload`` plug learned models into the pipeline.
+    """
+
+    def __init__(self, navigation: NavigationConfig | str | Mapping = "consumer",
+                 detector: DetectorConfig | str | Mapping = "default",
+                 radar: RadarConfig | str | Mapping | None = "default",
+                 perception: PerceptionConfig | str | Mapping | None = None, *, target_rcs: float = 0.05,
+                 time_alignment: str = "interpolate", velocity_std: float | str | None = "auto",
+                 distance: DistanceEstimator | None = None, payload: PayloadClassifier | None = None):
+        if time_alignment not in ("interpolate", "hold"):
+            raise ValueError(f"time_alignment: {time_alignment!r} is not allowed; choose one of "
+                             "['interpolate', 'hold']")
+        if isinstance(target_rcs, bool) or not isinstance(target_rcs, int | float) or not target_rcs > 0:
+            raise ValueError(f"target_rcs: {target_rcs!r} is not allowed; expected a number > 0 (m²)")
+        self.navigation_config: NavigationConfig = _config(NavigationConfig, navigation, "navigation")
+        self.detector = DetectorModel(_config(DetectorConfig, detector, "detector"))
+        self.radar_config: RadarConfig | None = None if radar is None else _config(RadarConfig, radar, "radar")
+        pcfg = PerceptionConfig() if perception is None else _config(PerceptionConfig, perception, "perception")
+        self.perception_config = pcfg.replace(navigation=navigation_noise(self.navigation_config))
+        self.perception = Perception(self.perception_config, distance=distance, payload=payload)
+        self.target_rcs = float(target_rcs)
+        self.time_alignment = time_alignment
+        self.velocity_std = self._velocity_std(velocity_std)
+        placeholder = np.random.default_rng(0)  # replaced by the env's generator at reset
+        self.nav = NavigationSensors(self.navigation_config, placeholder)
+        self.radar = Radar(self.radar_config, placeholder) if self.radar_config is not None else None
+        self.rng = placeholder
+        self.last_inputs: SensorInputs | None = None
+        self._reset_state()
+
+    def _velocity_std(self, value: float | str | None) -> float | None:
+        if value is None:
+            return None
+        if value == "auto":
+            h = self.navigation_config.gnss.horizontal_std
+            return 0.0 if h == 0 else (VELOCITY_STD_RTK if h < 0.1 else VELOCITY_STD_CONSUMER)
+        if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
+            raise ValueError(f"velocity_std: {value!r} is not allowed; expected a number >= 0 (m/s), 'auto' or None")
+        return float(value)
+
+    def _reset_state(self) -> None:
+        self._pending: tuple[float, list[Detection], Mount] | None = None
+        self._next_frame = 0
+        self._last_fix_t = -math.inf
+        self.last_inputs = None
+
+    def reset(self, rng: np.random.Generator, truth: Truth) -> None:
+        """New episode: sensors draw their per-episode biases from ``rng``; the pipeline forgets everything."""
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng: {rng!r} is not allowed; expected a numpy.random.Generator")
+        self.rng = rng
+        self.nav.reset(rng)
+        if self.radar is not None:
+            self.radar.reset(rng)
+        self.perception.reset()
+        self._reset_state()
+
+    # ---- sensors -------------------------------------------------------------------------
+    @staticmethod
+    def encoder_mount(truth: Truth, camera: Camera, cam_pose: CameraPose) -> Mount:
+        """The camera's mount as the gimbal encoders report it: rotation relative to the body, fixed offset."""
+        r_body = quat_to_matrix(np.asarray(truth.observer.quaternion, dtype=float))
+        roll, pitch, yaw = matrix_to_euler(r_body.T @ cam_pose.rotation @ R_FLU_FROM_OPTICAL.T)
+        return Mount(tuple(float(v) for v in camera.config.offset), float(roll), float(pitch), float(yaw))
+
+    def _frame_due(self, t: float, fps: float) -> bool:
+        if t >= self._next_frame / fps - 1e-9:
+            self._next_frame = math.floor(t * fps + 1e-9) + 1
+            return True
+        return False
+
+    def _detect(self, truth: Truth, camera: Camera) -> list[Detection]:
+        k = camera.intrinsics
+        boxes = []
+        if truth.box is not None:
+            boxes.append(TruthBox(TARGET_ID, tuple(float(v) for v in truth.box), float(truth.visible_fraction),
+                                  bool(truth.truncated)))
+        return self.detector.detect(boxes, truth.t, (k.width, k.height), self.rng)
+
+    # ---- one step ------------------------------------------------------------------------
+    def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose) -> Estimate:
+        """Drive the sensors with this step's truth, run the pipeline, return the belief at ``truth.t``."""
+        t = truth.t
+        obs = truth.observer
+        self.nav.update(t, obs.position, obs.quaternion)
+        velocity = None
+        if self.velocity_std is not None:
+            v = np.asarray(obs.velocity, dtype=float)
+            if self.velocity_std > 0:
+                v = v + self.rng.standard_normal(3) * self.velocity_std
+            velocity = (t, v, self.velocity_std)
+            self.perception.add_velocity(*velocity)
+        fix = None
+        latest = self.nav.latest(t)
+        if latest is not None and latest.t_stamp > self._last_fix_t:
+            self._last_fix_t = latest.t_stamp
+            fix = (latest.t_stamp, np.asarray(latest.position_world_estimate, dtype=float))
+            self.perception.add_fix(*fix)
+        captured = None
+        if self._frame_due(t, camera.config.fps):
+            captured = (t, self._detect(truth, camera), self.encoder_mount(truth, camera, cam_pose))
+        if self.time_alignment == "interpolate":
+            todo, self._pending = self._pending, captured
+        else:
+            todo = captured
+        frame, result = None, None
+        if todo is not None:
+            t_f, dets, mount = todo
+            reading = self.nav.interpolated(t_f, t_now=t)
+            nav = NavSample.from_reading(reading, t_f) if reading is not None else None
+            frame = CameraFrame(t_f, dets, nav, camera.intrinsics, mount)
+            result = self.perception.update(t_f, dets, nav, camera.intrinsics, mount)
+        radar_in = None
+        coverage = None
+        if self.radar is not None and self.radar.due(t):
+            scan = self.radar.scan(t, [(TARGET_ID, np.asarray(truth.target.position, dtype=float), self.target_rcs)])
+            radar_in = (t, [d.to_measurement() for d in scan])
+            coverage = self.radar.in_coverage
+            self.perception.update_radar(t, radar_in[1], coverage)
+        self.last_inputs = SensorInputs(t, velocity, fix, frame, radar_in, coverage, result)
+        return self.estimate(t)
+
+    def estimate(self, t: float) -> Estimate:
+        """The pipeline's belief at ``t`` as an :class:`Estimate` (heading frame from the *estimated* pose)."""
+        est = self.perception.estimate(t)
+        if est is None:
+            return Estimate(t=t, has_track=False, in_view=False, source="none")
+        own = self.perception.own_state(t)
+        reading = self.nav.interpolated(t, t_now=t)
+        yaw = float(reading.yaw) if reading is not None else 0.0
+        own_pos, own_vel = (own[0], own[1]) if own is not None else (np.zeros(3), np.zeros(3))
+        rel = est.position - own_pos
+        rel_v = est.velocity - own_vel
+        P = est.covariance
+        cam = est.last_camera
+        return Estimate(
+            t=t, has_track=True, in_view=est.in_view,
+            rel_pos_heading=world_to_heading(tuple(rel.tolist()), yaw),
+            rel_vel_heading=world_to_heading(tuple(rel_v.tolist()), yaw),
+            pos_std_heading=heading_std(P[:3, :3], yaw), vel_std_heading=heading_std(P[3:, 3:], yaw),
+            box=est.detection.box if est.detection is not None else None, payload_prob=est.payload_prob,
+            position_world=tuple(est.position.tolist()), velocity_world=tuple(est.velocity.tolist()),
+            covariance=P, distance=float(cam.rae[0]) if cam is not None else None,
+            azimuth=float(cam.rae[1]) if cam is not None else None,
+            elevation=float(cam.rae[2]) if cam is not None else None, source=est.source)
+
+
+def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
+    """The estimator for ``config.perception``: ``oracle`` (truth) or ``classical`` (sensors + pipeline)."""
+    mode = config.perception
+    if mode == "oracle":
+        return OracleEstimator(target_loaded)
+    if mode == "classical":
+        return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
+                               target_rcs=TARGET_RCS_M2.get(config.target.model, 0.05))
+    raise ValueError(f"perception: {mode!r} is not allowed here; choose one of ['oracle', 'classical']")

@@ -1,0 +1,63 @@
+"""``cuav evaluate tracking`` on short patterns: keys, figures, CLI; the flight-test behaviours."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cuav_cli.main import main
+from cuav_env.evaluation.tracking import evaluate_tracking, run_episode, write_figures
+from cuav_env.scenarios.behaviours import OffsetHolds, TurnInPlace, make_behaviour
+
+
+def test_short_evaluation_has_the_keys_and_writes_figures(tmp_path):
+    result, records = evaluate_tracking(episodes=1, patterns=("approach_retreat", "turn_in_place"), seconds=4.0,
+                                        compare_navigation=("ideal",), progress=False)
+    assert result["distance_model"] == "classical"
+    for key in ("azimuth_rmse_deg", "elevation_rmse_deg", "range_rmse_m", "position_rmse_m", "by_hover_distance",
+                "by_navigation", "targets", "env_steps_per_s"):
+        assert key in result
+    assert set(result["range_rmse_m"]) == {"raw", "tracked"}
+    assert {"raw", "tracked", "camera_only", "radar_only", "fused"} <= set(result["position_rmse_m"])
+    assert set(result["by_navigation"]) == {"consumer", "ideal"}
+    assert all(math.isfinite(result[k]) for k in ("azimuth_rmse_deg", "elevation_rmse_deg"))
+    assert result["range_rmse_m"]["tracked"] < result["range_rmse_m"]["raw"]
+    first = result["by_hover_distance"][0]
+    assert first["distance_m"] == 20.0 and first["range_raw"]["n"] > 30
+    assert set(first["range_raw"]) == {"mean_error", "std", "rmse", "n"}
+    json.dumps(result)  # plain data
+    files = write_figures(result, records["consumer"], tmp_path)
+    assert set(files) == {"tracking_time_series.png", "error_vs_distance.png", "camera_radar_fused.png"}
+    assert all((tmp_path / f).stat().st_size > 10_000 for f in files)
+
+
+def test_cli_writes_json(tmp_path, capsys):
+    out = tmp_path / "eval.json"
+    assert main(["evaluate", "tracking", "--json", str(out), "--out", str(tmp_path / "figs"), "--patterns",
+                 "left_right", "--seconds", "3", "--episodes", "1", "--no-compare"]) == 0
+    data = json.loads(out.read_text())
+    assert data["patterns"] == ["left_right"] and data["navigation"] == "consumer"
+    assert "azimuth RMSE" in capsys.readouterr().out
+    assert main(["evaluate", "tracking", "--json", str(out), "--patterns", "spiral", "--seconds", "1"]) == 2
+
+
+def test_flight_test_behaviours():
+    rng = np.random.default_rng(0)
+    start, obs = np.array([35.0, 0.0, 30.0]), np.array([0.0, 0.0, 30.0])
+    b = make_behaviour("up_down", 6.0)
+    assert isinstance(b, OffsetHolds)
+    b.reset(rng, start.copy(), obs)
+    np.testing.assert_allclose(b.goal(), [35.0, 0.0, 40.0])
+    lr = make_behaviour("left_right", 6.0)
+    lr.reset(rng, np.array([0.0, 35.0, 30.0]), obs)  # line of sight north: left is west
+    np.testing.assert_allclose(lr.goal(), [-10.0, 35.0, 30.0], atol=1e-9)
+    assert isinstance(make_behaviour("turn_in_place", 6.0), TurnInPlace)
+    with pytest.raises(ValueError, match="turn_in_place"):
+        make_behaviour("loop", 6.0)
+    with pytest.raises(ValueError, match="policy"):
+        run_episode("chase", 0)
+    with pytest.raises(ValueError, match="pattern"):
+        run_episode("spiral", 0)

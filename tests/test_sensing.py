@@ -1,0 +1,144 @@
+"""SensorEstimator (perception="classical") inside PursuitEnv: estimate quality, layout, checkers, determinism."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+from cuav_env.config import EnvConfig
+from cuav_env.envs.pursuit import PursuitEnv
+from cuav_env.envs.spaces import OBS_NAMES, unscale_observation
+from cuav_env.estimation import OracleEstimator
+from cuav_env.sensing import SensorEstimator, make_estimator
+from cuav_env.sensors.detector import DetectorConfig
+from cuav_env.sensors.gnss_imu import NavigationConfig
+from cuav_env.sensors.radar import RadarConfig
+from perception.geometry import Pose
+
+HOVER = {"observer_start": (0.0, 0.0, 30.0, 0.0), "target_start": (35.0, 4.0, 32.0, 0.4)}
+ZERO = np.zeros(4, dtype=np.float32)
+
+
+def _run(env: PursuitEnv, steps: int, options: dict | None = None, seed: int = 0) -> tuple[np.ndarray, dict]:
+    obs, info = env.reset(seed=seed, options=options)
+    for _ in range(steps):
+        obs, _, _, _, info = env.step(ZERO)
+    return obs, info
+
+
+def test_classical_estimate_is_bounded_and_fills_the_oracle_layout():
+    env = PursuitEnv(scenario="hover", perception="classical")
+    assert isinstance(env.estimator, SensorEstimator)
+    obs, info = _run(env, 90, HOVER)  # 3 s
+    est, truth = info["estimate"], info["truth"]
+    assert est["has_track"] and est["in_view"] and est["box"] is not None
+    assert est["source"] in ("camera", "fused")
+    rel_true = np.subtract(truth["target_position"], truth["observer_position"])
+    err = np.linalg.norm(np.subtract(est["position"], truth["target_position"]))
+    assert err < 0.35 * np.linalg.norm(rel_true)  # classical range with an assumed 0.5 m width
+    phys = unscale_observation(obs)
+    rel_est = np.array([phys["target_pos_fwd"], phys["target_pos_left"], phys["target_pos_up"]])
+    bearing = math.degrees(math.atan2(rel_est[1], rel_est[0]) - math.atan2(rel_true[1], rel_true[0]))
+    assert abs(bearing) < 2.0 and abs(rel_est[2] - rel_true[2]) < 1.0
+    assert phys["target_has_track"] == 1.0 and phys["target_in_view"] == 1.0
+    assert phys["target_payload_prob"] == pytest.approx(0.5)  # no classifier yet
+    assert min(phys[f"target_pos_std_{a}"] for a in ("fwd", "left", "up")) > 0  # honest, non-zero σ
+    k = env.unwrapped.camera.intrinsics
+    assert 0 < est["distance"] < 200 and abs(est["azimuth_deg"]) < math.degrees(k.hfov) / 2
+    oracle = PursuitEnv(scenario="hover")
+    o_obs, o_info = _run(oracle, 5, HOVER)
+    assert obs.shape == o_obs.shape and obs.dtype == o_obs.dtype and env.obs_fields == OBS_NAMES
+    assert set(info["estimate"]) == set(o_info["estimate"]) and set(info) == set(o_info)
+    assert env.observation_space.contains(obs)
+    env.close()
+    oracle.close()
+
+
+def test_radar_cue_when_the_target_is_not_in_view():
+    env = PursuitEnv(perception="classical")  # default ground radar at the origin, boresight east
+    _, info = _run(env, 45, {"observer_start": (0.0, 0.0, 30.0, math.pi), "target_start": (150.0, 0.0, 40.0, 0.0)})
+    est = info["estimate"]
+    assert not info["truth"]["in_view"] and est["has_track"] and not est["in_view"] and est["source"] == "radar"
+    assert np.linalg.norm(np.subtract(est["position"], info["truth"]["target_position"])) < 10.0
+    env.close()
+    env = PursuitEnv(perception="classical", radar=None)
+    _, info = _run(env, 45, {"observer_start": (0.0, 0.0, 30.0, math.pi), "target_start": (150.0, 0.0, 40.0, 0.0)})
+    assert not info["estimate"]["has_track"] and info["estimate"]["source"] == "none"
+    env.close()
+
+
+def test_env_checkers_pass_with_classical_perception():
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    env = PursuitEnv(perception="classical")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        gym_check(env, skip_render_check=True)
+        sb3_check(env, warn=True)
+    env.close()
+    assert [str(w.message) for w in caught] == []
+
+
+def test_classical_mode_is_deterministic_per_seed():
+    def rollout(env: PursuitEnv, seed: int) -> np.ndarray:
+        rng = np.random.default_rng(5)
+        out = [env.reset(seed=seed)[0]]
+        for _ in range(60):
+            out.append(env.step(rng.uniform(-0.3, 0.3, 4).astype(np.float32))[0])
+        return np.array(out)
+
+    env = PursuitEnv(perception="classical")
+    a = rollout(env, 3)
+    rollout(env, 4)
+    b = rollout(env, 3)
+    env.close()
+    assert np.array_equal(a, b)
+
+
+def test_encoder_mount_reproduces_the_camera_pose():
+    env = PursuitEnv(perception="classical", camera={"mount": "gimbal", "tilt_deg": -12.0})
+    env.reset(seed=0, options=HOVER)
+    for _ in range(20):
+        env.step(np.array([0.6, 0.3, 0.0, 0.5], dtype=np.float32))  # the body rolls and pitches
+    truth, cam = env.truth, env.camera_pose
+    mount = SensorEstimator.encoder_mount(truth, env.camera, cam)
+    got = mount.camera_pose(Pose.from_quaternion(np.asarray(truth.observer.position), truth.observer.quaternion))
+    np.testing.assert_allclose(got.rotation, cam.rotation, atol=1e-9)
+    np.testing.assert_allclose(got.position, cam.position, atol=1e-9)
+    env.close()
+
+
+def test_make_estimator_and_config_choices():
+    assert isinstance(make_estimator(EnvConfig(), True), OracleEstimator)
+    est = make_estimator(EnvConfig(perception="classical", navigation="ideal", radar=None), False)
+    assert isinstance(est, SensorEstimator) and est.radar is None and est.velocity_std == 0.0
+    fields = {f.name: f for f in dataclasses.fields(EnvConfig)}
+    assert set(fields["navigation"].metadata["choices"]) == set(NavigationConfig.PRESETS)
+    assert set(fields["detector"].metadata["choices"]) == set(DetectorConfig.PRESETS)
+    assert set(fields["radar"].metadata["choices"]) - {None} == set(RadarConfig.PRESETS)
+    with pytest.raises(ValueError, match="navigation"):
+        EnvConfig(perception="classical", navigation="military")
+    with pytest.raises(ValueError, match="time_alignment"):
+        SensorEstimator(time_alignment="never")
+    with pytest.raises(ValueError, match="velocity_std"):
+        SensorEstimator(velocity_std=-1.0)
+    with pytest.raises(ValueError, match="radar"):
+        SensorEstimator(radar=42)
+
+
+def test_classical_env_speed_is_reported():
+    env = PursuitEnv(perception="classical")
+    env.reset(seed=0, options=HOVER)
+    t0 = time.perf_counter()
+    for _ in range(150):
+        env.step(ZERO)
+    rate = 150 / (time.perf_counter() - t0)
+    env.close()
+    print(f"classical env: {rate:.0f} steps/s")
+    assert rate > 30  # slower than oracle (exact mask boxes, detector, tracker) but real-time capable

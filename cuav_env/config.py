@@ -118,7 +118,7 @@ class CameraConfig(Config):
                         doc="gimbal: stabilised in roll and pitch; fixed: follows the body")
     offset: tuple[float, float, float] = option((0.08, 0.0, -0.1), ge=-1.0, le=1.0,
                                                 doc="camera position in the body frame (m)")
-    near: float = option(0.05, gt=0.0, le=10.0, doc="near clip plane (m)")
+    near: float = option(0.5, gt=0.0, le=10.0, doc="near clip plane (m); beyond the observer's own propellers")
     far: float = option(2000.0, gt=1.0, le=20000.0, doc="far clip plane (m)")
     supersample: int = option(3, ge=1, le=4, doc="anti-aliasing of native-resolution renders: sub-samples per axis")
 
@@ -145,7 +145,8 @@ class EnvConfig(Config):
     """Everything ``gym.make("CUAVPursuit-v0", **kwargs)`` accepts."""
 
     scenario: str = option("chase", choices=("chase", "hover", "evasive", "approach_retreat"))
-    world: str = option("flat", choices=("flat",), doc="richer worlds arrive with the camera issue")
+    world: str = option("flat", choices=("flat", "blocks", "landscape", "citypark"),
+                        doc="scene (cuav_env/worlds): flat field | blocks | landscape | citypark")
     target: TargetConfig = option(default_factory=TargetConfig)
     observer: ObserverConfig = option(default_factory=ObserverConfig)
     camera: CameraConfig = option(default_factory=CameraConfig)

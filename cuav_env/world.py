@@ -9,7 +9,9 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from typing import TYPE_CHECKING
 
+import numpy as np
 import pybullet as p
 from pybullet_utils import bullet_client
 
@@ -17,6 +19,11 @@ from cuav_env.drones.catalog import DroneSpec
 from cuav_env.drones.drone import Drone
 from cuav_env.drones.payload import NO_PAYLOAD, Payload
 from cuav_env.textures import write_ground_mesh
+from cuav_env.worlds import Frustum, Scene, build_scene
+
+if TYPE_CHECKING:
+    from cuav_env.sensors.camera import Camera, CameraPose
+    from perception.camera_model import Intrinsics
 
 GROUND_HALF_SIZE = 2500.0  # m; beyond it the camera sees the horizon haze
 GROUND_TILE = 25.0  # m per texture repeat
@@ -25,7 +32,8 @@ GROUND_TILE = 25.0  # m per texture repeat
 class World:
     """Physics client, ground and the drones flying in it."""
 
-    def __init__(self, physics_hz: float = 240.0, control_every: int = 2, outer_every: int = 4):
+    def __init__(self, physics_hz: float = 240.0, control_every: int = 2, outer_every: int = 4,
+                 world: str = "flat", seed: int = 0):
         self.bullet = bullet_client.BulletClient(connection_mode=p.DIRECT)
         self.client: int = self.bullet._client
         self.physics_dt = 1.0 / physics_hz
@@ -37,7 +45,12 @@ class World:
         p.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
         p.setTimeStep(self.physics_dt, physicsClientId=cid)
         p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=cid)
-        self.ground_id = self._build_ground()
+        self.scene: Scene = build_scene(world, cid, seed)  # built once: a reset never rebuilds it
+        self.ground_id: int | None = None  # the flat plane the camera paints per pixel (None: terrain world)
+        if self.scene.flat_ground:
+            self.ground_id = self._build_ground()
+            self.scene.static_bodies.append(self.ground_id)
+            self.scene.static_triangles += 2
         self._step = p.stepSimulation
 
     def _build_ground(self) -> int:
@@ -62,21 +75,58 @@ class World:
         """Make bodies invisible to the renderer for the duration (TinyRenderer skips shapes
         whose colour alpha is 0); colours are restored afterwards."""
         cid = self.client
-        saved = []
-        for body in body_ids:
-            for shape in p.getVisualShapeData(body, physicsClientId=cid):
-                link, rgba = shape[1], shape[7]
-                saved.append((body, link, rgba))
-                p.changeVisualShape(body, link, rgbaColor=[*rgba[:3], 0.0], physicsClientId=cid)
-        try:
-            yield
-        finally:
-            for body, link, rgba in saved:
-                p.changeVisualShape(body, link, rgbaColor=list(rgba), physicsClientId=cid)
+        scene = self.scene
+        tiles = [b for b in body_ids if scene.is_tile(b)]
+        with scene.held_hidden(tiles):  # world tiles: the scene keeps them hidden through any culling
+            saved = []
+            for body in (b for b in body_ids if not scene.is_tile(b)):
+                for shape in p.getVisualShapeData(body, physicsClientId=cid):
+                    link, rgba = shape[1], shape[7]
+                    saved.append((body, link, rgba))
+                    p.changeVisualShape(body, link, rgbaColor=[*rgba[:3], 0.0], physicsClientId=cid)
+            try:
+                yield
+            finally:
+                for body, link, rgba in saved:
+                    p.changeVisualShape(body, link, rgbaColor=list(rgba), physicsClientId=cid)
 
     def ground_height(self, x: float, y: float) -> float:
-        """Terrain height (m) under (x, y). Flat for now."""
-        return 0.0
+        """Height (m) of the ground (terrain or water) under (x, y): what is drawn and what collides."""
+        return self.scene.ground_height(x, y)
+
+    def clearance(self, x: float, y: float) -> float:
+        """Height (m) of the highest thing under (x, y): ground, water, trees, rocks, buildings."""
+        return self.scene.clearance(x, y)
+
+    def lift(self, position: Sequence[float]) -> np.ndarray:
+        """``position`` with its height taken as above :meth:`clearance` (spawns clear of
+        terrain, trees and buildings); unchanged over the flat world."""
+        x, y, z = (float(v) for v in position)
+        return np.array([x, y, z + self.clearance(x, y)])
+
+    @contextmanager
+    def visible_for(self, pose: CameraPose, roi: Sequence[float], intrinsics: Intrinsics, near: float,
+                    far: float) -> Iterator[None]:
+        """Cull the scene for one render: tiles outside the view frustum of ``roi`` (full-res
+        pixels) seen from ``pose`` are hidden, the others shown (only flipped tiles change).
+        Tiles stay as culled afterwards (the next render sets them again); :meth:`show_all`
+        undoes it. Use as ``camera.cull = world.visible_for``."""
+        scene = self.scene
+        if scene.tiles:
+            scene.cull(Frustum.from_camera(pose, roi, intrinsics, near, far))
+        yield
+
+    def attach(self, camera: Camera) -> None:
+        """Let ``camera`` render this world efficiently and exactly: frustum culling around
+        every render, and the per-pixel ground texture when the world has a flat ground."""
+        from cuav_env.sensors.ground import GroundConfig
+
+        camera.cull = self.visible_for
+        camera.ground = None if self.ground_id is None else (self.ground_id, self.scene.ground_config or GroundConfig())
+
+    def show_all(self) -> None:
+        """Draw every tile again (for renderers that do not cull)."""
+        self.scene.show_all()
 
     def reset_time(self) -> None:
         self.time = 0.0

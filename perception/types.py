@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 Box = tuple[float, float, float, float]
 """Axis-aligned pixel box (x0, y0, x1, y1) in full-resolution image pixels, x0 < x1, y0 < y1."""
@@ -33,3 +34,20 @@ class Detection:
     @property
     def height(self) -> float:
         return self.box[3] - self.box[1]
+
+
+@dataclass(frozen=True, slots=True)
+class ImagePatch:
+    """A region of a camera frame handed to a learned model: its pixels (RGB uint8, at the
+    frame's full resolution), where it sits in the frame, and the detection box it is for
+    (full-frame pixels)."""
+
+    pixels: Any
+    x0: float
+    y0: float
+    box: Box
+
+    @property
+    def box_in_patch(self) -> Box:
+        x0, y0, x1, y1 = self.box
+        return (x0 - self.x0, y0 - self.y0, x1 - self.x0, y1 - self.y0)

@@ -11,7 +11,7 @@ from perception.validation import Config, ConfigError, option
 VIEWS = ("above", "level", "below")
 VIEW_ELEVATION_DEG = {"above": (-50.0, -10.0), "level": (-10.0, 10.0), "below": (10.0, 50.0)}
 """Line-of-sight elevation from the observer to the target for each view class."""
-WORLD_NAMES = ("flat",)
+WORLD_NAMES = ("flat", "blocks", "landscape", "citypark")
 
 
 @dataclass(frozen=True)

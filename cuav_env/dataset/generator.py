@@ -29,7 +29,6 @@ from cuav_env.drones.drone import Drone
 from cuav_env.drones.payload import Payload
 from cuav_env.envs.conditions import draw_conditions
 from cuav_env.sensors.camera import Camera, CameraPose
-from cuav_env.sensors.ground import GroundConfig
 from cuav_env.truth import Truth, compute_truth
 from cuav_env.world import World
 
@@ -69,7 +68,7 @@ class DatasetGenerator:
 
     def _world(self, name: str) -> tuple[World, Drone]:
         if name not in self._worlds:
-            world = World(240.0, control_every=2, outer_every=4)
+            world = World(240.0, control_every=2, outer_every=4, world=name)
             observer = world.add_drone(get_spec("observer"), position=(0.0, 0.0, 30.0))
             self._worlds[name] = (world, observer)
         return self._worlds[name]
@@ -125,13 +124,18 @@ class DatasetGenerator:
         target = self._build_target(world, plan)
         camera = Camera(world.client, cfg.camera.replace(tilt_deg=max(-90.0, min(90.0, plan.tilt_deg)),
                                                          mount=plan.mount))
-        camera.ground = (world.ground_id, GroundConfig())
+        world.attach(camera)
         conditions = draw_conditions((plan.weather,), cfg.sensor, np.random.default_rng(plan.rng_seed))
         camera.sky, camera.lighting = conditions.sky, conditions.lighting
-        observer.reset(plan.observer_position, plan.observer_yaw, velocity=plan.observer_velocity,
-                       roll=plan.observer_roll, pitch=plan.observer_pitch)
+        # the plan assumes flat ground: lift both drones together above whatever stands under them,
+        # which keeps the planned line of sight (and so the view class and image position)
+        obs_p, tgt_p = np.asarray(plan.observer_position), np.asarray(plan.target_position)
+        lift = max(world.clearance(obs_p[0], obs_p[1]), world.clearance(tgt_p[0], tgt_p[1]))
+        obs_p, tgt_p = obs_p + (0.0, 0.0, lift), tgt_p + (0.0, 0.0, lift)
+        observer.reset(tuple(obs_p), plan.observer_yaw, velocity=plan.observer_velocity, roll=plan.observer_roll,
+                       pitch=plan.observer_pitch)
         observer.command_velocity(*plan.observer_velocity, 0.0)
-        target.reset(plan.target_position, plan.target_yaw, velocity=plan.target_velocity, swing=plan.swing)
+        target.reset(tuple(tgt_p), plan.target_yaw, velocity=plan.target_velocity, swing=plan.swing)
         target.command_velocity(*plan.target_velocity, 0.0)
         rows, missed = [], 0
         for frame in range(cfg.sequence_length):

@@ -41,7 +41,6 @@ from cuav_env.scenarios.behaviours import make_behaviour
 from cuav_env.scenarios.presets import SCENARIOS, sample_start
 from cuav_env.sensing import make_estimator
 from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
-from cuav_env.sensors.ground import GroundConfig
 from cuav_env.truth import Truth, compute_truth
 from cuav_env.world import World
 
@@ -68,16 +67,16 @@ class PursuitEnv(gym.Env):
         self.scenario = SCENARIOS[cfg.scenario]
 
         control_every = round(cfg.physics_hz / cfg.attitude_hz)
-        self.world = World(cfg.physics_hz, control_every=control_every, outer_every=2 * control_every)
+        self.world = World(cfg.physics_hz, control_every=control_every, outer_every=2 * control_every, world=cfg.world)
         tc = cfg.target
         self.target_payload = Payload(kind=tc.payload, color=tc.payload_color, size=tc.payload_size,
                                       mass=tc.payload_mass, tether_length=tc.tether_length)
         self.observer: Drone = self.world.add_drone(get_spec(cfg.observer.model), position=(0.0, 0.0, 30.0))
         self.target: Drone = self.world.add_drone(get_spec(tc.model), self.target_payload,
                                                   position=(30.0, 0.0, 30.0))
-        self.behaviour = make_behaviour(self.scenario.behaviour, tc.speed)
+        self.behaviour = make_behaviour(self.scenario.behaviour, tc.speed, clearance=self.world.clearance)
         self.camera = Camera(self.world.client, cfg.camera)
-        self.camera.ground = (self.world.ground_id, GroundConfig())
+        self.world.attach(self.camera)
         self._max_yaw_rate = math.radians(self.observer.spec.max_yaw_rate_deg)
         self.estimator = make_estimator(cfg, self.target_payload.loaded)
         self._truth: Truth | None = None
@@ -98,6 +97,7 @@ class PursuitEnv(gym.Env):
         self.camera.sky, self.camera.lighting = self.conditions.sky, self.conditions.lighting
         obs_pos, obs_yaw, tgt_pos, tgt_yaw = sample_start(self.scenario, self.np_random,
                                                           self.config.observer.start_altitude)
+        obs_pos, tgt_pos = self.world.lift(obs_pos), self.world.lift(tgt_pos)  # above terrain and obstacles
         if "observer_start" in options:
             *obs_pos, obs_yaw = self._start_option("observer_start", options["observer_start"])
         if "target_start" in options:
@@ -203,6 +203,8 @@ class PursuitEnv(gym.Env):
         ox, oy, oz = truth.observer.position
         if oz - self.world.ground_height(ox, oy) < CRASH_ALTITUDE:
             return "ground"
+        if oz - self.world.clearance(ox, oy) < CRASH_ALTITUDE:
+            return "obstacle"  # a tree, rock or building
         q = truth.observer.quaternion
         if 1.0 - 2.0 * (q[0] * q[0] + q[1] * q[1]) < MAX_TILT_COS:
             return "tilt"

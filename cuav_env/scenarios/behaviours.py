@@ -9,13 +9,15 @@ dynamics as the observer.
 from __future__ import annotations
 
 import math
-from typing import Protocol
+from collections.abc import Callable
+from typing import Any, Protocol
 
 import numpy as np
 
 from cuav_env.drones.drone import Drone, DroneState
 
 MIN_ALTITUDE = 5.0  # m above ground: targets never fly lower
+Clearance = Callable[[float, float], float]
 
 
 class Behaviour(Protocol):
@@ -41,10 +43,12 @@ class RandomWaypoints:
 
     The next waypoint is drawn when the current one is within ``reach`` m; the heading
     follows the direction of flight (a multirotor flying forward, as intruders do).
+    Altitudes are above ``clearance(x, y)`` (terrain, trees, buildings) when it is given.
     """
 
     def __init__(self, speed: float, half_width: float = 60.0, altitude_band: tuple[float, float] = (15.0, 60.0),
-                 reach: float = 4.0):
+                 reach: float = 4.0, clearance: Clearance | None = None):
+        self.clearance = clearance
         self.speed = speed
         self.half_width = half_width
         self.altitude_band = altitude_band
@@ -59,8 +63,9 @@ class RandomWaypoints:
         h = self.half_width
         lo, hi = self.altitude_band
         dx, dy = self.rng.uniform(-h, h, size=2).tolist()
-        return (float(self.centre[0]) + dx, float(self.centre[1]) + dy,
-                float(self.rng.uniform(max(lo, MIN_ALTITUDE), hi)))
+        x, y = float(self.centre[0]) + dx, float(self.centre[1]) + dy
+        base = self.clearance(x, y) if self.clearance is not None else 0.0
+        return (x, y, base + float(self.rng.uniform(max(lo, MIN_ALTITUDE), hi)))
 
     def update(self, t: float, drone: Drone, target: DroneState, observer: DroneState) -> None:
         x, y, z = target.position
@@ -76,7 +81,7 @@ class Evasive(RandomWaypoints):
     """Random waypoints until the observer comes within ``trigger`` m; then break away
     (full speed, away from the observer, with a random sideways and vertical jink)."""
 
-    def __init__(self, speed: float, trigger: float = 30.0, **kwargs: float):
+    def __init__(self, speed: float, trigger: float = 30.0, **kwargs: Any):
         super().__init__(speed, **kwargs)
         self.trigger = trigger
 
@@ -88,7 +93,8 @@ class Evasive(RandomWaypoints):
             side = np.array([-away[1], away[0], 0.0]) / max(math.hypot(away[0], away[1]), 1e-6)
             jink = side * self.rng.uniform(-15.0, 15.0) + np.array([0.0, 0.0, self.rng.uniform(-8.0, 8.0)])
             wx, wy, wz = (pos + away / dist * 40.0 + jink).tolist()
-            self.waypoint = (wx, wy, max(wz, MIN_ALTITUDE + 5.0))
+            floor = self.clearance(wx, wy) if self.clearance is not None else 0.0
+            self.waypoint = (wx, wy, max(wz, floor + MIN_ALTITUDE + 5.0))
         super().update(t, drone, target, observer)
         drone.command_position(*self.waypoint, speed=drone.spec.max_speed if dist < self.trigger else self.speed)
 
@@ -193,15 +199,15 @@ UP_DOWN = ((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), (0.0, 0.0, -10.0), (0.0, 0.0, 0.0)
 LEFT_RIGHT = ((0.0, 10.0, 0.0), (0.0, 0.0, 0.0), (0.0, -10.0, 0.0), (0.0, 0.0, 0.0))
 
 
-def make_behaviour(name: str, speed: float) -> Behaviour:
+def make_behaviour(name: str, speed: float, clearance: Clearance | None = None) -> Behaviour:
     """The behaviour called ``name`` ("hover", "waypoints", "evasive", "approach_retreat", "up_down",
-    "left_right", "turn_in_place")."""
+    "left_right", "turn_in_place"); ``clearance(x, y)`` keeps free-flying targets above obstacles."""
     if name == "hover":
         return Hover()
     if name == "waypoints":
-        return RandomWaypoints(speed)
+        return RandomWaypoints(speed, clearance=clearance)
     if name == "evasive":
-        return Evasive(speed)
+        return Evasive(speed, clearance=clearance)
     if name == "approach_retreat":
         return ApproachRetreat(speed)
     if name == "up_down":

@@ -10,6 +10,8 @@ top, near, far)``) of the *same* camera: its pixels are the crop of the full fra
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,6 +106,7 @@ class Camera:
         self.sky = sky if sky is not None else SkyConfig.preset("cloudy")
         self.lighting = lighting or Lighting()
         self.ground: tuple[int, GroundConfig] | None = None  # (body id, texture) of a flat ground at z = 0
+        self.cull: Callable[..., AbstractContextManager] | None = None  # e.g. World.visible_for, around renders
         self._tilt = euler_to_matrix(0.0, -math.radians(config.tilt_deg), 0.0) @ R_FLU_FROM_OPTICAL
         self._offset = np.asarray(config.offset, dtype=float)
 
@@ -237,11 +240,12 @@ class Camera:
             bottom=(k.cy - y1) * n / k.fy, top=(k.cy - y0) * n / k.fy, nearVal=n, farVal=f,
             physicsClientId=self.client)
         light = self.lighting
-        _, _, rgba, zbuf, seg = p.getCameraImage(
-            w, h, self._view_matrix(pose), proj, lightDirection=list(light.direction),
-            lightColor=list(light.color), lightAmbientCoeff=light.ambient, lightDiffuseCoeff=light.diffuse,
-            lightSpecularCoeff=light.specular, shadow=int(light.shadows), renderer=p.ER_TINY_RENDERER,
-            physicsClientId=self.client)
+        with self.cull(pose, roi, k, n, f) if self.cull is not None else nullcontext():  # hide off-frustum tiles
+            _, _, rgba, zbuf, seg = p.getCameraImage(
+                w, h, self._view_matrix(pose), proj, lightDirection=list(light.direction),
+                lightColor=list(light.color), lightAmbientCoeff=light.ambient, lightDiffuseCoeff=light.diffuse,
+                lightSpecularCoeff=light.specular, shadow=int(light.shadows), renderer=p.ER_TINY_RENDERER,
+                physicsClientId=self.client)
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)
         seg = np.asarray(seg, dtype=np.int32).reshape(h, w)
         zbuf = np.asarray(zbuf, dtype=np.float32).reshape(h, w)

@@ -42,7 +42,11 @@ def build_classifier(cfg: ClassifierConfig) -> nn.Module:
     kwargs: dict[str, Any] = {"weights": None, "num_classes": cfg.num_classes}
     if cfg.backbone.startswith("mobilenet"):
         kwargs["width_mult"] = cfg.width_mult
-    return ctor(**kwargs)
+    net = ctor(**kwargs)
+    for m in net.modules():  # torchvision's MobileNet/EfficientNet use momentum 0.01, tuned for ImageNet-length
+        if isinstance(m, nn.BatchNorm2d):  # runs; with a few thousand steps the running stats would lag
+            m.momentum = 0.1
+    return net
 
 
 class PayloadNet(nn.Module):

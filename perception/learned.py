@@ -1,0 +1,67 @@
+"""The shipped learned models behind the pipeline's protocols (payload belief, range).
+
+``LearnedPayload.prob_loaded(patch)`` and ``LearnedDistance.estimate(det, patch, intr)``
+take an :class:`~perception.types.ImagePatch` (a full-resolution region of the frame around
+the detection) and run the same preprocessing the models were trained with.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from perception.camera_model import Intrinsics
+from perception.checkpoints import load_distance, load_payload
+from perception.data import square_region
+from perception.inputs import distance_patch, geometry_tensor, images_to_tensor, payload_patch
+from perception.types import Detection, ImagePatch
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+DEFAULT_PAYLOAD = WEIGHTS_DIR / "payload.pt"
+DEFAULT_DISTANCE = WEIGHTS_DIR / "distance.pt"
+
+
+def patch_region(box: tuple[float, float, float, float], context: float = 2.0, min_side: float = 24.0
+                 ) -> tuple[int, int, int, int]:
+    """The integer full-frame region to render/cut for a detection: wide enough for both
+    models' context (their inputs are cut from it with sub-pixel accuracy)."""
+    x0, y0, x1, y1 = square_region(box, context, min_side)
+    return int(np.floor(x0)) - 1, int(np.floor(y0)) - 1, int(np.ceil(x1)) + 1, int(np.ceil(y1)) + 1
+
+
+def _check_patch(name: str, patch: object) -> ImagePatch:
+    if not isinstance(patch, ImagePatch):
+        raise ValueError(f"{name}: {type(patch).__name__} is not allowed; expected an ImagePatch "
+                         "(frame region + its origin + the detection box)")
+    return patch
+
+
+class LearnedPayload:
+    """Calibrated P(loaded) from the payload classifier."""
+
+    def __init__(self, weights: Path | str = DEFAULT_PAYLOAD):
+        self.model = load_payload(Path(weights))
+
+    def prob_loaded(self, crop: ImagePatch) -> float:
+        patch = _check_patch("crop", crop)
+        x = images_to_tensor([payload_patch(patch.pixels, patch.box_in_patch, self.model.cfg)])
+        with torch.no_grad():
+            return float(self.model.prob_loaded(x)[0])
+
+
+class LearnedDistance:
+    """Range and its 1-sigma (m) from our distance regressor; falls back to nothing: a
+    detection without a patch raises (the pipeline always renders one in learned mode)."""
+
+    def __init__(self, weights: Path | str = DEFAULT_DISTANCE):
+        self.model = load_distance(Path(weights))
+
+    def estimate(self, det: Detection, crop: ImagePatch | None, intr: Intrinsics) -> tuple[float, float]:
+        patch = _check_patch("crop", crop)
+        x = images_to_tensor([distance_patch(patch.pixels, patch.box_in_patch, self.model.cfg)])
+        g = geometry_tensor([det.box], [intr.fx], [2 * intr.cx], [2 * intr.cy])
+        with torch.no_grad():
+            d, sigma = self.model.to_metres(*self.model(x, g))
+        return float(d[0]), float(sigma[0])

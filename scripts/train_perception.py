@@ -1,0 +1,119 @@
+"""Reproduces the shipped perception weights and their model cards, end to end.
+
+    python scripts/train_perception.py --train-frames 24000 --test-frames 6000 --epochs 20 \
+        --train-seed 1 --test-seed 2 --out runs/perception --install
+
+1. generates the training set (seed --train-seed) and a test set with a seed never used
+   for training (--test-seed), with `cuav dataset generate`;
+2. trains the payload classifier, our distance regressor and the published distance CNN
+   on the training set (split by sequence; early stopping on its validation part);
+3. evaluates all three (plus the classical method) on the test set: JSON + PNGs;
+4. measures inference speed; writes model cards; with --install copies the weights and
+   cards into perception/weights/ (what the env's learned mode loads by default).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from cuav_cli.perception_cmd import evaluate_perception, train_model
+from perception.checkpoints import load_distance, load_payload
+from perception.speed import inference_speed
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _generate(out: Path, frames: int, seed: int) -> str:
+    cmd = [sys.executable, "-m", "cuav_cli.main", "dataset", "generate", "--out", str(out), "--frames", str(frames),
+           "--seed", str(seed)]
+    subprocess.run(cmd, check=True)
+    return f"cuav dataset generate --out {out} --frames {frames} --seed {seed}"
+
+
+def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_cmd: str, test_cmd: str,
+          metrics: dict, speed: dict, eval_cmd: str) -> str:
+    size_mb = weights.stat().st_size / 1e6
+    lines = [f"# {name}", "", f"- file: `perception/weights/{weights.name}` ({size_mb:.2f} MB, {kind})",
+             f"- trained by: `{train_cmd}`", f"- training data: `{data_cmd}`",
+             f"- test data (seed never used for training): `{test_cmd}`",
+             f"- evaluation: `{eval_cmd}`",
+             f"- split: by sequence, 70/15/15 (seed {meta.get('seed')}); epochs run {meta.get('epochs_run')}, "
+             f"training time {meta.get('train_seconds', 0) / 60:.1f} min on a 2-core CPU", "",
+             "## Metrics on the test set", "", "```json", json.dumps(metrics, indent=2), "```", "",
+             "## Speed (one CPU core)", "", "```json", json.dumps(speed, indent=2), "```", "",
+             "## Limits", "",
+             "Targets under ~12 px wide (an FPV beyond ~25 m, a Quadrotor beyond ~65 m with the 82° 1080p "
+             "camera) carry only a few pixels of payload; accuracy and range there are bounded by the "
+             "information in the image, see the by-width tables above.", ""]
+    return "\n".join(lines)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--train-frames", type=int, default=24000)
+    ap.add_argument("--test-frames", type=int, default=6000)
+    ap.add_argument("--train-seed", type=int, default=1)
+    ap.add_argument("--test-seed", type=int, default=2)
+    ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0, help="training seed")
+    ap.add_argument("--out", default="runs/perception")
+    ap.add_argument("--install", action="store_true", help="copy weights + cards into perception/weights/")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    train_dir, test_dir = out / "data_train", out / "data_test"
+    data_cmd = _generate(train_dir, args.train_frames, args.train_seed)
+    test_cmd = _generate(test_dir, args.test_frames, args.test_seed)
+    cmds = {}
+    for task, arch, file in (("payload", "ours", "payload.pt"), ("distance", "ours", "distance.pt"),
+                             ("distance", "published", "published_distance.pt")):
+        cmd = (f"cuav train {task} --data {train_dir} --out {out / file} --epochs {args.epochs} --seed {args.seed}"
+               + (" --arch published" if arch == "published" else ""))
+        cmds[file] = cmd
+        train_model(task, train_dir, out / file, arch=arch, epochs=args.epochs, seed=args.seed,
+                    log=out / f"{file}.csv", command=cmd)
+    eval_cmd = (f"cuav evaluate perception --data {test_dir} --weights-payload {out / 'payload.pt'} "
+                f"--weights-distance {out / 'distance.pt'} --baseline {out / 'published_distance.pt'} "
+                f"--json {out / 'evaluation.json'} --out {out}")
+    result = evaluate_perception(test_dir, out, out / "payload.pt", out / "distance.pt",
+                                 out / "published_distance.pt")
+    speed = inference_speed(load_payload(out / "payload.pt"), load_distance(out / "distance.pt"))
+    result["speed"] = speed
+    result["total_minutes"] = (time.perf_counter() - t0) / 60
+    (out / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n")
+    from perception.checkpoints import checkpoint_meta
+
+    pm = {k: result["payload"][k] for k in ("accuracy", "accuracy_20_100m", "accuracy_ge12px", "accuracy_lt12px",
+                                            "accuracy_by_model", "accuracy_by_width", "ece")}
+    dm = {k: result["distance"][k] for k in ("rmse_m", "rmse_20_100m", "rel_rmse_ge12px", "rel_rmse_lt12px",
+                                             "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "rmse_by_bin")}
+    cards = {
+        "payload.md": _card("Payload classifier (loaded / unloaded)", "payload", out / "payload.pt",
+                            checkpoint_meta(out / "payload.pt", "payload"), cmds["payload.pt"], data_cmd, test_cmd,
+                            pm, {k: v for k, v in speed.items() if "payload" in k or k == "threads"}, eval_cmd),
+        "distance.md": _card("Distance regressor (focal-normalised, with uncertainty)", "distance",
+                             out / "distance.pt", checkpoint_meta(out / "distance.pt", "distance"),
+                             cmds["distance.pt"], data_cmd, test_cmd, dm,
+                             {k: v for k, v in speed.items() if "distance" in k or k == "threads"}, eval_cmd),
+    }
+    for name, text in cards.items():
+        (out / name).write_text(text)
+    if args.install:
+        dest = ROOT / "perception" / "weights"
+        dest.mkdir(exist_ok=True)
+        for name in ("payload.pt", "distance.pt", "payload.md", "distance.md"):
+            shutil.copy(out / name, dest / name)
+        shutil.copy(out / "evaluation.json", dest / "evaluation.json")
+    print(json.dumps({"payload": pm, "distance": dm, "speed": speed}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -27,7 +27,7 @@ class DatasetConfig(Config):
                                        doc="payload kinds; loaded and unloaded are balanced")
     colors: tuple[str, ...] = option(("black", "orange", "grey"), convert=choice_list(tuple(NAMED_COLORS)),
                                      doc="payload colours")
-    worlds: tuple[str, ...] = option(("flat",), convert=choice_list(WORLD_NAMES))
+    worlds: tuple[str, ...] = option(WORLD_NAMES, convert=choice_list(WORLD_NAMES))
     weathers: tuple[str, ...] = option(("sunny", "rainy", "snowy", "foggy"), convert=choice_list(WEATHERS))
     distance_m: tuple[float, float] = option((5.0, 120.0), gt=0.5, le=2000.0, doc="camera-to-target range")
     views: tuple[str, ...] = option(VIEWS, convert=choice_list(VIEWS))

@@ -1,4 +1,4 @@
-"""``cuav`` command line: demo, benchmark (dataset, train, evaluate arrive with their issues)."""
+"""``cuav`` command line: demo, benchmark, dataset, train, evaluate."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 from cuav_cli.dataset_cmd import add_dataset_parser
 from cuav_cli.evaluate_tracking import add_evaluate_parser
-from cuav_cli.perception_cmd import add_train_parser
+from cuav_cli.perception_cmd import add_evaluate_perception, add_train_parser
 from perception.validation import ConfigError
 
 
@@ -81,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_dataset_parser(sub)
     add_train_parser(sub)
-    add_evaluate_parser(sub)
+    add_evaluate_perception(add_evaluate_parser(sub))
     return parser
 
 

@@ -136,3 +136,45 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--log", help="CSV file of per-epoch losses")
     tr.set_defaults(func=_cmd_train)
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from perception.learned import DEFAULT_DISTANCE, DEFAULT_PAYLOAD
+
+    out = Path(args.out)
+    if args.data:
+        data = Path(args.data)
+    else:
+        if args.generate is None:
+            raise ValueError("evaluate perception: give --data DIR or --generate N (with --seed S)")
+        from cuav_env.dataset.config import DatasetConfig
+        from cuav_env.dataset.generator import generate
+
+        data = out / f"data_seed{args.seed}"
+        generate(DatasetConfig.from_dict({"frames": args.generate, "seed": args.seed}), data)
+    baseline = Path(args.baseline) if args.baseline else None
+    result = evaluate_perception(data, out, Path(args.weights_payload or DEFAULT_PAYLOAD),
+                                 Path(args.weights_distance or DEFAULT_DISTANCE), baseline)
+    result["command"] = _command()
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+    p, d = result["payload"], result["distance"]
+    print(f"payload accuracy {p['accuracy']:.3f} (>=12 px {p['accuracy_ge12px']}, 20-100 m {p['accuracy_20_100m']})")
+    print(f"distance RMSE {d['rmse_m']:.2f} m, rel >=12 px {d['rel_rmse_ge12px']}, <12 px {d['rel_rmse_lt12px']}; "
+          f"classical {d['classical_rmse_m']:.2f} m; published CNN {d.get('baseline_rmse_m')}")
+    print(f"wrote {args.json}, {out}/confusion.png, {out}/distance.png")
+    return 0
+
+
+def add_evaluate_perception(evaluations: argparse._SubParsersAction) -> None:
+    """``cuav evaluate perception`` (joins the ``evaluate`` sub-commands)."""
+    ev = evaluations.add_parser("perception", help="payload accuracy and distance errors by slice; JSON + PNGs")
+    ev.add_argument("--json", required=True, help="write the results here")
+    ev.add_argument("--out", default="runs/evaluate_perception", help="folder for the figures")
+    ev.add_argument("--data", help="dataset folder to evaluate on")
+    ev.add_argument("--generate", type=int, help="or generate a fresh test set of N frames ...")
+    ev.add_argument("--seed", type=int, default=2, help="... with this seed (never one used for training)")
+    ev.add_argument("--weights-payload", help="payload checkpoint (default: the shipped one)")
+    ev.add_argument("--weights-distance", help="distance checkpoint (default: the shipped one)")
+    ev.add_argument("--baseline", help="published-CNN checkpoint trained on the same data (optional)")
+    ev.set_defaults(func=_cmd_evaluate)

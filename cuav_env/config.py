@@ -158,9 +158,11 @@ class EnvConfig(Config):
                            doc="vector; image (low-res onboard RGB); dict (vector + target crop)")
     image_size: tuple[int, int] = option((128, 72), ge=36, le=1920, doc="obs_mode=image: width, height (px)")
     crop_size: int = option(64, ge=16, le=512, doc="obs_mode=dict: side of the square target crop (px)")
-    perception: str = option("oracle", choices=("oracle", "classical"),
+    perception: str = option("oracle", choices=("oracle", "classical", "learned"),
                              doc="oracle = truth; classical = detector model + focal-length range + tracker "
-                                 "(cuav_env/sensing.py); surrogate/learned arrive with later issues")
+                                 "(cuav_env/sensing.py); learned = the same with the trained CNNs")
+    payload_weights: str | None = option(None, doc="learned mode: payload checkpoint (default: shipped)")
+    distance_weights: str | None = option(None, doc="learned mode: distance checkpoint (default: shipped)")
     navigation: str = option("consumer", choices=("ideal", "rtk", "consumer"),
                              doc="observer GNSS/attitude preset (cuav_env/sensors/gnss_imu.py), non-oracle modes")
     detector: str = option("default", choices=("perfect", "default", "poor"),

@@ -15,7 +15,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from cuav_env.sensors.camera import Box, Camera, CameraPose
+from cuav_env.sensors.camera import Box, Camera, CameraPose, ImageEffects
 from cuav_env.truth import Truth
 
 Vec3 = tuple[float, float, float]
@@ -72,8 +72,10 @@ class Estimator(Protocol):
     def reset(self, rng: np.random.Generator, truth: Truth) -> None:
         """Start an episode (draw per-episode biases etc. from ``rng``)."""
 
-    def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose) -> Estimate:
-        """One control step. ``truth`` feeds the *simulated sensors* only."""
+    def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose,
+               effects: ImageEffects | None = None) -> Estimate:
+        """One control step. ``truth`` feeds the *simulated sensors* only; ``effects`` are the
+        frame's weather/sensor effects for any pixels the estimator renders."""
 
 
 class OracleEstimator:
@@ -85,7 +87,8 @@ class OracleEstimator:
     def reset(self, rng: np.random.Generator, truth: Truth) -> None:
         pass
 
-    def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose) -> Estimate:
+    def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose,
+               effects: ImageEffects | None = None) -> Estimate:
         return Estimate(
             t=truth.t, has_track=True, in_view=truth.in_view, rel_pos_heading=truth.rel_pos_heading,
             rel_vel_heading=truth.rel_vel_heading, box=truth.box, payload_prob=self.payload_prob,

@@ -40,12 +40,13 @@ import numpy as np
 
 from cuav_env.config import EnvConfig
 from cuav_env.estimation import Estimate, Estimator, OracleEstimator, heading_std, world_to_heading
-from cuav_env.sensors.camera import Camera, CameraPose
+from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
 from cuav_env.sensors.detector import DetectorConfig, DetectorModel, TruthBox
 from cuav_env.sensors.gnss_imu import NavigationConfig, NavigationSensors
 from cuav_env.sensors.radar import Radar, RadarConfig
 from cuav_env.truth import Truth
 from perception.camera_model import Intrinsics
+from perception.data import patch_region
 from perception.geometry import R_FLU_FROM_OPTICAL, Mount, matrix_to_euler, quat_to_matrix
 from perception.pipeline import (
     DistanceEstimator,
@@ -57,7 +58,7 @@ from perception.pipeline import (
     PerceptionResult,
 )
 from perception.tracking import PositionMeasurement
-from perception.types import Detection
+from perception.types import Detection, ImagePatch
 
 __all__ = ["TARGET_RCS_M2", "CameraFrame", "SensorEstimator", "SensorInputs", "make_estimator",
            "navigation_noise"]
@@ -108,6 +109,7 @@ class CameraFrame:
     nav: NavSample | None
     intrinsics: Intrinsics
     mount: Mount
+    crops: list[ImagePatch] | None = None  # one full-resolution patch per detection (learned mode)
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,7 +133,7 @@ class SensorInputs:
         res = None
         if self.frame is not None:
             f = self.frame
-            res = perception.update(f.t, f.detections, f.nav, f.intrinsics, f.mount)
+            res = perception.update(f.t, f.detections, f.nav, f.intrinsics, f.mount, crops=f.crops)
         if self.radar is not None:
             perception.update_radar(self.radar[0], self.radar[1], self.radar_coverage)
         return res
@@ -163,6 +165,8 @@ class SensorEstimator:
         pcfg = PerceptionConfig() if perception is None else _config(PerceptionConfig, perception, "perception")
         self.perception_config = pcfg.replace(navigation=navigation_noise(self.navigation_config))
         self.perception = Perception(self.perception_config, distance=distance, payload=payload)
+        # plugged-in models look at pixels: render each detection's full-resolution patch then
+        self.needs_crops = distance is not None or payload is not None
         self.target_rcs = float(target_rcs)
         self.time_alignment = time_alignment
         self.velocity_std = self._velocity_std(velocity_std)
@@ -184,7 +188,7 @@ class SensorEstimator:
         return float(value)
 
     def _reset_state(self) -> None:
-        self._pending: tuple[float, list[Detection], Mount] | None = None
+        self._pending: tuple[float, list[Detection], Mount, list[ImagePatch] | None] | None = None
         self._next_frame = 0
         self._last_fix_t = -math.inf
         self.last_inputs = None
@@ -223,7 +227,20 @@ class SensorEstimator:
         return self.detector.detect(boxes, truth.t, (k.width, k.height), self.rng)
 
     # ---- one step ------------------------------------------------------------------------
-    def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose) -> Estimate:
+    def _patches(self, dets: list[Detection], camera: Camera, cam_pose: CameraPose,
+                 effects: ImageEffects | None) -> list[ImagePatch]:
+        k = camera.intrinsics
+        out = []
+        for det in dets:
+            x0, y0, x1, y1 = patch_region(det.box)
+            x0, y0 = max(0, x0), max(0, y0)
+            x1, y1 = min(k.width, max(x1, x0 + 1)), min(k.height, max(y1, y0 + 1))
+            pixels = camera.render_roi(cam_pose, (x0, y0, x1, y1), effects=effects).rgb
+            out.append(ImagePatch(pixels, float(x0), float(y0), det.box))
+        return out
+
+    def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose,
+               effects: ImageEffects | None = None) -> Estimate:
         """Drive the sensors with this step's truth, run the pipeline, return the belief at ``truth.t``."""
         t = truth.t
         obs = truth.observer
@@ -243,18 +260,20 @@ class SensorEstimator:
             self.perception.add_fix(*fix)
         captured = None
         if self._frame_due(t, camera.config.fps):
-            captured = (t, self._detect(truth, camera), self.encoder_mount(truth, camera, cam_pose))
+            dets = self._detect(truth, camera)
+            crops = self._patches(dets, camera, cam_pose, effects) if self.needs_crops and dets else None
+            captured = (t, dets, self.encoder_mount(truth, camera, cam_pose), crops)
         if self.time_alignment == "interpolate":
             todo, self._pending = self._pending, captured
         else:
             todo = captured
         frame, result = None, None
         if todo is not None:
-            t_f, dets, mount = todo
+            t_f, dets, mount, crops = todo
             reading = self.nav.interpolated(t_f, t_now=t)
             nav = NavSample.from_reading(reading, t_f) if reading is not None else None
-            frame = CameraFrame(t_f, dets, nav, camera.intrinsics, mount)
-            result = self.perception.update(t_f, dets, nav, camera.intrinsics, mount)
+            frame = CameraFrame(t_f, dets, nav, camera.intrinsics, mount, crops)
+            result = self.perception.update(t_f, dets, nav, camera.intrinsics, mount, crops=crops)
         radar_in = None
         coverage = None
         if self.radar is not None and self.radar.due(t):
@@ -291,11 +310,21 @@ class SensorEstimator:
 
 
 def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
-    """The estimator for ``config.perception``: ``oracle`` (truth) or ``classical`` (sensors + pipeline)."""
+    """The estimator for ``config.perception``: ``oracle`` (truth), ``classical`` (sensors +
+    pipeline with the focal-length range) or ``learned`` (the same with the trained distance
+    regressor and payload classifier on full-resolution patches)."""
     mode = config.perception
     if mode == "oracle":
         return OracleEstimator(target_loaded)
+    rcs = TARGET_RCS_M2.get(config.target.model, 0.05)
     if mode == "classical":
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
-                               target_rcs=TARGET_RCS_M2.get(config.target.model, 0.05))
-    raise ValueError(f"perception: {mode!r} is not allowed here; choose one of ['oracle', 'classical']")
+                               target_rcs=rcs)
+    if mode == "learned":
+        from perception.learned import DEFAULT_DISTANCE, DEFAULT_PAYLOAD, LearnedDistance, LearnedPayload
+
+        distance = LearnedDistance(config.distance_weights or DEFAULT_DISTANCE)
+        payload = LearnedPayload(config.payload_weights or DEFAULT_PAYLOAD)
+        return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
+                               target_rcs=rcs, distance=distance, payload=payload)
+    raise ValueError(f"perception: {mode!r} is not allowed here; choose one of ['oracle', 'classical', 'learned']")

@@ -110,6 +110,14 @@ def square_region(box: Sequence[float], context: float, min_side: float = 12.0) 
     return cx - side / 2, cy - side / 2, cx + side / 2, cy + side / 2
 
 
+def patch_region(box: tuple[float, float, float, float], context: float = 2.0, min_side: float = 24.0
+                 ) -> tuple[int, int, int, int]:
+    """The integer full-frame region to render/cut for a detection: wide enough for both
+    models' context (their inputs are cut from it with sub-pixel accuracy)."""
+    x0, y0, x1, y1 = square_region(box, context, min_side)
+    return int(np.floor(x0)) - 1, int(np.floor(y0)) - 1, int(np.ceil(x1)) + 1, int(np.ceil(y1)) + 1
+
+
 def cut(image: np.ndarray, region: Sequence[float], size: tuple[int, int], interpolation: int = cv2.INTER_LINEAR
         ) -> np.ndarray:
     """``region`` of ``image`` (sub-pixel, edges replicated outside) resampled to ``size`` = (w, h)."""

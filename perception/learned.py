@@ -9,26 +9,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from perception.camera_model import Intrinsics
 from perception.checkpoints import load_distance, load_payload
-from perception.data import square_region
+from perception.data import patch_region  # noqa: F401  (re-exported: part of this module's API)
 from perception.inputs import distance_patch, geometry_tensor, images_to_tensor, payload_patch
 from perception.types import Detection, ImagePatch
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 DEFAULT_PAYLOAD = WEIGHTS_DIR / "payload.pt"
 DEFAULT_DISTANCE = WEIGHTS_DIR / "distance.pt"
-
-
-def patch_region(box: tuple[float, float, float, float], context: float = 2.0, min_side: float = 24.0
-                 ) -> tuple[int, int, int, int]:
-    """The integer full-frame region to render/cut for a detection: wide enough for both
-    models' context (their inputs are cut from it with sub-pixel accuracy)."""
-    x0, y0, x1, y1 = square_region(box, context, min_side)
-    return int(np.floor(x0)) - 1, int(np.floor(y0)) - 1, int(np.ceil(x1)) + 1, int(np.ceil(y1)) + 1
 
 
 def _check_patch(name: str, patch: object) -> ImagePatch:

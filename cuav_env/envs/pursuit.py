@@ -163,7 +163,7 @@ class PursuitEnv(gym.Env):
         return truth
 
     def _estimate_now(self, truth: Truth) -> Estimate:
-        estimate = self.estimator.update(truth, self.camera, self._cam_pose)
+        estimate = self.estimator.update(truth, self.camera, self._cam_pose, self.effects())
         if estimate.in_view:
             self._last_seen_t = estimate.t
         self._estimate = estimate

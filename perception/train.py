@@ -212,7 +212,7 @@ def fit_temperature(task: PayloadTask, model: PayloadNet, idx: np.ndarray, batch
         return loss
 
     opt.step(closure)
-    t = float(log_t.exp().clamp(0.05, 20.0))
+    t = float(log_t.detach().exp().clamp(0.05, 20.0))
     model.temperature.fill_(t)
     return t
 

@@ -1,0 +1,161 @@
+"""Learned perception: factory, architectures, data path, training determinism, checkpoints, metrics."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from perception.checkpoints import load_distance, load_payload, read_checkpoint, save_checkpoint
+from perception.data import CropSet, cut, split_by_sequence, square_region
+from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN, geometry_features
+from perception.evaluate import distance_metrics, payload_metrics
+from perception.payload.models import BACKBONES, ClassifierConfig, PayloadNet, build_classifier
+from perception.train import DistanceTask, PayloadTask, PublishedDistanceTask, TrainConfig, train
+
+
+def _synthetic(n_seq: int = 12, per_seq: int = 4, seed: int = 0) -> CropSet:
+    """Crops of a dark blob whose width encodes the distance; 'loaded' adds an orange square below."""
+    rng = np.random.default_rng(seed)
+    rows, images = [], []
+    for s in range(n_seq):
+        loaded = s % 2
+        dist = float(rng.uniform(10, 80))
+        for f in range(per_seq):
+            w = max(3.0, 0.5 * 1104 / dist)
+            side = int(max(32, 2 * w + 8))
+            img = np.full((side, side, 3), 180, np.uint8)
+            c = side / 2
+            x0, x1 = int(c - w / 2), int(math.ceil(c + w / 2))
+            y0, y1 = int(c - w / 4), int(math.ceil(c + w / 4))
+            img[y0:y1, x0:x1] = 30
+            if loaded:
+                img[y1:y1 + max(1, int(w / 3)), int(c - w / 6):int(c + w / 6) + 1] = (250, 120, 20)
+            images.append(img)
+            y_end = y1 + (int(w / 3) if loaded else 0)
+            rows.append({"sample_id": f"s{s}_{f}", "sequence": s, "crop_file": "", "box_x0": 500.0 + x0,
+                         "box_y0": 300.0 + y0, "box_x1": 500.0 + x1, "box_y1": 300.0 + y_end,
+                         "crop_x0": 500, "crop_y0": 300, "loaded": loaded, "payload": "attached" if loaded else "none",
+                         "distance_m": dist, "model": "phantom", "image_width": 1920, "image_height": 1080,
+                         "fx": 1104.0})
+    return CropSet(Path("."), rows, images)
+
+
+@pytest.mark.parametrize("backbone", BACKBONES)
+def test_every_backbone_builds_untrained_and_runs(backbone):
+    torch.manual_seed(0)
+    net = build_classifier(ClassifierConfig(backbone=backbone, input_size=32, num_classes=3))
+    net.eval()
+    with torch.no_grad():
+        out = net(torch.rand(2, 3, 32, 32))
+    assert out.shape == (2, 3)
+    assert all(m.momentum == 0.1 for m in net.modules() if isinstance(m, torch.nn.BatchNorm2d))
+
+
+def test_classifier_config_errors():
+    with pytest.raises(ValueError, match=r"backbone: 'vgg16' is not allowed"):
+        ClassifierConfig(backbone="vgg16")
+    with pytest.raises(ValueError, match="width_mult: 0.5 is only allowed for mobilenet"):
+        ClassifierConfig(backbone="resnet18", width_mult=0.5)
+
+
+def test_published_distance_cnn_is_the_published_architecture():
+    net = PublishedDistanceCNN(with_box_size=True)
+    convs = [m for m in net.features if isinstance(m, torch.nn.Conv2d)]
+    assert [c.out_channels for c in convs] == [8, 16, 32, 32] and all(c.kernel_size == (3, 3) for c in convs)
+    assert sum(isinstance(m, torch.nn.AvgPool2d) for m in net.features) == 3
+    assert [m.p for m in net.features if isinstance(m, torch.nn.Dropout)] == [0.2]
+    assert net.fc.in_features == 32 * 10 * 18 + 2 and net.fc.out_features == 1
+    assert net(torch.rand(4, 3, 80, 150), torch.rand(4, 2)).shape == (4,)
+    with pytest.raises(ValueError, match="box_wh"):
+        net(torch.rand(1, 3, 80, 150))
+
+
+def test_geometry_features_are_resolution_and_fov_independent():
+    box = torch.tensor([[900.0, 500.0, 930.0, 515.0]])
+    g1 = geometry_features(box, torch.tensor([1104.0]), torch.tensor([960.0]), torch.tensor([540.0]))
+    g2 = geometry_features(box * 2, torch.tensor([2208.0]), torch.tensor([1920.0]), torch.tensor([1080.0]))
+    assert torch.allclose(g1, g2, atol=1e-5)
+    net = DistanceNet(DistanceConfig(input_size=32))
+    mu, log_var = net(torch.rand(3, 3, 32, 32), g1.repeat(3, 1))
+    d, sigma = DistanceNet.to_metres(mu, log_var)
+    assert (d > 0).all() and (sigma > 0).all()
+
+
+def test_cut_is_identity_on_the_whole_image_and_replicates_outside():
+    img = np.random.default_rng(0).integers(0, 255, (20, 30, 3), dtype=np.uint8)
+    assert np.array_equal(cut(img, (0, 0, 30, 20), (30, 20)), img)
+    outside = cut(img, (-5, -5, 0, 0), (5, 5))
+    assert np.array_equal(outside, np.broadcast_to(img[0, 0], (5, 5, 3)))
+    x0, y0, x1, y1 = square_region((10, 10, 14, 12), 1.6, min_side=4)
+    assert x1 - x0 == pytest.approx(6.4) and y1 - y0 == pytest.approx(6.4)
+
+
+def test_split_keeps_sequences_together():
+    rows = [{"sequence": i // 5} for i in range(500)]
+    tr, va, te = split_by_sequence(rows, (0.7, 0.15, 0.15), seed=3)
+    seq = [{rows[i]["sequence"] for i in s} for s in (tr, va, te)]
+    assert not (seq[0] & seq[1]) and not (seq[0] & seq[2]) and not (seq[1] & seq[2])
+    assert sorted(tr + va + te) == list(range(500)) and 0.5 < len(tr) / 500 < 0.9
+    with pytest.raises(ValueError, match="fractions"):
+        split_by_sequence(rows, (0.5, 0.5, 0.5))
+
+
+def test_training_is_deterministic_and_learns(tmp_path):
+    data = _synthetic(n_seq=24)
+    cfg = TrainConfig(epochs=2, batch_size=16, seed=5, patience=10, threads=1)
+    arch = ClassifierConfig(input_size=32)
+    m1, s1 = train(PayloadTask(data, arch), cfg, tmp_path / "a.pt", {"t": 1}, arch_config=arch.to_dict(),
+                   progress=False)
+    m2, s2 = train(PayloadTask(data, arch), cfg, tmp_path / "b.pt", {"t": 1}, arch_config=arch.to_dict(),
+                   progress=False)
+    assert all(torch.equal(a, b) for a, b in zip(m1.state_dict().values(), m2.state_dict().values(), strict=True))
+    assert s1["history"] == s2["history"] or [h["val_loss"] for h in s1["history"]] == \
+        [h["val_loss"] for h in s2["history"]]
+    dcfg = DistanceConfig(input_size=32)
+    _, ds = train(DistanceTask(data, dcfg), TrainConfig(epochs=6, batch_size=16, seed=0, threads=1),
+                  tmp_path / "d.pt", {}, arch_config=dcfg.to_dict(), progress=False)
+    assert ds["history"][-1]["train_loss"] < ds["history"][0]["train_loss"]
+    _, ps = train(PublishedDistanceTask(data), TrainConfig(epochs=2, batch_size=16, threads=1), tmp_path / "p.pt", {},
+                  arch_config={"with_box_size": True}, progress=False)
+    assert ps["epochs_run"] == 2
+
+
+def test_checkpoints_round_trip_and_fail_clearly(tmp_path):
+    arch = ClassifierConfig(input_size=32)
+    net = PayloadNet(arch)
+    net.temperature.fill_(1.7)
+    path = tmp_path / "p.pt"
+    save_checkpoint(path, "payload", net, arch.to_dict(), {"command": "test"})
+    back = load_payload(path)
+    assert float(back.temperature) == pytest.approx(1.7)
+    assert all(torch.equal(a, b) for a, b in zip(net.state_dict().values(), back.state_dict().values(), strict=True))
+    assert read_checkpoint(path, "payload")["meta"]["command"] == "test"
+    with pytest.raises(ValueError, match="holds a 'payload' model; expected a 'distance' model"):
+        load_distance(path)
+    with pytest.raises(ValueError, match="requested architecture is resnet18"):
+        load_payload(path, expect=ClassifierConfig(backbone="resnet18", input_size=32))
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="is not a loadable checkpoint"):
+        load_payload(bad)
+    evil = tmp_path / "evil.pt"
+    torch.save({"format": "cuav-perception/1", "kind": "payload", "obj": Path(".")}, str(evil))
+    with pytest.raises(ValueError, match="is not a loadable checkpoint"):  # weights_only refuses arbitrary objects
+        load_payload(evil)
+    with pytest.raises(ValueError, match="does not exist"):
+        load_payload(tmp_path / "missing.pt")
+
+
+def test_metrics_on_known_predictions():
+    data = _synthetic(n_seq=10)
+    y = np.array([r["loaded"] for r in data.rows])
+    pm = payload_metrics(np.where(y == 1, 0.9, 0.1), data)
+    assert pm["accuracy"] == 1.0 and pm["confusion"]["matrix"] == [[20, 0], [0, 20]]
+    true = np.array([r["distance_m"] for r in data.rows])
+    dm = distance_metrics(true * 1.1, data)
+    assert dm["rel_rmse"] == pytest.approx(0.1) and dm["bias_m"] == pytest.approx(float(np.mean(true * 0.1)))
+    assert dm["r2"] < 1.0 and sum(row["n"] for row in dm["error_table"]) == len(true)

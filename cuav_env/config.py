@@ -15,6 +15,8 @@ from typing import Any
 import yaml
 
 from cuav_env.drones.catalog import DRONES, TARGET_MODELS
+from cuav_env.scenarios.presets import SCENARIOS
+from cuav_env.sensors.detector import DetectorConfig
 from perception.validation import Config, ConfigError, option
 
 NAMED_COLORS: dict[str, tuple[float, float, float]] = {
@@ -67,6 +69,26 @@ def to_rgb(field: str, value: Any) -> tuple[float, float, float]:
     if len(rgb) != 3 or not all(0.0 <= c <= 1.0 for c in rgb):
         raise ConfigError(field, f"{value!r} is not a colour; use a name or [r, g, b] with each in [0, 1]")
     return rgb  # type: ignore[return-value]
+
+
+def to_detectors(field: str, value: Any) -> tuple[DetectorConfig, ...]:
+    """One detector spec or a list of them (preset name, mapping, or DetectorConfig) -> configs."""
+    items = value if isinstance(value, list | tuple) else (value,)
+    if not items:
+        raise ConfigError(field, "[] is not allowed; give a preset name, a mapping or a non-empty list")
+    out = []
+    for k, item in enumerate(items):
+        where = f"{field}[{k}]" if isinstance(value, list | tuple) else field
+        if isinstance(item, DetectorConfig):
+            out.append(item)
+        elif isinstance(item, str):
+            out.append(DetectorConfig.preset(item, field=where))
+        elif isinstance(item, Mapping):
+            out.append(DetectorConfig.from_dict(item, path=where))
+        else:
+            raise ConfigError(where, f"{item!r} is not allowed; give a preset name {sorted(DetectorConfig.PRESETS)} "
+                                     "or a mapping of DetectorConfig fields")
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -144,7 +166,7 @@ class RewardConfig(Config):
 class EnvConfig(Config):
     """Everything ``gym.make("CUAVPursuit-v0", **kwargs)`` accepts."""
 
-    scenario: str = option("chase", choices=("chase", "hover", "evasive", "approach_retreat"))
+    scenario: str = option("chase", choices=tuple(SCENARIOS), doc="cuav_env/scenarios/presets.py")
     world: str = option("flat", choices=("flat", "blocks", "landscape", "citypark"),
                         doc="scene (cuav_env/worlds): flat field | blocks | landscape | citypark")
     target: TargetConfig = option(default_factory=TargetConfig)
@@ -154,6 +176,7 @@ class EnvConfig(Config):
     weather: tuple[str, ...] = option(("sunny",), convert=choice_list(WEATHERS),
                                       doc="weather preset, or a list to draw one per episode")
     sensor: str = option("default", choices=SENSOR_PRESETS, doc="camera sensor effects: noise, JPEG")
+    shadows: bool = option(False, doc="TinyRenderer shadows (slower; ROI renders then differ from full-frame crops)")
     obs_mode: str = option("vector", choices=OBS_MODES,
                            doc="vector; image (low-res onboard RGB); dict (vector + target crop)")
     image_size: tuple[int, int] = option((128, 72), ge=36, le=1920, doc="obs_mode=image: width, height (px)")
@@ -165,8 +188,10 @@ class EnvConfig(Config):
     distance_weights: str | None = option(None, doc="learned mode: distance checkpoint (default: shipped)")
     navigation: str = option("consumer", choices=("ideal", "rtk", "consumer"),
                              doc="observer GNSS/attitude preset (cuav_env/sensors/gnss_imu.py), non-oracle modes")
-    detector: str = option("default", choices=("perfect", "default", "poor"),
-                           doc="detector model preset (cuav_env/sensors/detector.py), non-oracle modes")
+    detector: tuple[DetectorConfig, ...] = option(("default",), convert=to_detectors,
+                                                 doc="detector model (cuav_env/sensors/detector.py): a preset "
+                                                     "name, a mapping of its fields, or a list (one drawn per "
+                                                     "episode); non-oracle modes")
     radar: str | None = option("default", choices=(None, "default", "perfect"),
                                doc="ground radar preset (cuav_env/sensors/radar.py), None = no radar")
     render_mode: str | None = option(None, choices=(None, "rgb_array"))

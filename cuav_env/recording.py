@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 EPISODE_COLUMNS = ("t", "obs_x", "obs_y", "obs_z", "tgt_x", "tgt_y", "tgt_z", "distance", "azimuth_deg",
@@ -99,3 +100,46 @@ class VideoWriter:
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
     Path(path).write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+class RecordEpisodeVideo(gym.Wrapper):
+    """Writes every ``every``-th episode's ``render()`` frames to ``folder/episode_<n>.mp4``
+    (the env must have ``render_mode="rgb_array"``)."""
+
+    def __init__(self, env: gym.Env, folder: Path | str, every: int = 1):
+        super().__init__(env)
+        if env.render_mode != "rgb_array":
+            raise ValueError(f"render_mode: {env.render_mode!r} is not allowed for recording; "
+                             "create the env with render_mode='rgb_array'")
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise ValueError(f"every: {every!r} is not allowed; expected an integer >= 1")
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.every = every
+        self.episode = -1
+        self.writer: VideoWriter | None = None
+
+    def _close_writer(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        self._close_writer()
+        out = self.env.reset(**kwargs)
+        self.episode += 1
+        if self.episode % self.every == 0:
+            self.writer = VideoWriter(self.folder / f"episode_{self.episode:04d}.mp4",
+                                      self.env.metadata.get("render_fps", 30))
+            self.writer.add(self.env.render())
+        return out
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        out = self.env.step(action)
+        if self.writer is not None:
+            self.writer.add(self.env.render())
+        return out
+
+    def close(self) -> None:
+        self._close_writer()
+        super().close()

@@ -32,7 +32,7 @@ so a policy can fly to it; otherwise nothing (``has_track`` False).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -149,7 +149,7 @@ class SensorEstimator:
     """
 
     def __init__(self, navigation: NavigationConfig | str | Mapping = "consumer",
-                 detector: DetectorConfig | str | Mapping = "default",
+                 detector: DetectorConfig | str | Mapping | Sequence[DetectorConfig | str | Mapping] = "default",
                  radar: RadarConfig | str | Mapping | None = "default",
                  perception: PerceptionConfig | str | Mapping | None = None, *, target_rcs: float = 0.05,
                  time_alignment: str = "interpolate", velocity_std: float | str | None = "auto",
@@ -160,7 +160,9 @@ class SensorEstimator:
         if isinstance(target_rcs, bool) or not isinstance(target_rcs, int | float) or not target_rcs > 0:
             raise ValueError(f"target_rcs: {target_rcs!r} is not allowed; expected a number > 0 (m²)")
         self.navigation_config: NavigationConfig = _config(NavigationConfig, navigation, "navigation")
-        self.detector = DetectorModel(_config(DetectorConfig, detector, "detector"))
+        specs = list(detector) if isinstance(detector, list | tuple) else [detector]
+        self.detectors = [DetectorModel(_config(DetectorConfig, d, "detector")) for d in specs]
+        self.detector = self.detectors[0]  # with several, one is drawn per episode
         self.radar_config: RadarConfig | None = None if radar is None else _config(RadarConfig, radar, "radar")
         pcfg = PerceptionConfig() if perception is None else _config(PerceptionConfig, perception, "perception")
         self.perception_config = pcfg.replace(navigation=navigation_noise(self.navigation_config))
@@ -198,6 +200,8 @@ class SensorEstimator:
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f"rng: {rng!r} is not allowed; expected a numpy.random.Generator")
         self.rng = rng
+        if len(self.detectors) > 1:
+            self.detector = self.detectors[int(rng.integers(len(self.detectors)))]
         self.nav.reset(rng)
         if self.radar is not None:
             self.radar.reset(rng)

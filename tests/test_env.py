@@ -253,3 +253,21 @@ def test_weather_list_draws_one_per_episode_reproducibly():
         again.append(e.conditions.weather_name)
     e.close()
     assert drawn == again and len(set(drawn)) >= 3
+
+
+def test_record_episode_video_writes_one_mp4_per_episode(tmp_path):
+    import imageio.v3 as iio
+
+    from cuav_env.recording import RecordEpisodeVideo
+
+    env = RecordEpisodeVideo(PursuitEnv(render_mode="rgb_array", render_size=(96, 64)), tmp_path, every=2)
+    for _ in range(3):
+        env.reset(seed=0)
+        for _ in range(5):
+            env.step(np.zeros(4, dtype=np.float32))
+    env.close()
+    files = sorted(p.name for p in tmp_path.glob("*.mp4"))
+    assert files == ["episode_0000.mp4", "episode_0002.mp4"]
+    assert iio.imread(tmp_path / files[0]).shape[0] == 6  # the reset frame and five steps
+    with pytest.raises(ValueError, match="render_mode"):
+        RecordEpisodeVideo(PursuitEnv(), tmp_path)

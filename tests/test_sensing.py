@@ -120,7 +120,10 @@ def test_make_estimator_and_config_choices():
     assert isinstance(est, SensorEstimator) and est.radar is None and est.velocity_std == 0.0
     fields = {f.name: f for f in dataclasses.fields(EnvConfig)}
     assert set(fields["navigation"].metadata["choices"]) == set(NavigationConfig.PRESETS)
-    assert set(fields["detector"].metadata["choices"]) == set(DetectorConfig.PRESETS)
+    for name in DetectorConfig.PRESETS:  # every detector preset is accepted by name
+        assert EnvConfig(detector=name).detector == (DetectorConfig.preset(name),)
+    with pytest.raises(ValueError, match=r"detector: 'great' is not a known preset"):
+        EnvConfig(detector="great")
     assert set(fields["radar"].metadata["choices"]) - {None} == set(RadarConfig.PRESETS)
     with pytest.raises(ValueError, match="navigation"):
         EnvConfig(perception="classical", navigation="military")

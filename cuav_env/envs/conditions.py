@@ -35,7 +35,8 @@ class Conditions:
         return ImageEffects(self.weather, self.sensor, self.seed, frame_index)
 
 
-def draw_conditions(weathers: tuple[str, ...], sensor: str, rng: np.random.Generator) -> Conditions:
+def draw_conditions(weathers: tuple[str, ...], sensor: str, rng: np.random.Generator, shadows: bool = False
+                    ) -> Conditions:
     """Pick the weather (uniformly from ``weathers``), a sun position and the matching light."""
     name = weathers[int(rng.integers(len(weathers)))] if len(weathers) > 1 else weathers[0]
     sun_az = float(rng.uniform(-180.0, 180.0))
@@ -47,5 +48,5 @@ def draw_conditions(weathers: tuple[str, ...], sensor: str, rng: np.random.Gener
     az, el = math.radians(sun_az), math.radians(sun_el)
     light_dir = (math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el))
     lighting = Lighting(direction=light_dir, color=(1.0, 0.98, 0.94), ambient=0.75 if overcast else 0.55,
-                        diffuse=0.25 if overcast else 0.5, specular=0.03)
+                        diffuse=0.25 if overcast else 0.5, specular=0.03, shadows=shadows)
     return Conditions(name, WeatherConfig.preset(name), sky, lighting, SensorConfig.preset(sensor), seed)

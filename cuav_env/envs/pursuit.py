@@ -93,7 +93,7 @@ class PursuitEnv(gym.Env):
         if unknown:
             raise ValueError(f"reset options: {sorted(unknown)} not allowed; allowed: "
                              "['observer_start', 'target_start']")
-        self.conditions = draw_conditions(self.config.weather, self.config.sensor, self.np_random)
+        self.conditions = draw_conditions(self.config.weather, self.config.sensor, self.np_random, self.config.shadows)
         self.camera.sky, self.camera.lighting = self.conditions.sky, self.conditions.lighting
         obs_pos, obs_yaw, tgt_pos, tgt_yaw = sample_start(self.scenario, self.np_random,
                                                           self.config.observer.start_altitude)

@@ -18,8 +18,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from cuav_env.config import load_env_config
 
     overrides = {}
-    if args.scenario:
-        overrides["scenario"] = args.scenario
+    for name in ("scenario", "world", "perception"):
+        if getattr(args, name):
+            overrides[name] = getattr(args, name)
+    if args.weather:
+        overrides["weather"] = args.weather
     if args.target:
         overrides["target"] = {"model": args.target, "payload": args.payload or "none"}
     elif args.payload:
@@ -65,6 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
     demo.add_argument("--config", default=None, help="YAML file of env options (read with yaml.safe_load)")
     demo.add_argument("--scenario", default=None, help="scenario preset (chase, hover, evasive, approach_retreat)")
+    demo.add_argument("--world", default=None, help="flat, blocks, landscape, citypark")
+    demo.add_argument("--weather", default=None, nargs="+", help="sunny rainy snowy foggy clear (one per episode)")
+    demo.add_argument("--perception", default=None, help="oracle, classical or learned")
     demo.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
     demo.add_argument("--payload", default=None, help="none, attached or hanging")
     demo.add_argument("--seed", type=int, default=0)

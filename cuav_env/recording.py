@@ -17,7 +17,8 @@ import gymnasium as gym
 import numpy as np
 
 EPISODE_COLUMNS = ("t", "obs_x", "obs_y", "obs_z", "tgt_x", "tgt_y", "tgt_z", "distance", "azimuth_deg",
-                   "elevation_deg", "in_view", "box_x0", "box_y0", "box_x1", "box_y1", "reward")
+                   "elevation_deg", "in_view", "box_x0", "box_y0", "box_x1", "box_y1", "reward",
+                   "est_has_track", "est_x", "est_y", "est_z", "est_payload_prob")
 
 
 @dataclass
@@ -29,9 +30,12 @@ class EpisodeLog:
 
     def add(self, info: dict[str, Any], reward: float) -> None:
         tr = info["truth"]
+        est = info.get("estimate") or {}
         box = tr["box"] or (math.nan, math.nan, math.nan, math.nan)
+        pos = est.get("position") or (math.nan, math.nan, math.nan)
         self.rows.append((tr["t"], *tr["observer_position"], *tr["target_position"], tr["distance"],
-                          tr["azimuth_deg"], tr["elevation_deg"], float(tr["in_view"]), *box, reward))
+                          tr["azimuth_deg"], tr["elevation_deg"], float(tr["in_view"]), *box, reward,
+                          float(bool(est.get("has_track"))), *pos, float(est.get("payload_prob", math.nan))))
         if info.get("crash"):
             self.crash = info["crash"]
 
@@ -74,7 +78,23 @@ class EpisodeLog:
                                   "p95": float(np.nanpercentile(centre_err, 95))},
             "box_width_px": {"mean": float(np.nanmean(widths)), "min": float(np.nanmin(widths))},
             "total_reward": float(a[:, EPISODE_COLUMNS.index("reward")].sum()),
+            **self._estimate_metrics(a),
         }
+
+    @staticmethod
+    def _estimate_metrics(a: np.ndarray) -> dict[str, Any]:
+        """How well the observer's belief matched the truth (meaningful outside oracle mode)."""
+        col = EPISODE_COLUMNS.index
+        has = a[:, col("est_has_track")] > 0.5
+        out: dict[str, Any] = {"track_fraction": float(has.mean())}
+        if has.any():
+            est = a[has][:, col("est_x"):col("est_z") + 1]
+            true = a[has][:, col("tgt_x"):col("tgt_z") + 1]
+            err = np.linalg.norm(est - true, axis=1)
+            out["position_error_m"] = {"rmse": float(np.sqrt(np.mean(err**2))), "median": float(np.median(err))}
+            prob = a[:, col("est_payload_prob")]
+            out["final_payload_prob"] = float(prob[-1]) if np.isfinite(prob[-1]) else None
+        return out
 
 
 class VideoWriter:

@@ -33,6 +33,7 @@ NAMED_COLORS: dict[str, tuple[float, float, float]] = {
 }
 PAYLOAD_KINDS = ("none", "attached", "hanging")
 WEATHERS = ("clear", "sunny", "rainy", "snowy", "foggy")
+WORLDS = ("flat", "blocks", "landscape", "citypark")
 SENSOR_PRESETS = ("ideal", "default", "poor")
 OBS_MODES = ("vector", "image", "dict")
 
@@ -167,8 +168,9 @@ class EnvConfig(Config):
     """Everything ``gym.make("CUAVPursuit-v0", **kwargs)`` accepts."""
 
     scenario: str = option("chase", choices=tuple(SCENARIOS), doc="cuav_env/scenarios/presets.py")
-    world: str = option("flat", choices=("flat", "blocks", "landscape", "citypark"),
-                        doc="scene (cuav_env/worlds): flat field | blocks | landscape | citypark")
+    world: tuple[str, ...] = option(("flat",), convert=choice_list(WORLDS),
+                                    doc="scene (cuav_env/worlds): flat | blocks | landscape | citypark, or a list "
+                                        "to draw one per episode (each is built once, on first use)")
     target: TargetConfig = option(default_factory=TargetConfig)
     observer: ObserverConfig = option(default_factory=ObserverConfig)
     camera: CameraConfig = option(default_factory=CameraConfig)

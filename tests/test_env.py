@@ -271,3 +271,20 @@ def test_record_episode_video_writes_one_mp4_per_episode(tmp_path):
     assert iio.imread(tmp_path / files[0]).shape[0] == 6  # the reset frame and five steps
     with pytest.raises(ValueError, match="render_mode"):
         RecordEpisodeVideo(PursuitEnv(), tmp_path)
+
+
+def test_world_list_draws_one_per_episode_and_builds_each_once():
+    e = PursuitEnv(world=["flat", "blocks"])
+    seen, ids = [], {}
+    for seed in range(8):
+        e.reset(seed=seed)
+        seen.append(e.stage.name)
+        ids.setdefault(e.stage.name, e.target.body_id)
+        assert ids[e.stage.name] == e.target.body_id  # reset moves bodies, never rebuilds
+        e.step(np.zeros(4, dtype=np.float32))
+    again = []
+    for seed in range(8):
+        e.reset(seed=seed)
+        again.append(e.stage.name)
+    e.close()
+    assert set(seen) == {"flat", "blocks"} and seen == again

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cuav_env.config import NAMED_COLORS, PAYLOAD_KINDS, WEATHERS, CameraConfig, choice_list
+from cuav_env.config import NAMED_COLORS, PAYLOAD_KINDS, WEATHERS, WORLDS, CameraConfig, choice_list
 from cuav_env.drones.catalog import TARGET_MODELS
 from perception.validation import Config, ConfigError, option
 
 VIEWS = ("above", "level", "below")
 VIEW_ELEVATION_DEG = {"above": (-50.0, -10.0), "level": (-10.0, 10.0), "below": (10.0, 50.0)}
 """Line-of-sight elevation from the observer to the target for each view class."""
-WORLD_NAMES = ("flat", "blocks", "landscape", "citypark")
+WORLD_NAMES = WORLDS
 
 
 @dataclass(frozen=True)

@@ -21,8 +21,6 @@ import numpy as np
 import pybullet as p
 
 from cuav_env.config import EnvConfig
-from cuav_env.drones.catalog import get_spec
-from cuav_env.drones.drone import Drone
 from cuav_env.drones.payload import Payload
 from cuav_env.envs.conditions import draw_conditions
 from cuav_env.envs.rewards import pursuit_reward
@@ -35,14 +33,13 @@ from cuav_env.envs.spaces import (
     parse_action,
     scale_observation,
 )
+from cuav_env.envs.stage import Stage, build_stage
 from cuav_env.envs.views import chase_view, crop_around, draw_overlay
 from cuav_env.estimation import Estimate, world_to_heading
-from cuav_env.scenarios.behaviours import make_behaviour
 from cuav_env.scenarios.presets import SCENARIOS, sample_start
 from cuav_env.sensing import make_estimator
-from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
+from cuav_env.sensors.camera import CameraPose, ImageEffects
 from cuav_env.truth import Truth, compute_truth
-from cuav_env.world import World
 
 CRASH_ALTITUDE = 0.3  # m above ground: the observer's legs touch down
 MAX_TILT_COS = math.cos(math.radians(80.0))
@@ -66,21 +63,23 @@ class PursuitEnv(gym.Env):
         self.control_dt = 1.0 / cfg.control_hz
         self.scenario = SCENARIOS[cfg.scenario]
 
-        control_every = round(cfg.physics_hz / cfg.attitude_hz)
-        self.world = World(cfg.physics_hz, control_every=control_every, outer_every=2 * control_every, world=cfg.world)
         tc = cfg.target
         self.target_payload = Payload(kind=tc.payload, color=tc.payload_color, size=tc.payload_size,
                                       mass=tc.payload_mass, tether_length=tc.tether_length)
-        self.observer: Drone = self.world.add_drone(get_spec(cfg.observer.model), position=(0.0, 0.0, 30.0))
-        self.target: Drone = self.world.add_drone(get_spec(tc.model), self.target_payload,
-                                                  position=(30.0, 0.0, 30.0))
-        self.behaviour = make_behaviour(self.scenario.behaviour, tc.speed, clearance=self.world.clearance)
-        self.camera = Camera(self.world.client, cfg.camera)
-        self.world.attach(self.camera)
+        self._stages: dict[str, Stage] = {}
+        self._use_stage(cfg.world[0])  # the first world is built now, others when first drawn
         self._max_yaw_rate = math.radians(self.observer.spec.max_yaw_rate_deg)
         self.estimator = make_estimator(cfg, self.target_payload.loaded)
         self._truth: Truth | None = None
         self._estimate: Estimate | None = None
+
+    def _use_stage(self, name: str) -> None:
+        if name not in self._stages:
+            self._stages[name] = build_stage(self.config, name, self.target_payload)
+        stage = self._stages[name]
+        self.stage = stage
+        self.world, self.observer, self.target = stage.world, stage.observer, stage.target
+        self.behaviour, self.camera = stage.behaviour, stage.camera
 
     # ---------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -93,6 +92,8 @@ class PursuitEnv(gym.Env):
         if unknown:
             raise ValueError(f"reset options: {sorted(unknown)} not allowed; allowed: "
                              "['observer_start', 'target_start']")
+        worlds = self.config.world
+        self._use_stage(worlds[int(self.np_random.integers(len(worlds)))] if len(worlds) > 1 else worlds[0])
         self.conditions = draw_conditions(self.config.weather, self.config.sensor, self.np_random, self.config.shadows)
         self.camera.sky, self.camera.lighting = self.conditions.sky, self.conditions.lighting
         obs_pos, obs_yaw, tgt_pos, tgt_yaw = sample_start(self.scenario, self.np_random,
@@ -278,10 +279,11 @@ class PursuitEnv(gym.Env):
         return draw_overlay(frame.rgb, truth, self.camera.intrinsics, (w, h), detection=self._estimate.box)
 
     def close(self) -> None:
-        self.world.close()
+        for stage in self._stages.values():
+            stage.close()
 
     def __del__(self) -> None:
         try:
-            self.world.close()
+            self.close()
         except (AttributeError, p.error):
             pass

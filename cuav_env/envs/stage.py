@@ -1,0 +1,45 @@
+"""A stage: one world with its drones, the target's behaviour and the onboard camera.
+
+The env keeps one stage per world it has used; a reset picks the episode's world (a seeded
+choice when ``world`` is a list) and only moves that stage's bodies: nothing is rebuilt.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from cuav_env.config import EnvConfig
+from cuav_env.drones.catalog import get_spec
+from cuav_env.drones.drone import Drone
+from cuav_env.drones.payload import Payload
+from cuav_env.scenarios.behaviours import Behaviour, make_behaviour
+from cuav_env.scenarios.presets import SCENARIOS
+from cuav_env.sensors.camera import Camera
+from cuav_env.world import World
+
+
+@dataclass
+class Stage:
+    """World, observer, target, target behaviour and camera of one world name."""
+
+    name: str
+    world: World
+    observer: Drone
+    target: Drone
+    behaviour: Behaviour
+    camera: Camera
+
+    def close(self) -> None:
+        self.world.close()
+
+
+def build_stage(cfg: EnvConfig, world_name: str, payload: Payload) -> Stage:
+    """Build the world ``world_name`` once, with the observer, the target and its camera."""
+    control_every = round(cfg.physics_hz / cfg.attitude_hz)
+    world = World(cfg.physics_hz, control_every=control_every, outer_every=2 * control_every, world=world_name)
+    observer = world.add_drone(get_spec(cfg.observer.model), position=(0.0, 0.0, 30.0))
+    target = world.add_drone(get_spec(cfg.target.model), payload, position=(30.0, 0.0, 30.0))
+    behaviour = make_behaviour(SCENARIOS[cfg.scenario].behaviour, cfg.target.speed, clearance=world.clearance)
+    camera = Camera(world.client, cfg.camera)
+    world.attach(camera)
+    return Stage(world_name, world, observer, target, behaviour, camera)

@@ -256,7 +256,8 @@ def test_bad_names_are_rejected():
         build_scene("moon", 0)
     with pytest.raises(ValueError, match="world"):
         EnvConfig(world="moon")
-    assert set(EnvConfig.__dataclass_fields__["world"].metadata["choices"]) == set(WORLDS)
+    for name in WORLDS:  # every built world is an allowed env option
+        assert EnvConfig(world=name).world == (name,)
 
 
 def test_world_sun_matches_the_sky():

@@ -1,0 +1,100 @@
+"""Settings of the pipeline: :class:`PerceptionConfig` and the assumed navigation errors
+(:class:`NavigationNoise`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from perception.distance.classical import ClassicalDistanceConfig
+from perception.tracking import TrackManagerConfig
+from perception.validation import Config, ConfigError, option
+
+
+@dataclass(frozen=True)
+class NavigationNoise(Config):
+    """What the pipeline assumes about its own navigation errors (1σ, white noise and bias together)."""
+
+    horizontal_std: float = option(1.5, ge=0, doc="GNSS σ per horizontal axis (m)")
+    vertical_std: float = option(3.0, ge=0, doc="GNSS σ of the altitude (m)")
+    roll_std_deg: float = option(0.5, ge=0, doc="attitude σ of roll (deg)")
+    pitch_std_deg: float = option(0.5, ge=0, doc="attitude σ of pitch (deg)")
+    yaw_std_deg: float = option(1.58, ge=0, doc="attitude σ of yaw (deg): noise 1.5° ⊕ bias 0.5°")
+
+    PRESETS = {
+        "ideal": {"horizontal_std": 0.0, "vertical_std": 0.0, "roll_std_deg": 0.0, "pitch_std_deg": 0.0,
+                  "yaw_std_deg": 0.0},
+        "rtk": {"horizontal_std": 0.01, "vertical_std": 0.02, "roll_std_deg": 0.1, "pitch_std_deg": 0.1,
+                "yaw_std_deg": 0.32},
+        "consumer": {},
+    }
+
+    @property
+    def position_cov(self) -> np.ndarray:
+        """GNSS covariance (ENU, m²), floored so it stays positive definite."""
+        h2, v2 = max(self.horizontal_std**2, 1e-6), max(self.vertical_std**2, 1e-6)
+        return np.diag([h2, h2, v2])
+
+    @property
+    def attitude_var(self) -> np.ndarray:
+        """(roll, pitch, yaw) variances (rad²)."""
+        return np.radians([self.roll_std_deg, self.pitch_std_deg, self.yaw_std_deg]) ** 2
+
+
+@dataclass(frozen=True)
+class PerceptionConfig(Config):
+    """Settings of :class:`Perception`; presets ``default`` (camera + radar), ``camera_only``, ``radar_only``."""
+
+    tracker: TrackManagerConfig = option(default_factory=TrackManagerConfig, doc="track management")
+    accel_std: float | None = option(4.0, gt=0, doc="target white-noise acceleration σ (m/s²), replacing "
+                                                    "tracker.kalman.accel_std; None keeps the tracker's")
+    distance: ClassicalDistanceConfig = option(default_factory=ClassicalDistanceConfig,
+                                               doc="classical range, used when no DistanceEstimator is given")
+    navigation: NavigationNoise = option(default_factory=NavigationNoise, doc="assumed navigation errors")
+    use_camera: bool = option(True, doc="fuse camera detections")
+    use_radar: bool = option(True, doc="fuse radar detections")
+    angle_model: str = option("exact", choices=("exact", "approx"), doc="pinhole angles or the published "
+                                                                         "linear approximation")
+    conversion: str = option("jacobian", choices=("jacobian", "unscented"), doc="(r, az, el) -> xyz covariance")
+    center_abs_std_px: float = option(1.0, ge=0, doc="fixed σ of the box centre (px)")
+    center_rel_std: float = option(0.05, ge=0, le=1, doc="σ of the box centre as a fraction of the box size")
+    min_confidence: float = option(0.1, ge=0, le=1, doc="detections below this confidence are dropped")
+    confirm_confidence: float = option(0.38, ge=0, le=1,
+                                       doc="mean confidence a camera track needs to be trusted")
+    confidence_window: int = option(15, ge=1, doc="detections averaged for the track confidence")
+    cue_min_updates: int = option(2, ge=1, doc="radar updates that make a track trusted / a usable cue")
+    max_range_m: float = option(1000.0, gt=0, doc="camera measurements beyond this range are dropped (m)")
+    orient_by_prediction: bool = option(True, doc="shape a camera measurement's covariance along the line of "
+                                                   "sight to the predicted track (halves the short-range bias of "
+                                                   "fusing long thin ellipsoids with noisy directions)")
+    orient_gate_deg: float = option(3.0, gt=0, le=90, doc="largest angle to a track's prediction for that (deg)")
+    radar_range_priority: float = option(3.0, ge=1, doc="factor on the camera range σ of a radar-supported track "
+                                                          "before its range is calibrated (shared camera bias)")
+    range_calibration: bool = option(False, doc="learn each track's camera range scale from radar-ranged frames "
+                                                "(experimental: lets the camera range dominate again)")
+    calibration_window: int = option(90, ge=1, doc="frames averaged by the range calibration (~3 s at 30 Hz)")
+    calibration_min_samples: int = option(15, ge=1, doc="frames before the calibrated scale is used")
+    calibration_max_rel_std: float = option(0.1, gt=0, doc="track range σ / range needed for a calibration frame")
+    calibration_radar_age_s: float = option(1.0, gt=0, doc="a calibration frame needs a radar update this recent (s)")
+    calibrated_range_rel_std: float = option(0.08, gt=0, doc="σ / range of the calibrated range's residual bias "
+                                                              "(look changes)")
+    coverage_min_width_px: float = option(6.0, ge=0, doc="a track predicted narrower than this in the image "
+                                                          "does not count a camera miss (px)")
+    own_filter: bool = option(True, doc="filter the GNSS fixes into an own-position estimate")
+    own_position_error: str = option("camera", choices=("camera", "radar"),
+                                     doc="where the own-position uncertainty is booked: 'radar' (tracks live in "
+                                         "the frame of the own estimate) or 'camera' (SPEC §4, true world frame)")
+    own_accel_std: float = option(3.0, gt=0, doc="σ of the observer's acceleration in the own filter (m/s²)")
+    payload_forgetting: float = option(0.95, gt=0, le=1, doc="λ of the payload log-odds accumulation")
+
+    PRESETS = {
+        "default": {},
+        "camera_only": {"use_radar": False},
+        "radar_only": {"use_camera": False},
+    }
+
+    def validate(self) -> None:
+        if not (self.use_camera or self.use_radar):
+            raise ConfigError("use_camera", "False is not allowed together with use_radar False; "
+                                            "enable at least one sensor")

@@ -1,0 +1,25 @@
+"""The pluggable parts of the pipeline: a :class:`DistanceEstimator` (range from a detection) and a
+:class:`PayloadClassifier` (P(loaded) from a crop)."""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from perception.camera_model import Intrinsics
+from perception.types import Detection
+
+
+@runtime_checkable
+class DistanceEstimator(Protocol):
+    """Range to a detected target: ``estimate(det, crop or None, intrinsics) -> (range_m, sigma_m)``."""
+
+    def estimate(self, det: Detection, crop: np.ndarray | None, intr: Intrinsics) -> tuple[float, float]: ...
+
+
+@runtime_checkable
+class PayloadClassifier(Protocol):
+    """Loaded/unloaded classifier on a detection crop: ``prob_loaded(crop) -> P(loaded)`` in [0, 1]."""
+
+    def prob_loaded(self, crop: np.ndarray) -> float: ...

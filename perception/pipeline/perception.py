@@ -1,0 +1,277 @@
+"""The :class:`Perception` orchestrator: gates detections, converts them to measurements, runs the
+camera and radar scans of one :class:`~perception.tracking.TrackManager`, keeps the own-position
+filter and the per-track beliefs, and reports the trusted tracks (see the package docstring)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import deque
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from perception.camera_model import Intrinsics
+from perception.distance.classical import ClassicalDistance
+from perception.geometry import Mount, Pose
+from perception.pipeline.camera import calibrate_range, camera_coverage, convert_detection
+from perception.pipeline.config import PerceptionConfig
+from perception.pipeline.interfaces import DistanceEstimator, PayloadClassifier
+from perception.pipeline.own_state import OwnStateFilter
+from perception.pipeline.payload_belief import fuse_payload, payload_probability
+from perception.pipeline.records import CameraObservation, NavSample, PerceptionResult, TargetEstimate
+from perception.pipeline.track_info import TrackInfo
+from perception.tracking import PositionMeasurement, Track, TrackManager
+from perception.types import Detection
+
+
+class Perception:
+    """Detections, navigation and radar -> tracks of targets in the world frame (see :mod:`perception.pipeline`).
+
+    ``distance`` defaults to :class:`~perception.distance.classical.ClassicalDistance` with
+    ``config.distance``; ``payload`` is optional (the belief stays 0.5 without it).
+    """
+
+    def __init__(self, config: PerceptionConfig | str | None = None, distance: DistanceEstimator | None = None,
+                 payload: PayloadClassifier | None = None):
+        if isinstance(config, str):
+            config = PerceptionConfig.preset(config, field="perception")
+        elif config is None:
+            config = PerceptionConfig()
+        elif not isinstance(config, PerceptionConfig):
+            raise ValueError(f"config: {config!r} is not allowed; expected a PerceptionConfig or a preset name "
+                             f"{sorted(PerceptionConfig.PRESETS)}")
+        if distance is not None and not isinstance(distance, DistanceEstimator):
+            raise ValueError(f"distance: {distance!r} is not allowed; expected an object with "
+                             "estimate(det, crop, intr) -> (range_m, sigma_m)")
+        if payload is not None and not isinstance(payload, PayloadClassifier):
+            raise ValueError(f"payload: {payload!r} is not allowed; expected an object with prob_loaded(crop)")
+        self.config = config
+        self.distance: DistanceEstimator = distance if distance is not None else ClassicalDistance(config.distance)
+        self.payload = payload
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every track, the own-position filter and the payload beliefs."""
+        tcfg = self.config.tracker
+        if self.config.accel_std is not None:
+            tcfg = tcfg.replace(kalman=tcfg.kalman.replace(accel_std=self.config.accel_std))
+        self.tracks = TrackManager(tcfg)
+        self._info: dict[int, TrackInfo] = {}
+        self._own = OwnStateFilter(self.config.own_accel_std)
+        self._best_id: int | None = None
+        self._last_frame_t = -math.inf
+        self._last_nav: NavSample | None = None
+
+    # ---- own position ---------------------------------------------------------------------
+    def add_fix(self, t: float, position: np.ndarray) -> None:
+        """A GNSS fix of the observer's body position (world ENU, m) stamped ``t``, for the own filter."""
+        if not self.config.own_filter:
+            return
+        z = np.asarray(position, dtype=float).reshape(-1)
+        if z.shape != (3,) or not np.all(np.isfinite(z)) or not math.isfinite(t):
+            raise ValueError(f"add_fix: ({t!r}, {position!r}) is not allowed; expected a finite time and 3 numbers")
+        self._own.add_fix(float(t), z, self.config.navigation.position_cov)
+
+    def add_velocity(self, t: float, velocity: np.ndarray, std: float | np.ndarray) -> None:
+        """The observer's measured velocity (world ENU, m/s) with σ ``std`` (m/s, scalar or per axis)."""
+        if not self.config.own_filter:
+            return
+        v = np.asarray(velocity, dtype=float).reshape(-1)
+        sd = np.broadcast_to(np.asarray(std, dtype=float), (3,))
+        if v.shape != (3,) or not np.all(np.isfinite(v)) or not math.isfinite(t) or np.any(~(sd >= 0)):
+            raise ValueError(f"add_velocity: ({t!r}, {velocity!r}, {std!r}) is not allowed; expected a finite "
+                             "time, 3 numbers and σ >= 0")
+        self._own.add_velocity(float(t), v, np.diag(np.maximum(sd * sd, 1e-8)))
+
+    def own_state(self, t: float, nav: NavSample | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(position, velocity, position covariance) of the observer at ``t``: own filter, else ``nav``."""
+        if self._own.initialized:
+            return self._own.state_at(t)
+        nav = nav if nav is not None else self._last_nav
+        if nav is None:
+            return None
+        return nav.position.copy(), np.zeros(3), self.config.navigation.position_cov
+
+    # ---- measurements ---------------------------------------------------------------------
+    def camera_pose(self, nav: NavSample, mount: Mount) -> Pose:
+        """The camera's world pose as the observer believes it: own-position estimate, measured attitude, mount."""
+        own = self.own_state(nav.t, nav)
+        assert own is not None
+        return mount.camera_pose(Pose.from_euler(own[0], nav.roll, nav.pitch, nav.yaw))
+
+    def convert(self, det: Detection, nav: NavSample, intr: Intrinsics, mount: Mount,
+                crop: np.ndarray | None = None, cam: Pose | None = None) -> CameraObservation | None:
+        """One detection -> :class:`CameraObservation` (None when its range is unusable); ``cam`` is
+        :meth:`camera_pose` when the caller has it already."""
+        return convert_detection(det, nav, intr, mount, config=self.config, distance=self.distance,
+                                 own_state=self.own_state, tracks=self.tracks.tracks, info=self._info, crop=crop,
+                                 cam=cam)
+
+    # ---- the scans -----------------------------------------------------------------------
+    def update(self, t: float, detections: Sequence[Detection], nav: NavSample | None, intrinsics: Intrinsics,
+               mount: Mount, radar: Sequence[PositionMeasurement] | None = None,
+               crops: Sequence[np.ndarray | None] | None = None,
+               radar_coverage: Callable[[np.ndarray], bool] | None = None) -> PerceptionResult:
+        """One camera frame at ``t`` (and the radar detections that came with it); returns the trusted tracks."""
+        if not isinstance(intrinsics, Intrinsics):
+            raise ValueError(f"intrinsics: {intrinsics!r} is not allowed; expected an Intrinsics")
+        if not isinstance(mount, Mount):
+            raise ValueError(f"mount: {mount!r} is not allowed; expected a perception.geometry.Mount")
+        if crops is not None and len(crops) != len(detections):
+            raise ValueError(f"crops: {len(crops)} crops is not allowed for {len(detections)} detections; "
+                             "expected one (or None) per detection")
+        radar_ms = list(radar or [])
+        radar_t = max((m.t for m in radar_ms), default=-math.inf)
+        if radar_ms and radar_t <= t:
+            self.update_radar(radar_t, radar_ms, radar_coverage)
+        result = PerceptionResult(t)
+        if self.config.use_camera and nav is not None:
+            if not isinstance(nav, NavSample):
+                nav = NavSample.from_reading(nav, t)
+            self._camera_scan(t, detections, nav, intrinsics, mount, crops, result)
+        if radar_ms and radar_t > t:
+            self.update_radar(radar_t, radar_ms, radar_coverage)
+        result.tracks = self.trusted_tracks()
+        result.best = self.best_track()
+        return result
+
+    def _camera_scan(self, t: float, detections: Sequence[Detection], nav: NavSample, intr: Intrinsics,
+                     mount: Mount, crops: Sequence[np.ndarray | None] | None, result: PerceptionResult) -> None:
+        self._last_nav = nav
+        cam = self.camera_pose(nav, mount)
+        obs: list[CameraObservation] = []
+        crop_of: list[np.ndarray | None] = []
+        for i, det in enumerate(detections):
+            if not isinstance(det, Detection):
+                raise ValueError(f"detections[{i}]: {type(det).__name__} is not allowed; expected a Detection")
+            crop = crops[i] if crops is not None else None
+            if det.confidence < self.config.min_confidence:
+                result.rejected.append(det)
+                continue
+            o = self.convert(det, nav, intr, mount, crop, cam)
+            if o is None:
+                result.rejected.append(det)
+                continue
+            obs.append(o)
+            crop_of.append(crop)
+        before = {tr.id: tr.n_updates for tr in self.tracks.tracks}
+        self.tracks.step(t, [o.measurement for o in obs], camera_coverage(cam, intr, self.config, self.distance))
+        self._last_frame_t = t
+        by_meas = {id(o.measurement): k for k, o in enumerate(obs)}
+        for tr in self.tracks.tracks:
+            if tr.n_updates <= before.get(tr.id, 0) and tr.id in before:
+                continue
+            k = _taken(tr, by_meas)
+            if k is None:
+                continue
+            o = obs[k] = dataclasses.replace(obs[k], track_id=tr.id)
+            info = self._info_of(tr)
+            info.confidences.append(o.detection.confidence)
+            info.last_camera, info.last_camera_t = o, t
+            calibrate_range(tr, info, o, t, self.config)
+            if self.payload is not None and crop_of[k] is not None:
+                p = float(self.payload.prob_loaded(crop_of[k]))
+                info.payload_logodds = fuse_payload(info.payload_logodds, p, self.config.payload_forgetting)
+                info.payload_n += 1
+        self._forget_dead()
+        result.observations = obs
+
+    def _info_of(self, tr: Track) -> TrackInfo:
+        return self._info.setdefault(tr.id, TrackInfo(deque(maxlen=self.config.confidence_window)))
+
+    def update_radar(self, t: float, measurements: Sequence[PositionMeasurement],
+                     in_coverage: Callable[[np.ndarray], bool] | None = None) -> list[Track]:
+        """One radar scan at ``t`` (world-frame measurements); returns the trusted tracks."""
+        if self.config.use_radar:
+            ms = [m for m in measurements if isinstance(m, PositionMeasurement) and m.source == "radar"]
+            if len(ms) != len(measurements):
+                raise ValueError("measurements: expected PositionMeasurement objects with source 'radar'")
+            if self.config.own_position_error == "radar" and ms:
+                own = self.own_state(t)
+                if own is not None:  # the radar's world position seen from the own-estimate frame
+                    ms = [PositionMeasurement(m.t, m.z, m.R + own[2], "radar", m.truth_id) for m in ms]
+            before = {tr.id: tr.updates_by_source.get("radar", 0) for tr in self.tracks.tracks}
+            self.tracks.step(t, ms, in_coverage)
+            for tr in self.tracks.tracks:
+                if tr.updates_by_source.get("radar", 0) > before.get(tr.id, 0):
+                    self._info_of(tr).last_radar_t = t
+            self._forget_dead()
+        return self.trusted_tracks()
+
+    def _forget_dead(self) -> None:
+        alive = {tr.id for tr in self.tracks.tracks}
+        for tid in [k for k in self._info if k not in alive]:
+            del self._info[tid]
+
+    # ---- beliefs -------------------------------------------------------------------------
+    def track_confidence(self, track: Track) -> float:
+        """Mean detector confidence of the track's last ``confidence_window`` camera detections (nan: none)."""
+        info = self._info.get(track.id)
+        if info is None or not info.confidences:
+            return math.nan
+        return float(np.mean(info.confidences))
+
+    def trusted(self, track: Track) -> bool:
+        """Confirmed by the tracker and either radar-supported or detected with enough confidence."""
+        if not track.confirmed:
+            return False
+        if track.updates_by_source.get("radar", 0) >= self.config.cue_min_updates:
+            return True
+        conf = self.track_confidence(track)
+        return math.isfinite(conf) and conf >= self.config.confirm_confidence
+
+    def trusted_tracks(self) -> list[Track]:
+        """The confirmed tracks that pass the confidence test, oldest first."""
+        return [tr for tr in self.tracks.tracks if self.trusted(tr)]
+
+    def best_track(self) -> Track | None:
+        """The trusted track with the most updates, keeping the previous choice while it is trusted."""
+        trusted = self.trusted_tracks()
+        if not trusted:
+            self._best_id = None
+            return None
+        for tr in trusted:
+            if tr.id == self._best_id:
+                return tr
+        best = max(trusted, key=lambda tr: (tr.n_updates, -tr.id))
+        self._best_id = best.id
+        return best
+
+    def radar_cue(self) -> Track | None:
+        """A tentative track with at least ``cue_min_updates`` radar updates (the most), or None."""
+        cands = [tr for tr in self.tracks.tracks if tr.updates_by_source.get("radar", 0) >= self.config.cue_min_updates]
+        return max(cands, key=lambda tr: (tr.updates_by_source["radar"], -tr.id)) if cands else None
+
+    def payload_prob(self, track: Track) -> float:
+        """P(loaded) of a track from its fused classifier outputs (0.5 without any)."""
+        info = self._info.get(track.id)
+        if info is None or info.payload_n == 0:
+            return 0.5
+        return payload_probability(info.payload_logodds)
+
+    def estimate(self, t: float) -> TargetEstimate | None:
+        """The best trusted track predicted to ``t``; without one, a radar cue; None when nothing is known."""
+        track, confirmed = self.best_track(), True
+        if track is None:
+            track, confirmed = self.radar_cue(), False
+            if track is None:
+                return None
+        x, P = track.state_at(t)
+        n_cam, n_rad = track.updates_by_source.get("camera", 0), track.updates_by_source.get("radar", 0)
+        source = "fused" if n_cam and n_rad else ("radar" if n_rad else "camera")
+        info = self._info.get(track.id)
+        in_view = info is not None and info.last_camera is not None and info.last_camera_t == self._last_frame_t
+        det = info.last_camera.detection if in_view and info.last_camera is not None else None
+        return TargetEstimate(t, track.id, x[:3].copy(), x[3:].copy(), P, source, confirmed, in_view, det,
+                              self.payload_prob(track), info.last_camera if info is not None else None)
+
+
+def _taken(track: Track, by_meas: dict[int, int]) -> int | None:
+    """Index (in this scan) of the measurement ``track`` took, from its filter's measurement history."""
+    hist = getattr(track.kf, "_hist", ())
+    for m, _ in reversed(hist[-(len(by_meas) + 1):]):
+        k = by_meas.get(id(m))
+        if k is not None:
+            return k
+    return None

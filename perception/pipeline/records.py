@@ -1,0 +1,100 @@
+"""The pipeline's plain data: :class:`NavSample` in; :class:`CameraObservation`, :class:`TargetEstimate`
+and :class:`PerceptionResult` out."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from perception.tracking import PositionMeasurement, Track
+from perception.types import Detection
+
+
+@dataclass(frozen=True, eq=False)
+class NavSample:
+    """The observer's measured navigation at time ``t``: body position (world ENU, m) and attitude (rad)."""
+
+    t: float
+    position: np.ndarray
+    roll: float
+    pitch: float
+    yaw: float
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.position, dtype=float).reshape(-1)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"NavSample.position: {self.position!r} is not allowed; expected 3 finite numbers (m)")
+        for name in ("t", "roll", "pitch", "yaw"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float | np.floating) or not math.isfinite(v):
+                raise ValueError(f"NavSample.{name}: {v!r} is not allowed; expected a finite number")
+        object.__setattr__(self, "position", p)
+
+    @classmethod
+    def from_reading(cls, reading: Any, t: float | None = None) -> NavSample:
+        """From any object with ``position_world_estimate``, ``roll``, ``pitch``, ``yaw`` and ``t_stamp``."""
+        try:
+            return cls(float(reading.t_stamp if t is None else t), reading.position_world_estimate,
+                       float(reading.roll), float(reading.pitch), float(reading.yaw))
+        except AttributeError as err:
+            raise ValueError(f"reading: {type(reading).__name__} is not allowed; expected a navigation reading "
+                             f"with position_world_estimate, roll, pitch, yaw, t_stamp ({err})") from None
+
+
+@dataclass(frozen=True, eq=False)
+class CameraObservation:
+    """One detection converted to a measurement: camera-frame (range, az, el) and covariance as used, the
+    world :class:`PositionMeasurement`, the id of the track it updated (None: none), the range scale
+    applied by the online calibration (1: none; the estimator's own range is ``rae[0] / range_scale``),
+    and the measured camera position and unit line of sight (world)."""
+
+    detection: Detection
+    rae: np.ndarray
+    cov_rae: np.ndarray
+    measurement: PositionMeasurement
+    track_id: int | None = None
+    range_scale: float = 1.0
+    camera_position: np.ndarray | None = None
+    direction: np.ndarray | None = None
+
+    @property
+    def uncalibrated_position(self) -> np.ndarray:
+        """World position from the distance estimator's own range (no calibration)."""
+        assert self.camera_position is not None and self.direction is not None
+        return self.camera_position + self.direction * (float(self.rae[0]) / self.range_scale)
+
+
+@dataclass(frozen=True, eq=False)
+class TargetEstimate:
+    """The belief about one target at time ``t``: world position/velocity, 6x6 covariance, and where it came from.
+
+    ``confirmed`` is False for a radar cue (a tentative radar track); ``in_view`` says a detection
+    was associated with the track in the latest camera frame (``detection``); ``last_camera`` is
+    the latest camera measurement of the track (any frame).
+    """
+
+    t: float
+    track_id: int
+    position: np.ndarray
+    velocity: np.ndarray
+    covariance: np.ndarray
+    source: str
+    confirmed: bool
+    in_view: bool
+    detection: Detection | None
+    payload_prob: float
+    last_camera: CameraObservation | None
+
+
+@dataclass(eq=False)
+class PerceptionResult:
+    """What one :meth:`Perception.update` produced: converted detections, dropped ones, trusted tracks."""
+
+    t: float
+    observations: list[CameraObservation] = field(default_factory=list)
+    rejected: list[Detection] = field(default_factory=list)
+    tracks: list[Track] = field(default_factory=list)
+    best: Track | None = None

@@ -66,6 +66,7 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
         distance_metrics,
         payload_metrics,
         plot_confusion,
+        plot_confusion_grid,
         plot_distance,
         predict_classical,
         predict_distance,
@@ -104,6 +105,8 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
                                                    if k in ("command", "seed", "train_seconds", "epochs_run")}
     plot_confusion(pm["confusion"]["matrix"], pm["confusion"]["labels"], out_dir / "confusion.png",
                    f"payload, accuracy {pm['accuracy']:.3f}")
+    for key in ("model", "payload", "world", "weather"):
+        plot_confusion_grid(pm["confusion_by_slice"], out_dir / f"confusion_by_{key}.png", f"{key}=")
     true = np.array([r["distance_m"] for r in crops.rows])
     plot_distance(true, preds, crops.box_width(), out_dir / "distance.png")
     return result

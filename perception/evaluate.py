@@ -110,9 +110,19 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
         return out
 
     in_range = (dist >= 20) & (dist <= 100)
-    conf = np.zeros((2, 2), dtype=int)
-    for t, p_ in zip(y, pred, strict=True):
-        conf[t, p_] += 1
+
+    def confusion(mask: np.ndarray) -> list[list[int]]:
+        m = np.zeros((2, 2), dtype=int)
+        for t, p_ in zip(y[mask], pred[mask], strict=True):
+            m[t, p_] += 1
+        return m.tolist()
+
+    conf = np.asarray(confusion(np.ones_like(y, dtype=bool)))
+    slices = {}
+    for key in ("model", "payload", "world", "weather"):
+        for value in sorted({str(r.get(key)) for r in data.rows}):
+            mask = np.array([str(r.get(key)) == value for r in data.rows])
+            slices[f"{key}={value}"] = confusion(mask)
     # expected calibration error over 10 bins of confidence
     ece, conf_p = 0.0, np.where(pred == 1, prob, 1 - prob)
     for k in range(10):
@@ -134,6 +144,7 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
         "accuracy_by_distance": binned(dist, (0, 20, 40, 60, 80, 100, 130), " m"),
         "accuracy_by_width": binned(width, WIDTH_BINS, " px"),
         "confusion": {"labels": ["unloaded", "loaded"], "matrix": conf.tolist()},
+        "confusion_by_slice": slices,
         "ece": float(ece),
         "n": len(y),
     }
@@ -200,6 +211,32 @@ def plot_confusion(matrix: list[list[int]], labels: list[str], path: Path, title
     ax.set_ylabel("true")
     ax.set_title(title)
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_confusion_grid(slices: dict[str, list[list[int]]], path: Path, prefix: str) -> None:
+    """One small confusion matrix per slice whose name starts with ``prefix`` (e.g. "model=")."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    items = [(k, np.asarray(v)) for k, v in slices.items() if k.startswith(prefix)]
+    if not items:
+        return
+    fig, axes = plt.subplots(1, len(items), figsize=(3.0 * len(items), 3.2), constrained_layout=True, squeeze=False)
+    for ax, (name, m) in zip(axes[0], items, strict=True):
+        ax.imshow(m, cmap="Blues")
+        for i in range(2):
+            for j in range(2):
+                ax.text(j, i, str(m[i, j]), ha="center", va="center", color="k" if m[i, j] < m.max() / 2 else "w")
+        acc = np.trace(m) / max(1, m.sum())
+        ax.set_title(f"{name.split('=', 1)[1]}: {acc:.3f}")
+        ax.set_xticks([0, 1], ["unl.", "loaded"])
+        ax.set_yticks([0, 1], ["unl.", "loaded"])
+        ax.set_xlabel("predicted")
+    axes[0][0].set_ylabel("true")
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 

@@ -16,6 +16,14 @@ from cuav_env.plotting import plot_episode
 from cuav_env.recording import EpisodeLog, VideoWriter, write_json
 from policies.scripted import PurePursuit
 
+DEMO_DEFAULTS = {
+    "world": "landscape",
+    "perception": "learned",
+    "target": {"model": "phantom", "payload": "hanging", "payload_color": "orange"},
+}
+"""What ``cuav demo`` shows on built-in defaults: the whole stack in the loop (pixels -> detector
+model -> learned range and payload belief -> tracker -> chase), over a landscape."""
+
 
 def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0, video: bool = True,
              video_size: tuple[int, int] = (640, 360)) -> dict[str, Any]:
@@ -48,6 +56,8 @@ def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0,
     metrics = log.metrics(config.reward.standoff, (k.width, k.height))
     metrics.update({
         "scenario": config.scenario,
+        "world": list(config.world),
+        "perception": config.perception,
         "target": config.target.model,
         "payload": config.target.payload,
         "policy": "PurePursuit",

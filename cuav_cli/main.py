@@ -14,23 +14,26 @@ from perception.validation import ConfigError
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from cuav_cli.demo import run_demo
+    from cuav_cli.demo import DEMO_DEFAULTS, run_demo
     from cuav_env.config import load_env_config
 
-    overrides = {}
+    # the built-in showcase unless a config file says otherwise; command-line options win over both
+    overrides = {} if args.config else json.loads(json.dumps(DEMO_DEFAULTS))
     for name in ("scenario", "world", "perception"):
         if getattr(args, name):
             overrides[name] = getattr(args, name)
     if args.weather:
         overrides["weather"] = args.weather
+    target = overrides.setdefault("target", {})
     if args.target:
-        overrides["target"] = {"model": args.target, "payload": args.payload or "none"}
-    elif args.payload:
-        overrides["target"] = {"payload": args.payload}
+        target["model"] = args.target
+    if args.payload:
+        target["payload"] = args.payload
     config = load_env_config(args.config, **overrides)
     metrics = run_demo(Path(args.out), config, seed=args.seed, seconds=args.seconds, video=not args.no_video)
-    print(json.dumps({k: metrics[k] for k in ("steps", "crash", "in_view_fraction", "in_standoff_fraction",
-                                              "range_m", "sim_steps_per_s")}, indent=2))
+    print(json.dumps({k: metrics.get(k) for k in ("steps", "crash", "in_view_fraction", "in_standoff_fraction",
+                                                  "range_m", "track_fraction", "position_error_m",
+                                                  "final_payload_prob", "sim_steps_per_s")}, indent=2))
     print(f"wrote {', '.join(metrics['files'])} to {args.out}")
     return 0
 

@@ -29,10 +29,17 @@ def _check_patch(name: str, patch: object) -> ImagePatch:
     return patch
 
 
-class LearnedPayload:
-    """Calibrated P(loaded) from the payload classifier."""
+def _single_thread(threads: int) -> None:
+    # one crop at a time: more intra-op threads only add synchronisation, and on a busy
+    # 2-core machine spinning OpenMP workers slow a 4 ms inference down a hundredfold
+    torch.set_num_threads(threads)
 
-    def __init__(self, weights: Path | str = DEFAULT_PAYLOAD):
+
+class LearnedPayload:
+    """Calibrated P(loaded) from the payload classifier (``threads``: torch CPU threads, process-wide)."""
+
+    def __init__(self, weights: Path | str = DEFAULT_PAYLOAD, threads: int = 1):
+        _single_thread(threads)
         self.model = load_payload(Path(weights))
 
     def prob_loaded(self, crop: ImagePatch) -> float:
@@ -46,7 +53,8 @@ class LearnedDistance:
     """Range and its 1-sigma (m) from our distance regressor; falls back to nothing: a
     detection without a patch raises (the pipeline always renders one in learned mode)."""
 
-    def __init__(self, weights: Path | str = DEFAULT_DISTANCE):
+    def __init__(self, weights: Path | str = DEFAULT_DISTANCE, threads: int = 1):
+        _single_thread(threads)
         self.model = load_distance(Path(weights))
 
     def estimate(self, det: Detection, crop: ImagePatch | None, intr: Intrinsics) -> tuple[float, float]:

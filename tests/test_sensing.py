@@ -145,3 +145,29 @@ def test_classical_env_speed_is_reported():
     env.close()
     print(f"classical env: {rate:.0f} steps/s")
     assert rate > 30  # slower than oracle (exact mask boxes, detector, tracker) but real-time capable
+
+
+def test_learned_mode_uses_the_shipped_models_in_the_loop():
+    """perception='learned': full-resolution patches feed the shipped CNNs; the payload belief
+    of a loaded, well-visible target rises, the layout equals oracle's."""
+    import numpy as np
+
+    from cuav_env.envs.pursuit import PursuitEnv
+    from perception.learned import DEFAULT_DISTANCE, DEFAULT_PAYLOAD, LearnedPayload
+
+    assert DEFAULT_PAYLOAD.is_file() and DEFAULT_DISTANCE.is_file()
+    env = PursuitEnv(perception="learned", radar=None, navigation="ideal",
+                     target={"model": "inspire", "payload": "hanging", "payload_color": "orange"})
+    obs, info = env.reset(seed=0, options={"observer_start": (0, 0, 30, 0.0), "target_start": (15, 0, 30, 0.0)})
+    assert obs.shape == PursuitEnv().observation_space.shape
+    probs, ranges = [], []
+    for _ in range(45):
+        obs, _, term, _, info = env.step(np.zeros(4, dtype=np.float32))
+        probs.append(info["estimate"]["payload_prob"])
+        if info["estimate"]["distance"] is not None:
+            ranges.append(info["estimate"]["distance"] / info["truth"]["distance"])
+    env.close()
+    assert info["estimate"]["has_track"] and probs[-1] > 0.8
+    assert 0.6 < float(np.median(ranges)) < 1.4  # the learned range is in the right ballpark
+    with pytest.raises(ValueError, match="expected an ImagePatch"):
+        LearnedPayload().prob_loaded(np.zeros((8, 8, 3), dtype=np.uint8))

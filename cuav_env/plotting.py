@@ -8,6 +8,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
 from cuav_env.recording import EpisodeLog  # noqa: E402
 
@@ -23,6 +24,11 @@ def plot_episode(log: EpisodeLog, path: Path, standoff: tuple[float, float], tit
     grid = fig.add_gridspec(3, 2, width_ratios=[1.15, 1])
     ax = fig.add_subplot(grid[:, 0])
     ax.plot(tx, ty, color="tab:red", lw=1.6, label="target")
+    ex, ey, ez = log.column("est_x"), log.column("est_y"), log.column("est_z")
+    tracked = log.column("est_has_track") > 0.5
+    estimated = tracked.any() and not np.allclose(np.nan_to_num(ex[tracked]), tx[tracked])  # not the oracle
+    if estimated:
+        ax.plot(ex, ey, color="tab:purple", lw=0.9, ls="--", label="target, as estimated")
     ax.plot(ox, oy, color="tab:blue", lw=1.6, label="observer")
     for k in range(0, len(t), max(1, len(t) // 12)):  # sight lines at regular times
         ax.plot([ox[k], tx[k]], [oy[k], ty[k]], color="0.6", lw=0.6, ls=":")
@@ -46,6 +52,9 @@ def plot_episode(log: EpisodeLog, path: Path, standoff: tuple[float, float], tit
     ax = fig.add_subplot(grid[1, 1], sharex=ax)
     ax.axhspan(*standoff, color="tab:green", alpha=0.15, label="stand-off band")
     ax.plot(t, d, color="k", lw=1.2, label="range")
+    if estimated:
+        est_range = np.sqrt((ex - ox) ** 2 + (ey - oy) ** 2 + (ez - oz) ** 2)
+        ax.plot(t, est_range, color="tab:purple", lw=0.9, ls="--", label="estimated range")
     ax.plot(t[~in_view], d[~in_view], "x", color="tab:orange", ms=3, label="not in view")
     ax.set_ylabel("range (m)")
     ax.grid(alpha=0.3)

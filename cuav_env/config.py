@@ -143,6 +143,7 @@ class CameraConfig(Config):
                                                 doc="camera position in the body frame (m)")
     near: float = option(0.5, gt=0.0, le=10.0, doc="near clip plane (m); beyond the observer's own propellers")
     far: float = option(2000.0, gt=1.0, le=20000.0, doc="far clip plane (m)")
+    exposure_s: float = option(0.004, gt=0.0, le=0.1, doc="exposure time: motion blur = image motion x exposure")
     supersample: int = option(3, ge=1, le=4, doc="anti-aliasing of native-resolution renders: sub-samples per axis")
 
 

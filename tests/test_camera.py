@@ -86,3 +86,18 @@ def test_gimbal_keeps_the_camera_level_and_fixed_mount_follows_the_body():
             assert pitch_down == pytest.approx(-10.0, abs=1e-6)
         else:
             assert pitch_down < -15.0  # body pitched nose-down adds to the tilt
+
+
+def test_roi_with_jpeg_noise_and_motion_blur_matches_the_full_frame(scene):
+    """JPEG blocks and blur reach across pixels: the ROI is rendered with a margin, so it
+    still matches the crop of the full frame (within 2 levels)."""
+    from cuav_env.sensors.weather import SensorConfig
+
+    cam, pose = scene.camera, scene.camera_pose
+    fx = ImageEffects(WeatherConfig.preset("rainy"), SensorConfig.preset("default"), seed=2, frame_index=1,
+                      blur_px=(3.0, -1.5))
+    full = cam.render(pose, effects=fx)
+    for x0, y0, x1, y1 in ROIS[:5]:
+        part = cam.render_roi(pose, (x0, y0, x1, y1), effects=fx)
+        diff = np.abs(part.rgb.astype(int) - full.rgb[y0:y1, x0:x1].astype(int))
+        assert int(diff.max()) <= 2 and float((diff > 0).mean()) < 0.05

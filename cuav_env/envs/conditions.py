@@ -30,9 +30,10 @@ class Conditions:
     sensor: SensorConfig
     seed: int  # seeds the weather particles, lens drops and sensor noise
 
-    def effects(self, frame_index: int) -> ImageEffects:
-        """The image effects of frame ``frame_index`` (same for the full frame and its ROIs)."""
-        return ImageEffects(self.weather, self.sensor, self.seed, frame_index)
+    def effects(self, frame_index: int, blur_px: tuple[float, float] = (0.0, 0.0)) -> ImageEffects:
+        """The image effects of frame ``frame_index`` (same for the full frame and its ROIs);
+        ``blur_px`` is the image motion during the exposure (full-resolution pixels)."""
+        return ImageEffects(self.weather, self.sensor, self.seed, frame_index, blur_px)
 
 
 def draw_conditions(weathers: tuple[str, ...], sensor: str, rng: np.random.Generator, shadows: bool = False

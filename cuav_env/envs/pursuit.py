@@ -111,6 +111,7 @@ class PursuitEnv(gym.Env):
         self._prev_action = (0.0, 0.0, 0.0, 0.0)
         self._last_seen_t = 0.0  # a target never seen counts as lost since the episode start
         self._steps = 0
+        self._last_uv: tuple[float, float] | None = None
         truth = self._observe_truth()
         self.estimator.reset(self.np_random, truth)
         estimate = self._estimate_now(truth)
@@ -156,12 +157,23 @@ class PursuitEnv(gym.Env):
     def _observe_truth(self) -> Truth:
         observer, target = self.observer.read_state(), self.target.read_state()
         cam_pose = self.camera.pose(observer.position, observer.quaternion)
+        self._blur_px = self._motion_blur(cam_pose, target.position)
         exact = self.config.perception != "oracle"  # sensor modes need the mask box and visibility
         truth = compute_truth(self.world.time, self.camera, cam_pose, observer, self.target, target, exact=exact,
                               hide=self.world.hidden if exact else None)
         self._truth = truth
         self._cam_pose = cam_pose
         return truth
+
+    def _motion_blur(self, cam_pose: CameraPose, target_position: tuple[float, float, float]
+                     ) -> tuple[float, float]:
+        """Image motion of the target's centre since the last frame, scaled to the exposure."""
+        uv, z = self.camera.project(np.asarray([target_position]), cam_pose)
+        previous, self._last_uv = self._last_uv, (tuple(uv[0]) if z[0] > 0 else None)
+        if previous is None or self._last_uv is None:
+            return (0.0, 0.0)
+        k = self.config.camera.exposure_s * self.config.control_hz
+        return ((self._last_uv[0] - previous[0]) * k, (self._last_uv[1] - previous[1]) * k)
 
     def _estimate_now(self, truth: Truth) -> Estimate:
         estimate = self.estimator.update(truth, self.camera, self._cam_pose, self.effects())
@@ -251,8 +263,9 @@ class PursuitEnv(gym.Env):
         return {"vector": self._vector(truth, est), "crop": crop}
 
     def effects(self) -> ImageEffects:
-        """Weather and sensor effects of the current frame."""
-        return self.conditions.effects(self._steps)
+        """Weather and sensor effects of the current frame, with the motion blur of the
+        target's image motion over the exposure."""
+        return self.conditions.effects(self._steps, self._blur_px)
 
     def _info(self, truth: Truth, est: Estimate, terms: dict[str, float], crashed: str | None) -> dict[str, Any]:
         return {

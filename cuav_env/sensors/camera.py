@@ -20,7 +20,7 @@ import pybullet as p
 from cuav_env.config import CameraConfig
 from cuav_env.sensors.ground import GroundConfig, ground_albedo, shade_ground
 from cuav_env.sensors.sky import SkyConfig, composite, sky_image
-from cuav_env.sensors.weather import SensorConfig, WeatherConfig, apply_weather, range_image
+from cuav_env.sensors.weather import SensorConfig, WeatherConfig, apply_weather, range_image, roi_margin
 from perception.camera_model import Intrinsics
 from perception.geometry import R_FLU_FROM_OPTICAL, euler_to_matrix
 
@@ -81,6 +81,7 @@ class ImageEffects:
     sensor: SensorConfig | None = None
     seed: int = 0  # per episode
     frame_index: int = 0  # per frame: the same for the full frame and every ROI of a step
+    blur_px: tuple[float, float] = (0.0, 0.0)  # image motion during the exposure (full-res px)
 
 
 @dataclass(frozen=True)
@@ -184,7 +185,9 @@ class Camera:
         """Render the full-resolution region ``roi = (x0, y0, x1, y1)`` (pixel edges), at its
         native size unless ``size = (w, h)`` is given, with sky, ground and optional
         weather/sensor effects. At native size the result equals the crop of :meth:`render`
-        pixel for pixel (exact effects only; JPEG and motion blur need ``weather.roi_margin``).
+        pixel for pixel; JPEG and motion blur reach across pixels, so for them the region is
+        rendered with the margin of ``weather.roi_margin`` and cropped (equal within a couple
+        of levels at the borders, exact inside).
 
         Native-size renders are anti-aliased: drawn at ``config.supersample`` x the resolution
         and averaged over each pixel's sub-samples (a real sensor integrates over its pixel
@@ -195,6 +198,25 @@ class Camera:
         if not (0 <= x0 < x1 <= k.width and 0 <= y0 < y1 <= k.height):
             raise ValueError(f"roi: {roi!r} is not allowed; need 0 <= x0 < x1 <= {k.width}, "
                              f"0 <= y0 < y1 <= {k.height}")
+        wants_effects = effects is not None and (effects.weather is not None or effects.sensor is not None)
+        m = roi_margin(effects.sensor, effects.blur_px) if wants_effects and size is None else 0
+        big = (max(0, x0 - m), max(0, y0 - m), min(k.width, x1 + m), min(k.height, y1 + m)) if m else roi
+        rgb, seg, depth, rng_m = self._render_clean(pose, big, size, with_range=wants_effects)
+        if wants_effects:
+            weather = effects.weather if effects.weather is not None else WeatherConfig.preset("clear")
+            rgb = apply_weather(rgb, rng_m, big[0], big[1], k.width, k.height, effects.frame_index, weather,
+                                effects.seed, x1=big[2], y1=big[3], sensor=effects.sensor, blur_px=effects.blur_px)
+        if m:
+            ox, oy = x0 - big[0], y0 - big[1]
+            sl = (slice(oy, oy + y1 - y0), slice(ox, ox + x1 - x0))
+            rgb, seg, depth = rgb[sl], seg[sl], depth[sl]
+        return Frame(rgb, seg, depth, (x0, y0, x1, y1))
+
+    def _render_clean(self, pose: CameraPose, roi: tuple[int, int, int, int], size: tuple[int, int] | None,
+                      with_range: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """RGB with sky and ground, segmentation, z-depth and (optionally) range along each ray."""
+        x0, y0, x1, y1 = roi
+        k = self.intrinsics
         w, h = size if size is not None else (x1 - x0, y1 - y0)
         ss = self.config.supersample if size is None else 1
         rgba, seg, depth = self._raw(pose, roi, (w * ss, h * ss))
@@ -211,22 +233,18 @@ class Camera:
                                           camera_xy=(float(pose.position[0]), float(pose.position[1])))
                 rgb = shade_ground(rgb, mask, albedo)
                 ground_range = (mask, t)
-        wants_effects = effects is not None and (effects.weather is not None or effects.sensor is not None)
-        if wants_effects:
+        rng_m = None
+        if with_range:
             rng_m = range_image(depth, intr, roi, seg)
             if ground_range is not None:  # exact range on the ground plane (the z-buffer is not)
                 rng_m[ground_range[0]] = ground_range[1][ground_range[0]]
         if ss > 1:
             rgb = _block_mean(rgb.astype(np.float32), ss)
             rgb = np.clip(rgb + np.float32(0.5), 0, 255).astype(np.uint8)
-            if wants_effects:
+            if rng_m is not None:
                 rng_m = _block_min(rng_m, ss)
             seg, depth = seg[::ss, ::ss], _block_min(depth, ss)
-        if wants_effects:
-            weather = effects.weather if effects.weather is not None else WeatherConfig.preset("clear")
-            rgb = apply_weather(rgb, rng_m, x0, y0, k.width, k.height, effects.frame_index, weather, effects.seed,
-                                x1=x1, y1=y1, sensor=effects.sensor)
-        return Frame(rgb, seg, depth, (x0, y0, x1, y1))
+        return rgb, seg, depth, rng_m
 
     def _raw(self, pose: CameraPose, roi: tuple[int, int, int, int], size: tuple[int, int]
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,6 +29,21 @@ REQUIRED = ("sample_id", "sequence", "crop_file", "box_x0", "box_y0", "box_x1", 
             "loaded", "payload", "distance_m", "model", "image_width", "image_height", "fx")
 _NUMERIC = {"sequence": int, "loaded": int, "image_width": int, "image_height": int, "crop_x0": int, "crop_y0": int,
             "crop_x1": int, "crop_y1": int, "frame": int, "visible_pixels": int, "truncated": int, "occluded": int}
+
+
+def read_rows(path: Path, required: Sequence[str], convert: Callable[[str, str], Any], what: str = "data"
+              ) -> list[dict[str, Any]]:
+    """Rows of the CSV ``path`` with values converted by ``convert(column, text)``; ValueError
+    naming the file when it is missing or lacks one of the ``required`` columns."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{what}: {str(path)!r} does not exist; generate a dataset first (cuav dataset generate)")
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        missing = set(required) - set(reader.fieldnames or ())
+        if missing:
+            raise ValueError(f"{what}: {str(path)!r} lacks the columns {sorted(missing)}")
+        return [{k: convert(k, v) for k, v in row.items()} for row in reader]
 
 
 def _convert(key: str, value: str) -> Any:
@@ -67,14 +82,7 @@ def load_crops(root: Path, limit: int | None = None) -> CropSet:
     """Read ``root/manifest.csv`` and its crops; ValueError naming what is missing."""
     root = Path(root)
     path = root / "manifest.csv"
-    if not path.is_file():
-        raise ValueError(f"data: {str(path)!r} does not exist; generate a dataset first (cuav dataset generate)")
-    with open(path, newline="") as fh:
-        reader = csv.DictReader(fh)
-        missing = set(REQUIRED) - set(reader.fieldnames or ())
-        if missing:
-            raise ValueError(f"data: {str(path)!r} lacks the columns {sorted(missing)}")
-        rows = [{k: _convert(k, v) for k, v in row.items()} for row in reader]
+    rows = read_rows(path, REQUIRED, _convert)
     if limit is not None:
         rows = rows[:limit]
     if not rows:

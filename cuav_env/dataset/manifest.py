@@ -11,6 +11,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from perception.data import read_rows
+
 MANIFEST = "manifest.csv"
 EMPTY_SEQUENCES = "empty_sequences.txt"
 COLUMNS: tuple[tuple[str, type], ...] = (
@@ -50,17 +52,14 @@ class ManifestWriter:
         self._fh.close()
 
 
+def _typed(column: str, text: str) -> Any:
+    return _TYPES[column](text) if text != "" and column in _TYPES else (None if column in _TYPES else text)
+
+
 def read_manifest(directory: Path) -> list[dict[str, Any]]:
     """All rows with their types restored; ValueError naming the file if it is not a manifest."""
-    path = Path(directory) / MANIFEST
-    if not path.is_file():
-        raise ValueError(f"dataset: {str(path)!r} does not exist; generate the dataset first")
-    with open(path, newline="") as fh:
-        reader = csv.DictReader(fh)
-        missing = set(COLUMN_NAMES) - set(reader.fieldnames or ())
-        if missing:
-            raise ValueError(f"dataset: {str(path)!r} lacks columns {sorted(missing)}")
-        return [{k: _TYPES[k](v) if v != "" else None for k, v in row.items() if k in _TYPES} for row in reader]
+    rows = read_rows(Path(directory) / MANIFEST, COLUMN_NAMES, _typed, what="dataset")
+    return [{k: v for k, v in row.items() if k in _TYPES} for row in rows]
 
 
 def done_sequences(directory: Path) -> set[int]:

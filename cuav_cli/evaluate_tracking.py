@@ -54,7 +54,8 @@ def _cmd_tracking(args: argparse.Namespace) -> int:
     compare = () if args.no_compare else tuple(n for n in ("ideal",) if n != args.navigation)
     result, records = evaluate_tracking(seed=args.seed, episodes=args.episodes, navigation=args.navigation,
                                         compare_navigation=compare, patterns=patterns, chase_policy=PurePursuit(),
-                                        seconds=args.seconds)
+                                        seconds=args.seconds, distance=args.distance,
+                                        distance_weights=args.weights_distance)
     out = Path(args.out)
     result["figures"] = [str(out / f) for f in write_figures(result, records[args.navigation], out)]
     path = Path(args.json)
@@ -79,6 +80,9 @@ def add_evaluate_parser(sub: argparse._SubParsersAction) -> argparse._SubParsers
     tr.add_argument("--patterns", default=None,
                     help="comma-separated subset of approach_retreat,up_down,left_right,turn_in_place,chase")
     tr.add_argument("--seconds", type=float, default=None, help="cut every episode to this length (quick runs)")
+    tr.add_argument("--distance", default="learned", choices=("learned", "classical"),
+                    help="camera range: the learned regressor (default) or the classical focal-length method")
+    tr.add_argument("--weights-distance", default=None, help="distance regressor checkpoint (default: shipped)")
     tr.add_argument("--no-compare", action="store_true", help="skip the ideal-navigation comparison")
     tr.set_defaults(func=_cmd_tracking)
     return what

@@ -150,8 +150,8 @@ class Augment:
     """Training-time perturbations that matter here: detector-like box jitter, blur, JPEG,
     noise, colour and contrast (haze) changes, horizontal flips. All draws from ``rng``."""
 
-    box_shift: float = 0.08  # std of the box centre shift, in box sizes
-    box_scale: float = 0.10  # std of log box scale
+    box_shift: float = 0.03  # std of the box centre shift, in box sizes (the detector model: 0.03)
+    box_scale: float = 0.05  # std of log box scale (the detector model: 0.05)
     blur_p: float = 0.3
     jpeg_p: float = 0.3
     noise_p: float = 0.3

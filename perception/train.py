@@ -45,6 +45,9 @@ class TrainConfig(Config):
     seed: int = option(0, ge=0)
     split: tuple[float, float, float] = option((0.7, 0.15, 0.15), ge=0.0, le=1.0, doc="train/val/test by sequence")
     augment: bool = option(True)
+    box_shift: float = option(0.03, ge=0.0, le=0.5, doc="training box-centre jitter (std, in box sizes); "
+                              "the default matches the env's detector model")
+    box_scale: float = option(0.05, ge=0.0, le=0.5, doc="training box-size jitter (std of the log size)")
     threads: int = option(2, ge=1, le=64, doc="torch CPU threads")
 
 
@@ -237,7 +240,7 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
         opt = torch.optim.SGD(params, lr=cfg.lr, momentum=0.9, weight_decay=cfg.weight_decay)
     steps = cfg.epochs * math.ceil(len(tr) / cfg.batch_size)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=steps, pct_start=0.15)
-    augment = Augment() if cfg.augment else None
+    augment = Augment(box_shift=cfg.box_shift, box_scale=cfg.box_scale) if cfg.augment else None
     best, best_state, stale, history = math.inf, None, 0, []
     t0 = time.perf_counter()
     log = open(log_csv, "w", newline="") if log_csv else None

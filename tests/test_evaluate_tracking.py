@@ -16,7 +16,7 @@ from cuav_env.scenarios.behaviours import OffsetHolds, TurnInPlace, make_behavio
 def test_short_evaluation_has_the_keys_and_writes_figures(tmp_path):
     result, records = evaluate_tracking(episodes=1, patterns=("approach_retreat", "turn_in_place"), seconds=4.0,
                                         compare_navigation=("ideal",), progress=False)
-    assert result["distance_model"] == "classical"
+    assert result["distance_model"] == "learned"
     for key in ("azimuth_rmse_deg", "elevation_rmse_deg", "range_rmse_m", "position_rmse_m", "by_hover_distance",
                 "by_navigation", "targets", "env_steps_per_s"):
         assert key in result
@@ -34,12 +34,30 @@ def test_short_evaluation_has_the_keys_and_writes_figures(tmp_path):
     assert all((tmp_path / f).stat().st_size > 10_000 for f in files)
 
 
+def _raw_range_rmse(rec) -> float:
+    err = np.linalg.norm(rec.raw_rel, axis=1) - np.linalg.norm(rec.raw_target - rec.raw_observer, axis=1)
+    return float(np.sqrt(np.mean(err ** 2)))
+
+
+def test_learned_range_beats_the_classical_range_on_the_same_episode():
+    learned = run_episode("approach_retreat", 0, "ideal", seconds=4.0, distance="learned")
+    classical = run_episode("approach_retreat", 0, "ideal", seconds=4.0, distance="classical")
+    assert len(learned.raw) > 30 and len(classical.raw) > 30
+    # the phantom is not the 0.5 m the focal-length method assumes; the regressor knows its look
+    assert _raw_range_rmse(learned) < 0.5 * _raw_range_rmse(classical)
+    with pytest.raises(ValueError, match="distance: 'radar'"):
+        run_episode("approach_retreat", 0, distance="radar")
+    with pytest.raises(ValueError, match="distance"):
+        evaluate_tracking(distance="lidar", progress=False)
+
+
 def test_cli_writes_json(tmp_path, capsys):
     out = tmp_path / "eval.json"
     assert main(["evaluate", "tracking", "--json", str(out), "--out", str(tmp_path / "figs"), "--patterns",
-                 "left_right", "--seconds", "3", "--episodes", "1", "--no-compare"]) == 0
+                 "left_right", "--seconds", "3", "--episodes", "1", "--no-compare", "--distance", "classical"]) == 0
     data = json.loads(out.read_text())
     assert data["patterns"] == ["left_right"] and data["navigation"] == "consumer"
+    assert data["distance_model"] == "classical"
     assert "azimuth RMSE" in capsys.readouterr().out
     assert main(["evaluate", "tracking", "--json", str(out), "--patterns", "spiral", "--seconds", "1"]) == 2
 

@@ -63,6 +63,9 @@ class DistanceConfig(Config):
     context: float = option(1.6, ge=1.0, le=4.0, doc="crop side = context x the box's longer side")
     width: int = option(32, ge=8, le=256, doc="channels of the last conv block")
     loss: str = option("nll", choices=("nll", "huber", "mse"), doc="nll learns a calibrated sigma too")
+    blocks: int = option(3, ge=2, le=5, doc="conv blocks (each halves the map)")
+    spatial: bool = option(False, doc="keep the last feature map's layout (flatten) instead of global average "
+                                      "pooling: where the drone's parts lie in the box tells its yaw")
 
 
 def geometry_features(box: torch.Tensor, fx: torch.Tensor, cx: torch.Tensor, cy: torch.Tensor) -> torch.Tensor:
@@ -85,10 +88,15 @@ class DistanceNet(nn.Module):
         def block(cin: int, cout: int) -> list[nn.Module]:
             return [nn.Conv2d(cin, cout, 3, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(), nn.MaxPool2d(2)]
 
-        self.features = nn.Sequential(*block(3, c // 4), *block(c // 4, c // 2), *block(c // 2, c),
-                                      nn.Conv2d(c, c, 3, padding=1), nn.ReLU(), nn.AdaptiveAvgPool2d(1), nn.Flatten())
+        chans = [3] + [max(c >> (cfg.blocks - 1 - k), 4) for k in range(cfg.blocks)]
+        layers = [m for k in range(cfg.blocks) for m in block(chans[k], chans[k + 1])]
+        side = cfg.input_size >> cfg.blocks
+        pool: list[nn.Module] = [nn.Flatten()] if cfg.spatial else [nn.AdaptiveAvgPool2d(1), nn.Flatten()]
+        self.features = nn.Sequential(*layers, nn.Conv2d(c, c, 3, padding=1), nn.ReLU(), *pool)
+        n_feat = c * side * side if cfg.spatial else c
         self.geometry = nn.Sequential(nn.Linear(N_GEOMETRY, 32), nn.ReLU())
-        self.head = nn.Sequential(nn.Linear(c + 32, 64), nn.ReLU(), nn.Linear(64, 2))
+        self.head = nn.Sequential(nn.Linear(n_feat + 32, 128 if cfg.spatial else 64), nn.ReLU(),
+                                  nn.Linear(128 if cfg.spatial else 64, 2))
 
     def forward(self, x: torch.Tensor, geom: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(log-distance mean, log-variance of log-distance), each (N,)."""

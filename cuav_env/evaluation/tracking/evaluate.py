@@ -12,11 +12,19 @@ from cuav_env.evaluation.tracking.episode import EVAL_RADAR, HOVER_PATTERNS, PAT
 from cuav_env.evaluation.tracking.metrics import by_hover_distance, diagnostics, summarize
 from cuav_env.evaluation.tracking.runner import run_episode
 
+DISTANCE_NOTES = {
+    "learned": "our distance regressor (perception/distance/models.py) on full-resolution patches, with its "
+               "predicted sigma as the range noise; shipped weights unless distance_weights is set",
+    "classical": "focal-length range from the box width with an assumed 0.5 m target width "
+                 "(perception/distance/classical.py)",
+}
+
 
 def evaluate_tracking(seed: int = 0, episodes: int = 3, navigation: str = "consumer",
                       compare_navigation: Sequence[str] = ("ideal",), patterns: Sequence[str] = PATTERNS,
                       chase_policy: Callable[[np.ndarray], np.ndarray] | None = None, seconds: float | None = None,
                       detector: str = "default", target: str = "phantom", perception: dict[str, Any] | None = None,
+                      distance: str = "learned", distance_weights: str | None = None,
                       progress: bool = True) -> tuple[dict[str, Any], dict[str, list[EpisodeRecord]]]:
     """Run every pattern ``episodes`` times per navigation preset; returns (JSON-ready result, records by nav).
 
@@ -26,6 +34,8 @@ def evaluate_tracking(seed: int = 0, episodes: int = 3, navigation: str = "consu
 
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes: {episodes!r} is not allowed; expected an integer >= 1")
+    if distance not in DISTANCE_NOTES:
+        raise ValueError(f"distance: {distance!r} is not allowed; choose one of {list(DISTANCE_NOTES)}")
     for p in patterns:
         if p not in PATTERNS:
             raise ValueError(f"patterns: {p!r} is not allowed; choose from {list(PATTERNS)}")
@@ -38,14 +48,15 @@ def evaluate_tracking(seed: int = 0, episodes: int = 3, navigation: str = "consu
         bar.set_postfix_str(f"{nav} {pattern} #{e}")
         records[nav].append(run_episode(pattern, seed + 1000 * e + PATTERNS.index(pattern), nav,
                                         policy=chase_policy if pattern == "chase" else None, seconds=seconds,
-                                        detector=detector, target=target, perception=perception))
+                                        detector=detector, target=target, perception=perception,
+                                        distance=distance, distance_weights=distance_weights))
     main = records[navigation]
     s = summarize(main)
     common = s["variants_on_common_steps"]
     result: dict[str, Any] = {
-        "distance_model": "classical",
-        "distance_note": "focal-length range from the box width with an assumed 0.5 m target width "
-                         "(perception/distance/classical.py); the learned regressor does not exist yet",
+        "distance_model": distance,
+        "distance_note": DISTANCE_NOTES[distance],
+        "distance_weights": distance_weights if distance == "learned" else None,
         "navigation": navigation,
         "detector": detector,
         "target": target,

@@ -25,6 +25,14 @@ from cuav_env.scenarios.behaviours import make_behaviour
 from cuav_env.sensing import TARGET_ID, TARGET_RCS_M2, SensorEstimator
 from perception.pipeline import Perception
 
+DISTANCE_MODELS = ("learned", "classical")
+
+
+def _learned_distance(weights: str | None) -> Any:
+    from perception.learned import DEFAULT_DISTANCE, LearnedDistance
+
+    return LearnedDistance(weights or DEFAULT_DISTANCE)
+
 
 def _target_yaw(seed: int, pattern: str) -> float:
     rng = np.random.default_rng([seed, PATTERNS.index(pattern)])
@@ -34,21 +42,30 @@ def _target_yaw(seed: int, pattern: str) -> float:
 def run_episode(pattern: str, seed: int, navigation: str = "consumer", *,
                 policy: Callable[[np.ndarray], np.ndarray] | None = None, seconds: float | None = None,
                 detector: str = "default", radar: dict[str, Any] | None = None, target: str = "phantom",
-                perception: dict[str, Any] | None = None) -> EpisodeRecord:
-    """One episode of ``pattern`` with the classical pipeline; ``policy`` flies the observer (None: hover)."""
+                perception: dict[str, Any] | None = None, distance: str = "learned",
+                distance_weights: str | None = None) -> EpisodeRecord:
+    """One episode of ``pattern``; ``policy`` flies the observer (None: hover).
+
+    ``distance``: the camera range, ``"learned"`` (the regressor on full-resolution patches,
+    ``distance_weights`` or the shipped ones) or ``"classical"`` (focal length, assumed width).
+    """
     if pattern not in PATTERNS:
         raise ValueError(f"pattern: {pattern!r} is not allowed; choose one of {list(PATTERNS)}")
     if pattern == "chase" and policy is None:
         raise ValueError("policy: None is not allowed for pattern 'chase'; pass the chasing policy")
     if seconds is not None and not seconds > 0:
         raise ValueError(f"seconds: {seconds!r} is not allowed; expected > 0 or None")
+    if distance not in DISTANCE_MODELS:
+        raise ValueError(f"distance: {distance!r} is not allowed; choose one of {list(DISTANCE_MODELS)}")
     radar = EVAL_RADAR if radar is None else radar
     env = PursuitEnv(scenario="chase" if pattern == "chase" else "approach_retreat", perception="classical",
                      navigation=navigation, detector=detector, target={"model": target})
-    est = SensorEstimator(navigation, detector, radar, perception, target_rcs=TARGET_RCS_M2.get(target, 0.05))
+    regressor = _learned_distance(distance_weights) if distance == "learned" else None
+    est = SensorEstimator(navigation, detector, radar, perception, target_rcs=TARGET_RCS_M2.get(target, 0.05),
+                          distance=regressor)
     env.estimator = est
-    shadows = {"camera_only": Perception(est.perception_config.replace(use_radar=False)),
-               "radar_only": Perception(est.perception_config.replace(use_camera=False))}
+    shadows = {"camera_only": Perception(est.perception_config.replace(use_radar=False), distance=regressor),
+               "radar_only": Perception(est.perception_config.replace(use_camera=False), distance=regressor)}
     pipelines = {"fused": est.perception, **shadows}
     options = None
     if pattern != "chase":

@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from perception.checkpoints import save_checkpoint
 from perception.data import Augment, CropSet, split_by_sequence
-from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN
+from perception.distance.models import DRONE_TYPES, DistanceConfig, DistanceNet, PublishedDistanceCNN
 from perception.inputs import distance_patch, geometry_tensor, images_to_tensor, payload_patch, published_patch
 from perception.payload.models import ClassifierConfig, PayloadNet
 from perception.validation import Config, option
@@ -140,19 +140,24 @@ class DistanceTask(Task):
         g = geometry_tensor(full, [r["fx"] for r in rows], [r["image_width"] for r in rows],
                             [r["image_height"] for r in rows])
         d = torch.tensor([r["distance_m"] for r in rows], dtype=torch.float32)
-        return {"x": x, "g": g, "d": d}
+        kind = torch.tensor([DRONE_TYPES.index(r["model"]) if r["model"] in DRONE_TYPES else -100 for r in rows])
+        return {"x": x, "g": g, "d": d, "type": kind}
 
     def model(self):
         return DistanceNet(self.cfg)
 
     def loss(self, model, b):
-        mu, log_var = model(b["x"], b["g"])
+        mu, log_var, types = model.forward_all(b["x"], b["g"])
         err = mu - torch.log(b["d"])
         if self.cfg.loss == "nll":
-            return (0.5 * (err * err * torch.exp(-log_var) + log_var)).mean()
-        if self.cfg.loss == "huber":
-            return nn.functional.huber_loss(mu, torch.log(b["d"]), delta=0.1) + 0.01 * log_var.pow(2).mean()
-        return (err * err).mean() + 0.01 * log_var.pow(2).mean()
+            loss = (0.5 * (err * err * torch.exp(-log_var) + log_var)).mean()
+        elif self.cfg.loss == "huber":
+            loss = nn.functional.huber_loss(mu, torch.log(b["d"]), delta=0.1) + 0.01 * log_var.pow(2).mean()
+        else:
+            loss = (err * err).mean() + 0.01 * log_var.pow(2).mean()
+        if types is not None and bool((b["type"] >= 0).any()):
+            loss = loss + self.cfg.type_weight * nn.functional.cross_entropy(types, b["type"], ignore_index=-100)
+        return loss
 
     def predict(self, model, b):
         mu, log_var = model(b["x"], b["g"])

@@ -27,6 +27,8 @@ from perception.checkpoints import load_distance, load_payload
 from perception.speed import inference_speed
 
 ROOT = Path(__file__).resolve().parents[1]
+MODELS = {"payload": ("payload", "ours", "payload.pt"), "distance": ("distance", "ours", "distance.pt"),
+          "published": ("distance", "published", "published_distance.pt")}
 
 
 def _generate(out: Path, frames: int, seed: int) -> str:
@@ -64,6 +66,9 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0, help="training seed")
     ap.add_argument("--out", default="runs/perception")
     ap.add_argument("--install", action="store_true", help="copy weights + cards into perception/weights/")
+    ap.add_argument("--only", nargs="+", choices=MODELS, default=list(MODELS),
+                    help="train only these models; the others must already be in --out (their recorded "
+                         "training command is kept)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -71,9 +76,15 @@ def main() -> int:
     train_dir, test_dir = out / "data_train", out / "data_test"
     data_cmd = _generate(train_dir, args.train_frames, args.train_seed)
     test_cmd = _generate(test_dir, args.test_frames, args.test_seed)
+    from perception.checkpoints import checkpoint_meta
+
     cmds = {}
-    for task, arch, file in (("payload", "ours", "payload.pt"), ("distance", "ours", "distance.pt"),
-                             ("distance", "published", "published_distance.pt")):
+    for name, (task, arch, file) in MODELS.items():
+        if name not in args.only:
+            if not (out / file).is_file():
+                ap.error(f"--only: {name} is not trained here and {out / file} does not exist; add {name} to --only")
+            cmds[file] = checkpoint_meta(out / file, task if arch == "ours" else "published_distance")["command"]
+            continue
         cmd = (f"cuav train {task} --data {train_dir} --out {out / file} --epochs {args.epochs} --seed {args.seed}"
                + (" --arch published" if arch == "published" else ""))
         cmds[file] = cmd
@@ -88,7 +99,6 @@ def main() -> int:
     result["speed"] = speed
     result["total_minutes"] = (time.perf_counter() - t0) / 60
     (out / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n")
-    from perception.checkpoints import checkpoint_meta
 
     pm = {k: result["payload"][k] for k in ("accuracy", "accuracy_20_100m", "accuracy_ge12px", "accuracy_lt12px",
                                             "accuracy_by_model", "accuracy_by_width", "ece")}

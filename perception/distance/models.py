@@ -26,6 +26,8 @@ from perception.validation import Config, option
 
 PUBLISHED_INPUT = (80, 150)  # rows x cols
 N_GEOMETRY = 5
+DRONE_TYPES = ("phantom", "quadrotor", "inspire", "mavic", "fpv")
+"""Classes of the optional auxiliary type head (the SPEC's five target types)."""
 
 
 class PublishedDistanceCNN(nn.Module):
@@ -66,6 +68,8 @@ class DistanceConfig(Config):
     blocks: int = option(3, ge=2, le=5, doc="conv blocks (each halves the map)")
     spatial: bool = option(False, doc="keep the last feature map's layout (flatten) instead of global average "
                                       "pooling: where the drone's parts lie in the box tells its yaw")
+    type_weight: float = option(0.0, ge=0.0, le=10.0, doc="weight of an auxiliary drone-type classification loss "
+                                                         "(0: no type head); the type sets the physical size")
 
 
 def geometry_features(box: torch.Tensor, fx: torch.Tensor, cx: torch.Tensor, cy: torch.Tensor) -> torch.Tensor:
@@ -95,14 +99,22 @@ class DistanceNet(nn.Module):
         self.features = nn.Sequential(*layers, nn.Conv2d(c, c, 3, padding=1), nn.ReLU(), *pool)
         n_feat = c * side * side if cfg.spatial else c
         self.geometry = nn.Sequential(nn.Linear(N_GEOMETRY, 32), nn.ReLU())
-        self.head = nn.Sequential(nn.Linear(n_feat + 32, 128 if cfg.spatial else 64), nn.ReLU(),
-                                  nn.Linear(128 if cfg.spatial else 64, 2))
+        hidden = 128 if cfg.spatial else 64
+        n_out = 2 + (len(DRONE_TYPES) if cfg.type_weight > 0 else 0)
+        self.head = nn.Sequential(nn.Linear(n_feat + 32, hidden), nn.ReLU(), nn.Linear(hidden, n_out))
 
     def forward(self, x: torch.Tensor, geom: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(log-distance mean, log-variance of log-distance), each (N,)."""
+        mu, log_var, _ = self.forward_all(x, geom)
+        return mu, log_var
+
+    def forward_all(self, x: torch.Tensor, geom: torch.Tensor
+                    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """(log-distance mean, its log-variance, drone-type logits or None without a type head)."""
         out = self.head(torch.cat([self.features(x - 0.5), self.geometry(geom)], dim=1))
         prior = geom[:, 0] + math.log(0.5)  # pinhole prior for a 0.5 m wide drone: log(0.5 fx / w)
-        return prior + out[:, 0], out[:, 1].clamp(-12.0, 4.0)
+        types = out[:, 2:] if out.shape[1] > 2 else None
+        return prior + out[:, 0], out[:, 1].clamp(-12.0, 4.0), types
 
     @staticmethod
     def to_metres(mu: torch.Tensor, log_var: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -124,6 +124,29 @@ def test_training_is_deterministic_and_learns(tmp_path):
     assert ps["epochs_run"] == 2
 
 
+def test_distance_variants_spatial_and_type_head_train_and_round_trip(tmp_path):
+    data = _synthetic(n_seq=24)
+    for i, r in enumerate(data.rows):
+        r["model"] = ("phantom", "fpv", "no-such-type")[i % 3]  # unknown types are ignored by the type loss
+    arch = DistanceConfig(input_size=32, spatial=True, blocks=4, type_weight=0.5)
+    net = DistanceNet(arch)
+    mu, log_var, types = net.forward_all(torch.rand(3, 3, 32, 32), torch.rand(3, 5))
+    assert mu.shape == log_var.shape == (3,) and types is not None and types.shape == (3, 5)
+    assert DistanceNet(DistanceConfig(input_size=32)).forward_all(torch.rand(1, 3, 32, 32), torch.rand(1, 5))[2] is None
+    task = DistanceTask(data, arch)
+    b = task.batch(np.arange(6), None, None)
+    assert b["type"].tolist() == [0, 4, -100, 0, 4, -100]
+    model, s = train(task, TrainConfig(epochs=3, batch_size=8, seed=0, threads=1), tmp_path / "d.pt", {},
+                     arch_config=arch.to_dict(), progress=False)
+    assert s["history"][-1]["train_loss"] < s["history"][0]["train_loss"]
+    back = load_distance(tmp_path / "d.pt")
+    assert back.cfg == arch
+    x, g = torch.rand(2, 3, 32, 32), torch.rand(2, 5)
+    assert all(torch.equal(a, c) for a, c in zip(model(x, g), back(x, g), strict=True))
+    with pytest.raises(ValueError, match="type_weight"):
+        DistanceConfig(type_weight=-1.0)
+
+
 def test_checkpoints_round_trip_and_fail_clearly(tmp_path):
     arch = ClassifierConfig(input_size=32)
     net = PayloadNet(arch)

@@ -42,7 +42,7 @@ def print_summary(result: dict[str, Any]) -> None:
     for name, t in result["targets"].items():
         print(f"  target {'MET   ' if t['met'] else 'MISSED'} {name}: {_fmt(t['value'], '.3f')} "
               f"(limit {_fmt(t['limit'], '.3f')})")
-    print(f"  classical env speed: {_fmt(result['env_steps_per_s'], '.0f')} steps/s")
+    print(f"  env speed (sensors + pipeline): {_fmt(result['env_steps_per_s'], '.0f')} steps/s")
 
 
 def _cmd_tracking(args: argparse.Namespace) -> int:

@@ -1,4 +1,4 @@
-"""Tracking evaluation (``cuav evaluate tracking``): how well the classical pipeline localises the target.
+"""Tracking evaluation (``cuav evaluate tracking``): how well the sensor pipeline localises the target.
 
 Scenarios (SPEC §6 flight-test patterns, observer hovering at (0, 0, 30 m) facing east, target a
 DJI-Phantom-class drone at 30 m altitude with a random heading):
@@ -21,14 +21,15 @@ length is the range, its azimuth (from east towards north) and elevation (above 
 the angles. Estimated relative vectors use the observer's *estimated* position (own-position
 filter over the GNSS fixes) — what the observer believes; true ones use the true positions.
 
-* **raw** — each camera detection of the target converted on its own (range from the box width,
+* **raw** — each camera detection of the target converted on its own (range from the distance model,
   angles from the box centre, measured pose): the per-measurement error;
 * **tracked** — the default pipeline's confirmed track predicted to each control step;
 * **camera_only / radar_only / fused** — the three pipelines' tracks, compared over the steps where
   all three have a confirmed track (``position_rmse_m``: 3D error of the target's world position).
 
-Range is the classical focal-length estimate (``distance_model: "classical"``): a learned
-regressor does not exist yet.
+Range (``distance_model``) is the learned regressor on full-resolution patches by default
+(``"learned"``, its predicted σ as the range noise), or the classical focal-length estimate
+(``"classical"``, assumed 0.5 m width) for comparison.
 """
 
 from cuav_env.evaluation.tracking.episode import (

@@ -71,7 +71,7 @@ def write_figures(result: dict[str, Any], records: Sequence[EpisodeRecord], out:
         for ax in axes:
             ax.grid(alpha=0.3)
         fig.suptitle(f"error vs distance (approach/retreat hovers, {result['navigation']} navigation, "
-                     f"classical range)")
+                     f"{result.get('distance_model', 'classical')} range)")
         fig.savefig(out / "error_vs_distance.png", dpi=110)
         plt.close(fig)
         files.append("error_vs_distance.png")

@@ -22,7 +22,7 @@ def _command() -> str:
 
 
 def train_model(task: str, data: Path, out: Path, *, backbone: str = "mobilenet_v3_small", input_size: int = 64,
-                classes: int = 2, arch: str = "ours", loss: str = "nll", epochs: int = 20, batch_size: int = 128,
+                classes: int = 2, arch: str = "ours", loss: str | None = None, epochs: int = 20, batch_size: int = 128,
                 lr: float = 2e-3, seed: int = 0, log: Path | None = None, progress: bool = True,
                 command: str | None = None) -> dict[str, Any]:
     """Train one model on the dataset folder ``data``; returns the training summary."""
@@ -38,7 +38,7 @@ def train_model(task: str, data: Path, out: Path, *, backbone: str = "mobilenet_
         arch_cfg = ClassifierConfig(backbone=backbone, input_size=input_size, num_classes=classes)
         job, arch_dict = PayloadTask(crops, arch_cfg), arch_cfg.to_dict()
     elif task == "distance" and arch == "ours":
-        arch_cfg = DistanceConfig(loss=loss)
+        arch_cfg = DistanceConfig() if loss is None else DistanceConfig(loss=loss)
         job, arch_dict = DistanceTask(crops, arch_cfg), arch_cfg.to_dict()
     elif task == "distance" and arch == "published":
         job, arch_dict = PublishedDistanceTask(crops, with_box_size=True), {"with_box_size": True}
@@ -132,7 +132,8 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--classes", type=int, default=2, choices=(2, 3), help="payload: 2 or 3 (none/attached/hanging)")
     tr.add_argument("--arch", default="ours", choices=("ours", "published"), help="distance: our model or the "
                                                                                   "published CNN")
-    tr.add_argument("--loss", default="nll", choices=("nll", "huber", "mse"), help="distance (ours) loss")
+    tr.add_argument("--loss", default=None, choices=("nll", "huber", "mse"),
+                    help="distance (ours) loss (default: the DistanceConfig default)")
     tr.add_argument("--epochs", type=int, default=20)
     tr.add_argument("--batch-size", type=int, default=128)
     tr.add_argument("--lr", type=float, default=2e-3)

@@ -11,7 +11,10 @@ principal point / fx -- so one model serves cameras of any FOV and resolution. I
 log-distance relative to the pinhole prior ``log(fx / w)`` (the network learns the drone's
 apparent size from its look, and the corrections for yaw, roll and truncation) and a
 log-variance, trained with the Gaussian negative log-likelihood (or Huber on the mean), so
-its sigma is a calibrated measurement noise for the tracker.
+its sigma is a calibrated measurement noise for the tracker. By default the last feature map is
+flattened, not averaged: *where* the rotors and arms lie inside the box tells the yaw, hence
+which span of the airframe the box width measures (20.7 % -> 15.3 % relative RMSE at >= 12 px
+in the comparison of README "Learned perception").
 """
 
 from __future__ import annotations
@@ -66,7 +69,7 @@ class DistanceConfig(Config):
     width: int = option(32, ge=8, le=256, doc="channels of the last conv block")
     loss: str = option("nll", choices=("nll", "huber", "mse"), doc="nll learns a calibrated sigma too")
     blocks: int = option(3, ge=2, le=5, doc="conv blocks (each halves the map)")
-    spatial: bool = option(False, doc="keep the last feature map's layout (flatten) instead of global average "
+    spatial: bool = option(True, doc="keep the last feature map's layout (flatten) instead of global average "
                                       "pooling: where the drone's parts lie in the box tells its yaw")
     type_weight: float = option(0.0, ge=0.0, le=10.0, doc="weight of an auxiliary drone-type classification loss "
                                                          "(0: no type head); the type sets the physical size")

@@ -115,7 +115,7 @@ def test_training_is_deterministic_and_learns(tmp_path):
     assert all(torch.equal(a, b) for a, b in zip(m1.state_dict().values(), m2.state_dict().values(), strict=True))
     assert s1["history"] == s2["history"] or [h["val_loss"] for h in s1["history"]] == \
         [h["val_loss"] for h in s2["history"]]
-    dcfg = DistanceConfig(input_size=32)
+    dcfg = DistanceConfig(input_size=32, spatial=False)
     _, ds = train(DistanceTask(data, dcfg), TrainConfig(epochs=6, batch_size=16, seed=0, threads=1),
                   tmp_path / "d.pt", {}, arch_config=dcfg.to_dict(), progress=False)
     assert ds["history"][-1]["train_loss"] < ds["history"][0]["train_loss"]
@@ -145,6 +145,11 @@ def test_distance_variants_spatial_and_type_head_train_and_round_trip(tmp_path):
     assert all(torch.equal(a, c) for a, c in zip(model(x, g), back(x, g), strict=True))
     with pytest.raises(ValueError, match="type_weight"):
         DistanceConfig(type_weight=-1.0)
+    # a checkpoint from before the spatial option (its config lacks the key) is the pooled network
+    old = DistanceConfig(input_size=32, spatial=False)
+    legacy = {k: v for k, v in old.to_dict().items() if k not in ("spatial", "blocks", "type_weight")}
+    save_checkpoint(tmp_path / "old.pt", "distance", DistanceNet(old), legacy, {})
+    assert load_distance(tmp_path / "old.pt").cfg == old
 
 
 def test_checkpoints_round_trip_and_fail_clearly(tmp_path):

@@ -32,11 +32,8 @@ DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {
     "pooled (old default)": {"arch": {"spatial": False}},
     "pooled, old box jitter": {"arch": {"spatial": False}, "train": {"box_shift": 0.08, "box_scale": 0.10}},
     "pooled, 64 px, width 64": {"arch": {"spatial": False, "width": 64, "input_size": 64}},
-    "pooled, MSE loss": {"arch": {"spatial": False, "loss": "mse"}},
     "spatial (default)": {"arch": {"spatial": True}},
     "spatial + type head": {"arch": {"spatial": True, "type_weight": 0.3}},
-    "spatial, context 1.3": {"arch": {"spatial": True, "context": 1.3}},
-    "spatial, width 64": {"arch": {"spatial": True, "width": 64}},
 }
 
 

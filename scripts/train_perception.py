@@ -27,8 +27,10 @@ from perception.checkpoints import load_distance, load_payload
 from perception.speed import inference_speed
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = {"payload": ("payload", "ours", "payload.pt"), "distance": ("distance", "ours", "distance.pt"),
-          "published": ("distance", "published", "published_distance.pt")}
+# the quick distance models first: their checkpoints are usable while the payload classifier trains
+MODELS = {"distance": ("distance", "ours", "distance.pt"),
+          "published": ("distance", "published", "published_distance.pt"),
+          "payload": ("payload", "ours", "payload.pt")}
 
 
 def _generate(out: Path, frames: int, seed: int) -> str:

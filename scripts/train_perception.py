@@ -80,12 +80,17 @@ def main() -> int:
     test_cmd = _generate(test_dir, args.test_frames, args.test_seed)
     from perception.checkpoints import checkpoint_meta
 
-    cmds = {}
+    cmds: dict[str, str] = {}
+    data_cmds: dict[str, str] = {}
     for name, (task, arch, file) in MODELS.items():
+        data_cmds[file] = data_cmd
         if name not in args.only:
             if not (out / file).is_file():
                 ap.error(f"--only: {name} is not trained here and {out / file} does not exist; add {name} to --only")
-            cmds[file] = checkpoint_meta(out / file, task if arch == "ours" else "published_distance")["command"]
+            meta = checkpoint_meta(out / file, task if arch == "ours" else "published_distance")
+            cmds[file] = meta["command"]
+            data_cmds[file] = (f"kept from an earlier run: trained on {meta.get('data')} with the generator "
+                               f"configuration {json.dumps(meta.get('data_info', {}), sort_keys=True)}")
             continue
         cmd = (f"cuav train {task} --data {train_dir} --out {out / file} --epochs {args.epochs} --seed {args.seed}"
                + (" --arch published" if arch == "published" else ""))
@@ -108,11 +113,12 @@ def main() -> int:
                                              "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "rmse_by_bin")}
     cards = {
         "payload.md": _card("Payload classifier (loaded / unloaded)", "payload", out / "payload.pt",
-                            checkpoint_meta(out / "payload.pt", "payload"), cmds["payload.pt"], data_cmd, test_cmd,
-                            pm, {k: v for k, v in speed.items() if "payload" in k or k == "threads"}, eval_cmd),
+                            checkpoint_meta(out / "payload.pt", "payload"), cmds["payload.pt"], data_cmds["payload.pt"],
+                            test_cmd, pm, {k: v for k, v in speed.items() if "payload" in k or k == "threads"},
+                            eval_cmd),
         "distance.md": _card("Distance regressor (focal-normalised, with uncertainty)", "distance",
                              out / "distance.pt", checkpoint_meta(out / "distance.pt", "distance"),
-                             cmds["distance.pt"], data_cmd, test_cmd, dm,
+                             cmds["distance.pt"], data_cmds["distance.pt"], test_cmd, dm,
                              {k: v for k, v in speed.items() if "distance" in k or k == "threads"}, eval_cmd),
     }
     for name, text in cards.items():

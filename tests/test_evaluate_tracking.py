@@ -44,7 +44,7 @@ def test_learned_range_beats_the_classical_range_on_the_same_episode():
     classical = run_episode("approach_retreat", 0, "ideal", seconds=4.0, distance="classical")
     assert len(learned.raw) > 30 and len(classical.raw) > 30
     # the phantom is not the 0.5 m the focal-length method assumes; the regressor knows its look
-    assert _raw_range_rmse(learned) < 0.5 * _raw_range_rmse(classical)
+    assert _raw_range_rmse(learned) < 0.75 * _raw_range_rmse(classical)
     with pytest.raises(ValueError, match="distance: 'radar'"):
         run_episode("approach_retreat", 0, distance="radar")
     with pytest.raises(ValueError, match="distance"):

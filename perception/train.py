@@ -45,9 +45,9 @@ class TrainConfig(Config):
     seed: int = option(0, ge=0)
     split: tuple[float, float, float] = option((0.7, 0.15, 0.15), ge=0.0, le=1.0, doc="train/val/test by sequence")
     augment: bool = option(True)
-    box_shift: float = option(0.03, ge=0.0, le=0.5, doc="training box-centre jitter (std, in box sizes); "
-                              "the default matches the env's detector model")
-    box_scale: float = option(0.05, ge=0.0, le=0.5, doc="training box-size jitter (std of the log size)")
+    box_shift: float = option(Augment.box_shift, ge=0.0, le=0.5, doc="training box-centre jitter (std, in box "
+                              "sizes); the default matches the env's detector model")
+    box_scale: float = option(Augment.box_scale, ge=0.0, le=0.5, doc="training box-size jitter (std of the log size)")
     threads: int = option(2, ge=1, le=64, doc="torch CPU threads")
 
 

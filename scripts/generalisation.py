@@ -25,12 +25,11 @@ from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
 from perception.checkpoints import load_distance, load_payload
 from perception.data import CropSet, load_crops
+from perception.distance.models import DRONE_TYPES as TYPES
 from perception.distance.models import DistanceConfig
 from perception.evaluate import distance_metrics, payload_metrics, predict_distance, predict_payload
 from perception.payload.models import ClassifierConfig
 from perception.train import DistanceTask, PayloadTask, TrainConfig, train
-
-TYPES = ("phantom", "quadrotor", "inspire", "mavic", "fpv")
 
 
 def _where(data: CropSet, keep: Callable[[dict[str, Any]], bool]) -> CropSet:

@@ -10,7 +10,7 @@ import numpy as np
 
 from cuav_env.evaluation.tracking.episode import EVAL_RADAR, HOVER_PATTERNS, PATTERNS, EpisodeRecord
 from cuav_env.evaluation.tracking.metrics import by_hover_distance, diagnostics, summarize
-from cuav_env.evaluation.tracking.runner import run_episode
+from cuav_env.evaluation.tracking.runner import DISTANCE_MODELS, run_episode
 
 DISTANCE_NOTES = {
     "learned": "our distance regressor (perception/distance/models.py) on full-resolution patches, with its "
@@ -34,8 +34,8 @@ def evaluate_tracking(seed: int = 0, episodes: int = 3, navigation: str = "consu
 
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes: {episodes!r} is not allowed; expected an integer >= 1")
-    if distance not in DISTANCE_NOTES:
-        raise ValueError(f"distance: {distance!r} is not allowed; choose one of {list(DISTANCE_NOTES)}")
+    if distance not in DISTANCE_MODELS:
+        raise ValueError(f"distance: {distance!r} is not allowed; choose one of {list(DISTANCE_MODELS)}")
     for p in patterns:
         if p not in PATTERNS:
             raise ValueError(f"patterns: {p!r} is not allowed; choose from {list(PATTERNS)}")

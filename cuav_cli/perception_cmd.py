@@ -7,6 +7,7 @@ import json
 import shlex
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -21,18 +22,20 @@ def _command() -> str:
     return "cuav " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
-def train_model(task: str, data: Path, out: Path, *, backbone: str = "mobilenet_v3_small", input_size: int = 64,
+def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: str = "mobilenet_v3_small", input_size: int = 64,
                 classes: int = 2, arch: str = "ours", loss: str | None = None, epochs: int = 20, batch_size: int = 128,
                 lr: float = 2e-3, seed: int = 0, log: Path | None = None, progress: bool = True,
                 command: str | None = None) -> dict[str, Any]:
-    """Train one model on the dataset folder ``data``; returns the training summary."""
-    from perception.data import load_crops
+    """Train one model on the dataset folder ``data`` (or several, joined with
+    :func:`~perception.data.join_crops`); returns the training summary."""
+    from perception.data import join_crops, load_crops
     from perception.distance.models import DistanceConfig
     from perception.payload.models import ClassifierConfig
     from perception.train import DistanceTask, PayloadTask, PublishedDistanceTask, TrainConfig
     from perception.train import train as run_training
 
-    crops = load_crops(data)
+    folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
+    crops = join_crops([load_crops(d) for d in folders])
     cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed)
     if task == "payload":
         arch_cfg = ClassifierConfig(backbone=backbone, input_size=input_size, num_classes=classes)
@@ -45,7 +48,10 @@ def train_model(task: str, data: Path, out: Path, *, backbone: str = "mobilenet_
     else:
         raise ValueError(f"task: {task!r} / arch {arch!r} is not allowed; "
                          "payload, or distance with arch ours|published")
-    meta = {"command": command or _command(), "data": str(data), "data_info": _data_info(data), "seed": seed}
+    meta = {"command": command or _command(), "data": " ".join(str(d) for d in folders),
+            "data_info": _data_info(folders[0]), "seed": seed}
+    if len(folders) > 1:
+        meta["data_info_all"] = {str(d): _data_info(d) for d in folders}
     _, summary = run_training(job, cfg, out, meta, log_csv=log, arch_config=arch_dict, progress=progress)
     return summary
 
@@ -113,7 +119,7 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    summary = train_model(args.task, Path(args.data), Path(args.out), backbone=args.backbone,
+    summary = train_model(args.task, [Path(d) for d in args.data], Path(args.out), backbone=args.backbone,
                           input_size=args.input_size, classes=args.classes, arch=args.arch, loss=args.loss,
                           epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
                           log=Path(args.log) if args.log else None)
@@ -125,7 +131,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr = sub.add_parser("train", help="train the payload classifier or a distance regressor")
     tr.add_argument("task", choices=("payload", "distance"))
-    tr.add_argument("--data", required=True, help="dataset folder (cuav dataset generate)")
+    tr.add_argument("--data", required=True, nargs="+", help="dataset folder(s) (cuav dataset generate); "
+                                                               "several are joined, each sequence kept whole")
     tr.add_argument("--out", required=True, help="checkpoint file to write")
     tr.add_argument("--backbone", default="mobilenet_v3_small", help="payload: torchvision backbone")
     tr.add_argument("--input-size", type=int, default=64, help="payload: square input side (px)")

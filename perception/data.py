@@ -96,6 +96,26 @@ def load_crops(root: Path, limit: int | None = None) -> CropSet:
     return CropSet(root, rows, images)
 
 
+SEQUENCE_STRIDE = 10_000_000  # sequence ids of the k-th joined dataset are shifted by k x this
+
+
+def join_crops(sets: Sequence[CropSet]) -> CropSet:
+    """One set from several datasets (e.g. generated with different seeds): the k-th set's
+    sequence ids are shifted by k x :data:`SEQUENCE_STRIDE` so that a sequence never spans
+    two datasets and :func:`split_by_sequence` keeps each one whole; the first set's ids
+    (and so its split) are unchanged. Each row gets ``dataset`` = the folder it came from."""
+    if not sets:
+        raise ValueError("data: no datasets to join")
+    rows: list[dict[str, Any]] = []
+    images: list[np.ndarray] = []
+    for k, s in enumerate(sets):
+        if any(r["sequence"] >= SEQUENCE_STRIDE for r in s.rows):
+            raise ValueError(f"data: {str(s.root)!r} has sequence ids >= {SEQUENCE_STRIDE}; cannot join it")
+        rows += [{**r, "sequence": r["sequence"] + k * SEQUENCE_STRIDE, "dataset": str(s.root)} for r in s.rows]
+        images += s.images
+    return CropSet(sets[0].root, rows, images)
+
+
 def split_by_sequence(rows: Sequence[dict[str, Any]], fractions: tuple[float, float, float] = (0.7, 0.15, 0.15),
                       seed: int = 0) -> tuple[list[int], list[int], list[int]]:
     """Train/val/test indices with every sequence wholly in one split (neighbouring frames

@@ -1,12 +1,13 @@
 """Reproduces the shipped perception weights and their model cards, end to end.
 
-    python scripts/train_perception.py --train-frames 24000 --test-frames 6000 --epochs 20 \
-        --train-seed 1 --test-seed 2 --out runs/perception --install
+    python scripts/train_perception.py --train-frames 24000 --test-frames 6000 --epochs 15 \
+        --train-seed 1 --test-seed 2 --extra-seeds 11 12 --out runs/perception_v3 --install
 
-1. generates the training set (seed --train-seed) and a test set with a seed never used
-   for training (--test-seed), with `cuav dataset generate`;
+1. generates the training set (seed --train-seed, 8-frame sequences), one more training set
+   per --extra-seeds seed (2-frame sequences: more independent scenes per frame) and a test
+   set with a seed never used for training (--test-seed), with `cuav dataset generate`;
 2. trains the payload classifier, our distance regressor and the published distance CNN
-   on the training set (split by sequence; early stopping on its validation part);
+   on all training sets (split by sequence; early stopping on its validation part);
 3. evaluates all three (plus the classical method) on the test set: JSON + PNGs;
 4. measures inference speed; writes model cards; with --install copies the weights and
    cards into perception/weights/ (what the env's learned mode loads by default).
@@ -33,11 +34,13 @@ MODELS = {"distance": ("distance", "ours", "distance.pt"),
           "payload": ("payload", "ours", "payload.pt")}
 
 
-def _generate(out: Path, frames: int, seed: int) -> str:
-    cmd = [sys.executable, "-m", "cuav_cli.main", "dataset", "generate", "--out", str(out), "--frames", str(frames),
-           "--seed", str(seed)]
-    subprocess.run(cmd, check=True)
-    return f"cuav dataset generate --out {out} --frames {frames} --seed {seed}"
+def _generate(out: Path, frames: int, seed: int, sequence_length: int | None = None) -> str:
+    """Run ``cuav dataset generate`` (it resumes a finished or partial folder); returns its command."""
+    args = ["--out", str(out), "--frames", str(frames), "--seed", str(seed)]
+    if sequence_length is not None:
+        args += ["--sequence-length", str(sequence_length)]
+    subprocess.run([sys.executable, "-m", "cuav_cli.main", "dataset", "generate", *args], check=True)
+    return "cuav dataset generate " + " ".join(args)
 
 
 def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_cmd: str, test_cmd: str,
@@ -64,6 +67,11 @@ def main() -> int:
     ap.add_argument("--test-frames", type=int, default=6000)
     ap.add_argument("--train-seed", type=int, default=1)
     ap.add_argument("--test-seed", type=int, default=2)
+    ap.add_argument("--extra-seeds", type=int, nargs="*", default=[],
+                    help="also generate a training set per seed (into OUT/data_train_sSEED) and train on all")
+    ap.add_argument("--extra-frames", type=int, default=18000, help="frames per extra training set")
+    ap.add_argument("--extra-sequence-length", type=int, default=2,
+                    help="frames per sequence in the extra sets (short: more independent scenes per frame)")
     ap.add_argument("--epochs", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0, help="training seed")
     ap.add_argument("--out", default="runs/perception")
@@ -76,7 +84,13 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     train_dir, test_dir = out / "data_train", out / "data_test"
+    if args.test_seed in (args.train_seed, *args.extra_seeds):
+        ap.error(f"--test-seed: {args.test_seed} is also a training seed; the test set needs a seed of its own")
     data_cmd = _generate(train_dir, args.train_frames, args.train_seed)
+    train_dirs = [train_dir]
+    for seed in args.extra_seeds:
+        train_dirs.append(out / f"data_train_s{seed}")
+        data_cmd += "; " + _generate(train_dirs[-1], args.extra_frames, seed, args.extra_sequence_length)
     test_cmd = _generate(test_dir, args.test_frames, args.test_seed)
     from perception.checkpoints import checkpoint_meta
 
@@ -92,10 +106,10 @@ def main() -> int:
             data_cmds[file] = (f"kept from an earlier run: trained on {meta.get('data')} with the generator "
                                f"configuration {json.dumps(meta.get('data_info', {}), sort_keys=True)}")
             continue
-        cmd = (f"cuav train {task} --data {train_dir} --out {out / file} --epochs {args.epochs} --seed {args.seed}"
+        cmd = (f"cuav train {task} --data {' '.join(str(d) for d in train_dirs)} --out {out / file} --epochs {args.epochs} --seed {args.seed}"
                + (" --arch published" if arch == "published" else ""))
         cmds[file] = cmd
-        train_model(task, train_dir, out / file, arch=arch, epochs=args.epochs, seed=args.seed,
+        train_model(task, train_dirs, out / file, arch=arch, epochs=args.epochs, seed=args.seed,
                     log=out / f"{file}.csv", command=cmd)
     eval_cmd = (f"cuav evaluate perception --data {test_dir} --weights-payload {out / 'payload.pt'} "
                 f"--weights-distance {out / 'distance.pt'} --baseline {out / 'published_distance.pt'} "

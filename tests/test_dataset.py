@@ -123,3 +123,19 @@ def test_bad_dataset_options_are_named():
         DatasetConfig.from_dict({"distance_m": [50, 20]})
     with pytest.raises(ValueError, match="does not exist"):
         read_manifest(__import__("pathlib").Path("/nonexistent"))
+
+
+def test_cuav_train_joins_several_datasets_into_one_run(dataset, tmp_path):
+    from cuav_cli.main import main
+    from perception.checkpoints import checkpoint_meta, load_payload
+
+    first, _ = dataset
+    second = tmp_path / "ds2"
+    generate(DatasetConfig.from_dict({**SMALL, "frames": 40, "sequence_length": 2, "seed": 13}), second, progress=False)
+    out = tmp_path / "payload.pt"
+    assert main(["train", "payload", "--data", str(first), str(second), "--out", str(out), "--epochs", "1",
+                 "--input-size", "32", "--batch-size", "16"]) == 0
+    meta = checkpoint_meta(out, "payload")
+    assert meta["data"] == f"{first} {second}"
+    assert meta["data_info_all"][str(second)]["seed"] == 13 and meta["data_info"]["seed"] == SMALL["seed"]
+    assert load_payload(out).cfg.input_size == 32

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from perception.checkpoints import load_distance, load_payload, read_checkpoint, save_checkpoint
-from perception.data import CropSet, cut, split_by_sequence, square_region
+from perception.data import SEQUENCE_STRIDE, CropSet, cut, join_crops, split_by_sequence, square_region
 from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN, geometry_features
 from perception.evaluate import distance_metrics, payload_metrics
 from perception.payload.models import BACKBONES, ClassifierConfig, PayloadNet, build_classifier
@@ -102,6 +102,22 @@ def test_split_keeps_sequences_together():
     assert sorted(tr + va + te) == list(range(500)) and 0.5 < len(tr) / 500 < 0.9
     with pytest.raises(ValueError, match="fractions"):
         split_by_sequence(rows, (0.5, 0.5, 0.5))
+
+
+def test_joined_datasets_keep_every_sequence_whole_and_the_first_split_unchanged():
+    a, b = _synthetic(n_seq=30, seed=0), _synthetic(n_seq=30, seed=1)  # both number sequences from 0
+    joined = join_crops([a, b])
+    assert len(joined) == len(a) + len(b) and joined.images[len(a)] is b.images[0]
+    assert {r["sequence"] for r in joined.rows[len(a):]} == {s + SEQUENCE_STRIDE for s in range(30)}
+    splits = split_by_sequence(joined.rows, seed=0)
+    for s in splits:  # no (dataset, sequence) in two splits, although the raw ids collide
+        others = [x for x in splits if x is not s]
+        keys = {(joined.rows[i]["dataset"], joined.rows[i]["sequence"]) for i in s}
+        assert not any(keys & {(joined.rows[i]["dataset"], joined.rows[i]["sequence"]) for i in o} for o in others)
+    alone = split_by_sequence(a.rows, seed=0)
+    assert [[i for i in s if i < len(a)] for s in splits] == [list(s) for s in alone]
+    with pytest.raises(ValueError, match="no datasets"):
+        join_crops([])
 
 
 def test_training_is_deterministic_and_learns(tmp_path):

@@ -22,10 +22,10 @@ def _command() -> str:
     return "cuav " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
-def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: str = "mobilenet_v3_small", input_size: int = 64,
-                classes: int = 2, arch: str = "ours", loss: str | None = None, epochs: int = 20, batch_size: int = 128,
-                lr: float = 2e-3, seed: int = 0, log: Path | None = None, progress: bool = True,
-                command: str | None = None) -> dict[str, Any]:
+def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: str = "mobilenet_v3_small",
+                input_size: int = 64, classes: int = 2, arch: str = "ours", loss: str | None = None,
+                epochs: int = 20, batch_size: int = 128, lr: float = 2e-3, seed: int = 0, log: Path | None = None,
+                progress: bool = True, command: str | None = None) -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
     :func:`~perception.data.join_crops`); returns the training summary."""
     from perception.data import join_crops, load_crops

@@ -106,7 +106,8 @@ def main() -> int:
             data_cmds[file] = (f"kept from an earlier run: trained on {meta.get('data')} with the generator "
                                f"configuration {json.dumps(meta.get('data_info', {}), sort_keys=True)}")
             continue
-        cmd = (f"cuav train {task} --data {' '.join(str(d) for d in train_dirs)} --out {out / file} --epochs {args.epochs} --seed {args.seed}"
+        data_args = " ".join(str(d) for d in train_dirs)
+        cmd = (f"cuav train {task} --data {data_args} --out {out / file} --epochs {args.epochs} --seed {args.seed}"
                + (" --arch published" if arch == "published" else ""))
         cmds[file] = cmd
         train_model(task, train_dirs, out / file, arch=arch, epochs=args.epochs, seed=args.seed,

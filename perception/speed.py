@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -21,23 +23,37 @@ def _time(fn, repeats: int) -> float:
     return (time.perf_counter() - t0) / repeats
 
 
-def inference_speed(payload: PayloadNet, distance: DistanceNet, repeats: int = 200, batch: int = 32,
-                    threads: int = 1) -> dict[str, Any]:
-    """Milliseconds per crop for each model alone, both together, and in batches of ``batch``."""
+@contextmanager
+def _torch_threads(threads: int) -> Iterator[None]:
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+def payload_ms_per_crop(payload: PayloadNet, repeats: int = 200, threads: int = 1) -> float:
+    """Milliseconds per single crop of the payload classifier alone (its input size)."""
+    s = payload.cfg.input_size
+    x = torch.rand(1, 3, s, s)
+    with _torch_threads(threads), torch.no_grad():
+        return 1e3 * _time(lambda: payload.prob_loaded(x), repeats)
+
+
+def inference_speed(payload: PayloadNet, distance: DistanceNet, repeats: int = 200, batch: int = 32,
+                    threads: int = 1) -> dict[str, Any]:
+    """Milliseconds per crop for each model alone, both together, and in batches of ``batch``."""
+    with _torch_threads(threads):
         sp, sd = payload.cfg.input_size, distance.cfg.input_size
-        xp1, xd1 = torch.rand(1, 3, sp, sp), torch.rand(1, 3, sd, sd)
+        xd1 = torch.rand(1, 3, sd, sd)
         g1 = torch.tensor([[np.log(1104 / 20), np.log(1104 / 10), 0.5, 0.0, 0.0]], dtype=torch.float32)
         xpb, xdb, gb = torch.rand(batch, 3, sp, sp), torch.rand(batch, 3, sd, sd), g1.repeat(batch, 1)
+        t_p = payload_ms_per_crop(payload, repeats, threads) / 1e3
         with torch.no_grad():
-            t_p = _time(lambda: payload.prob_loaded(xp1), repeats)
             t_d = _time(lambda: distance(xd1, g1), repeats)
             t_pb = _time(lambda: payload.prob_loaded(xpb), max(5, repeats // batch))
             t_db = _time(lambda: distance(xdb, gb), max(5, repeats // batch))
-    finally:
-        torch.set_num_threads(previous)
     return {
         "threads": threads,
         "payload_ms_per_crop": 1e3 * t_p,

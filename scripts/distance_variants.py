@@ -4,9 +4,9 @@
         --epochs 12 --seed 0 --json runs/distance_variants.json
 
 Each variant is a set of :class:`~perception.distance.models.DistanceConfig` and
-:class:`~perception.train.TrainConfig` overrides (``--variants`` takes a JSON object
-``{"name": {"arch": {...}, "train": {...}}}``; the default is the README's set). Prints one line
-per variant and writes all of them to ``--json``: relative RMSE at >= 12 px, < 12 px and >= 40 px,
+:class:`~perception.train.TrainConfig` overrides (options and ``--json`` resuming:
+``variant_study.py``; the default set is the README's). Prints one line per variant and writes
+all of them to ``--json``: relative RMSE at >= 12 px, < 12 px and >= 40 px,
 RMSE, epochs run and minutes. Differences of ~2 points between variants are within the spread
 between seeds; the test set should not be the one the shipped figures are reported on if the
 comparison picks a default (the README reports the chosen model on a second, fresh test set).
@@ -15,15 +15,15 @@ comparison picks a default (the README reports the chosen model on a second, fre
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from variant_study import add_arguments, run_study
 
-from perception.data import CropSet, load_crops
+from perception.data import CropSet
 from perception.distance.models import DistanceConfig
 from perception.evaluate import predict_distance
 from perception.train import DistanceTask, TrainConfig, train
@@ -58,34 +58,17 @@ def evaluate_variant(train_set: CropSet, test_set: CropSet, spec: dict[str, Any]
             "rel_rmse_lt12px": rel_rmse(w < 12), "rel_rmse_ge40px": rel_rmse(w >= 40)}
 
 
+def _describe(name: str, r: dict[str, Any]) -> str:
+    return (f"{name:28s} rel RMSE >=12 px {r['rel_rmse_ge12px']:.3f}  <12 px {r['rel_rmse_lt12px']:.3f}  "
+            f">=40 px {r['rel_rmse_ge40px']:.3f}  RMSE {r['rmse_m']:.2f} m  ({r['epochs_run']} epochs, "
+            f"{r['minutes']:.1f} min)")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--train", default="runs/perception/data_train")
-    ap.add_argument("--test", default="runs/perception/data_test")
-    ap.add_argument("--epochs", type=int, default=12)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--variants", default=None, help="JSON object of variants (default: the README's set)")
-    ap.add_argument("--json", default="runs/distance_variants.json")
-    args = ap.parse_args()
-    try:
-        variants = json.loads(args.variants) if args.variants else DEFAULT_VARIANTS
-    except json.JSONDecodeError as e:
-        ap.error(f"--variants: not valid JSON ({e})")
-    if not isinstance(variants, dict):
-        ap.error("--variants: expected a JSON object {name: {arch: {...}, train: {...}}}")
-    train_set, test_set = load_crops(Path(args.train)), load_crops(Path(args.test))
-    out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    results: dict[str, Any] = {"command": " ".join(sys.argv), "train": args.train, "test": args.test,
-                               "epochs": args.epochs, "seed": args.seed, "variants": {}}
-    for name, spec in variants.items():
-        r = evaluate_variant(train_set, test_set, spec, args.epochs, args.seed, out.parent / "variant.pt")
-        results["variants"][name] = r
-        print(f"{name:28s} rel RMSE >=12 px {r['rel_rmse_ge12px']:.3f}  <12 px {r['rel_rmse_lt12px']:.3f}  "
-              f">=40 px {r['rel_rmse_ge40px']:.3f}  RMSE {r['rmse_m']:.2f} m  ({r['epochs_run']} epochs, "
-              f"{r['minutes']:.1f} min)", flush=True)
-        out.write_text(json.dumps(results, indent=2) + "\n")
-    return 0
+    add_arguments(ap, train="runs/perception/data_train", test="runs/perception/data_test", epochs=12,
+                  json_path="runs/distance_variants.json")
+    return run_study(ap, ap.parse_args(), DEFAULT_VARIANTS, evaluate_variant, _describe)
 
 
 if __name__ == "__main__":

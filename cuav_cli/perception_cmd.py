@@ -24,8 +24,9 @@ def _command() -> str:
 
 def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: str = "mobilenet_v3_small",
                 input_size: int = 64, classes: int = 2, arch: str = "ours", loss: str | None = None,
-                epochs: int = 20, batch_size: int = 128, lr: float = 2e-3, seed: int = 0, log: Path | None = None,
-                progress: bool = True, command: str | None = None) -> dict[str, Any]:
+                aim_weight: float | None = None, epochs: int = 20, batch_size: int = 128, lr: float = 2e-3,
+                seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None
+                ) -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
     :func:`~perception.data.join_crops`); returns the training summary."""
     from perception.data import join_crops, load_crops
@@ -41,7 +42,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
         arch_cfg = ClassifierConfig(backbone=backbone, input_size=input_size, num_classes=classes)
         job, arch_dict = PayloadTask(crops, arch_cfg), arch_cfg.to_dict()
     elif task == "distance" and arch == "ours":
-        arch_cfg = DistanceConfig() if loss is None else DistanceConfig(loss=loss)
+        options = {k: v for k, v in (("loss", loss), ("aim_weight", aim_weight)) if v is not None}
+        arch_cfg = DistanceConfig.from_dict(options)
         job, arch_dict = DistanceTask(crops, arch_cfg), arch_cfg.to_dict()
     elif task == "distance" and arch == "published":
         job, arch_dict = PublishedDistanceTask(crops, with_box_size=True), {"with_box_size": True}
@@ -105,6 +107,13 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
         result["distance"]["baseline"] = bm
         result["weights"]["baseline"] = str(baseline_weights)
         preds["published CNN"] = base
+    if distance_model.has_aim:  # angles: the aim head against the box centre (exact and detector-like boxes)
+        from perception.evaluate_aim import aim_metrics, eval_boxes, predict_aim
+
+        result["distance"]["aim"] = {}
+        for key, seed in (("exact_boxes", None), ("detector_boxes", 0)):
+            boxes = eval_boxes(crops, seed)
+            result["distance"]["aim"][key] = aim_metrics(predict_aim(distance_model, crops, boxes), boxes, crops)
     result["seconds"] = time.perf_counter() - t0
     for name, path in (("payload", payload_weights), ("distance", distance_weights)):
         result.setdefault("training", {})[name] = {k: v for k, v in checkpoint_meta(path, name).items()
@@ -121,8 +130,8 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
 def _cmd_train(args: argparse.Namespace) -> int:
     summary = train_model(args.task, [Path(d) for d in args.data], Path(args.out), backbone=args.backbone,
                           input_size=args.input_size, classes=args.classes, arch=args.arch, loss=args.loss,
-                          epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
-                          log=Path(args.log) if args.log else None)
+                          aim_weight=args.aim_weight, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                          seed=args.seed, log=Path(args.log) if args.log else None)
     print(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=2))
     print(f"wrote {args.out}")
     return 0
@@ -141,6 +150,9 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
                                                                                   "published CNN")
     tr.add_argument("--loss", default=None, choices=("nll", "huber", "mse"),
                     help="distance (ours) loss (default: the DistanceConfig default)")
+    tr.add_argument("--aim-weight", type=float, default=None,
+                    help="distance (ours): weight of the aim-point head's loss (0: no aim head; default: the "
+                         "DistanceConfig default)")
     tr.add_argument("--epochs", type=int, default=20)
     tr.add_argument("--batch-size", type=int, default=128)
     tr.add_argument("--lr", type=float, default=2e-3)
@@ -173,6 +185,11 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"payload accuracy {p['accuracy']:.3f} (>=12 px {p['accuracy_ge12px']}, 20-100 m {p['accuracy_20_100m']})")
     print(f"distance RMSE {d['rmse_m']:.2f} m, rel >=12 px {d['rel_rmse_ge12px']}, <12 px {d['rel_rmse_lt12px']}; "
           f"classical {d['classical_rmse_m']:.2f} m; published CNN {d.get('baseline_rmse_m')}")
+    if "aim" in d:
+        a = d["aim"]["detector_boxes"]
+        print(f"aim point (detector-like boxes): RMS {a['aim_rmse_deg_u']:.3f} deg az / "
+              f"{a['aim_rmse_deg_v']:.3f} deg el; "
+              f"box centre {a['centre_rmse_deg_u']:.3f} / {a['centre_rmse_deg_v']:.3f} deg")
     print(f"wrote {args.json}, {out}/confusion.png, {out}/distance.png")
     return 0
 

@@ -96,6 +96,26 @@ def load_crops(root: Path, limit: int | None = None) -> CropSet:
     return CropSet(root, rows, images)
 
 
+AIM_COLUMNS = ("azimuth_deg", "elevation_deg")
+
+
+def aim_pixels(rows: Sequence[dict[str, Any]]) -> np.ndarray:
+    """(N, 2) full-frame pixels (u, v) where each row's target position images: the pinhole
+    inverse of its camera-frame ``azimuth_deg`` / ``elevation_deg`` (principal point at the
+    image centre, square pixels). ValueError naming the column when a row lacks one."""
+    out = np.empty((len(rows), 2))
+    for i, r in enumerate(rows):
+        for k in AIM_COLUMNS:
+            if not isinstance(r.get(k), float):
+                raise ValueError(f"data: row {r.get('sample_id', i)!r} has {k}={r.get(k)!r}; the aim head needs "
+                                 f"the target's camera-frame angles in the columns {list(AIM_COLUMNS)}")
+        az, el = math.radians(r["azimuth_deg"]), math.radians(r["elevation_deg"])
+        x = math.tan(az)
+        y = -math.tan(el) / math.cos(az)
+        out[i] = (r["image_width"] / 2 + r["fx"] * x, r["image_height"] / 2 + r["fx"] * y)
+    return out
+
+
 SEQUENCE_STRIDE = 10_000_000  # sequence ids of the k-th joined dataset are shifted by k x this
 
 

@@ -44,3 +44,11 @@ def geometry_tensor(boxes_full: Sequence[Box], fx: Sequence[float], width: Seque
     cx = torch.tensor(np.asarray(width, dtype=np.float32)) / 2
     cy = torch.tensor(np.asarray(height, dtype=np.float32)) / 2
     return geometry_features(b, f, cx, cy)
+
+
+def aim_from_offsets(boxes_full: Sequence[Box], offsets: np.ndarray) -> np.ndarray:
+    """(N, 2) aim pixels (u, v) from boxes and the aim head's offsets (du / w, dv / h) from their centres."""
+    b = np.asarray(boxes_full, dtype=np.float64).reshape(-1, 4)
+    o = np.asarray(offsets, dtype=np.float64).reshape(-1, 2)
+    w, h = b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]
+    return np.stack([0.5 * (b[:, 0] + b[:, 2]) + o[:, 0] * w, 0.5 * (b[:, 1] + b[:, 3]) + o[:, 1] * h], axis=1)

@@ -14,7 +14,7 @@ import torch
 from perception.camera_model import Intrinsics
 from perception.checkpoints import load_distance, load_payload
 from perception.data import patch_region  # noqa: F401  (re-exported: part of this module's API)
-from perception.inputs import distance_patch, geometry_tensor, images_to_tensor, payload_patch
+from perception.inputs import aim_from_offsets, distance_patch, geometry_tensor, images_to_tensor, payload_patch
 from perception.types import Detection, ImagePatch
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
@@ -58,9 +58,18 @@ class LearnedDistance:
         self.model = load_distance(Path(weights))
 
     def estimate(self, det: Detection, crop: ImagePatch | None, intr: Intrinsics) -> tuple[float, float]:
+        rng_m, sigma_m, _ = self.estimate_aimed(det, crop, intr)
+        return rng_m, sigma_m
+
+    def estimate_aimed(self, det: Detection, crop: ImagePatch | None, intr: Intrinsics
+                       ) -> tuple[float, float, tuple[float, float]]:
+        """Range, its 1-sigma (m) and the aim pixel (u, v): the aim head's estimate of where the
+        target's centre of mass images, or the box centre for a regressor without one."""
         patch = _check_patch("crop", crop)
         x = images_to_tensor([distance_patch(patch.pixels, patch.box_in_patch, self.model.cfg)])
         g = geometry_tensor([det.box], [intr.fx], [2 * intr.cx], [2 * intr.cy])
         with torch.no_grad():
-            d, sigma = self.model.to_metres(*self.model(x, g))
-        return float(d[0]), float(sigma[0])
+            out = self.model.forward_all(x, g)
+            d, sigma = self.model.to_metres(out.mu, out.log_var)
+        aim = det.center if out.aim is None else tuple(aim_from_offsets([det.box], out.aim.numpy())[0].tolist())
+        return float(d[0]), float(sigma[0]), (float(aim[0]), float(aim[1]))

@@ -23,7 +23,7 @@ from torch import nn
 from tqdm import tqdm
 
 from perception.checkpoints import save_checkpoint
-from perception.data import Augment, CropSet, split_by_sequence
+from perception.data import Augment, CropSet, aim_pixels, split_by_sequence
 from perception.distance.models import DRONE_TYPES, DistanceConfig, DistanceNet, PublishedDistanceCNN
 from perception.inputs import distance_patch, geometry_tensor, images_to_tensor, payload_patch, published_patch
 from perception.payload.models import ClassifierConfig, PayloadNet
@@ -141,13 +141,16 @@ class DistanceTask(Task):
                             [r["image_height"] for r in rows])
         d = torch.tensor([r["distance_m"] for r in rows], dtype=torch.float32)
         kind = torch.tensor([DRONE_TYPES.index(r["model"]) if r["model"] in DRONE_TYPES else -100 for r in rows])
-        return {"x": x, "g": g, "d": d, "type": kind}
+        out = {"x": x, "g": g, "d": d, "type": kind}
+        if self.cfg.aim_weight > 0:
+            out["aim"] = aim_offsets(aim_pixels(rows), full)
+        return out
 
     def model(self):
         return DistanceNet(self.cfg)
 
     def loss(self, model, b):
-        mu, log_var, types = model.forward_all(b["x"], b["g"])
+        mu, log_var, types, aim = model.forward_all(b["x"], b["g"])
         err = mu - torch.log(b["d"])
         if self.cfg.loss == "nll":
             loss = (0.5 * (err * err * torch.exp(-log_var) + log_var)).mean()
@@ -157,12 +160,26 @@ class DistanceTask(Task):
             loss = (err * err).mean() + 0.01 * log_var.pow(2).mean()
         if types is not None and bool((b["type"] >= 0).any()):
             loss = loss + self.cfg.type_weight * nn.functional.cross_entropy(types, b["type"], ignore_index=-100)
+        if aim is not None:
+            loss = loss + self.cfg.aim_weight * nn.functional.huber_loss(aim, b["aim"], delta=0.1)
         return loss
 
     def predict(self, model, b):
-        mu, log_var = model(b["x"], b["g"])
-        d, sigma = DistanceNet.to_metres(mu, log_var)
-        return {"distance": d, "sigma": sigma, "true": b["d"]}
+        out = model.forward_all(b["x"], b["g"])
+        d, sigma = DistanceNet.to_metres(out.mu, out.log_var)
+        pred = {"distance": d, "sigma": sigma, "true": b["d"]}
+        if out.aim is not None:
+            pred["aim"], pred["aim_true"] = out.aim, b["aim"]
+        return pred
+
+
+def aim_offsets(pixels: np.ndarray, boxes: list[tuple[float, ...]]) -> torch.Tensor:
+    """(N, 2) offsets ((u - box centre) / w, (v - box centre) / h) of aim pixels from (jittered) boxes."""
+    b = np.asarray(boxes, dtype=np.float64)
+    w, h = np.maximum(b[:, 2] - b[:, 0], 0.5), np.maximum(b[:, 3] - b[:, 1], 0.5)
+    du = (pixels[:, 0] - 0.5 * (b[:, 0] + b[:, 2])) / w
+    dv = (pixels[:, 1] - 0.5 * (b[:, 1] + b[:, 3])) / h
+    return torch.tensor(np.stack([du, dv], axis=1), dtype=torch.float32)
 
 
 class PublishedDistanceTask(Task):

@@ -139,3 +139,25 @@ def test_cuav_train_joins_several_datasets_into_one_run(dataset, tmp_path):
     assert meta["data"] == f"{first} {second}"
     assert meta["data_info_all"][str(second)]["seed"] == 13 and meta["data_info"]["seed"] == SMALL["seed"]
     assert load_payload(out).cfg.input_size == 32
+
+
+def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_path):
+    import json
+
+    from cuav_cli.main import main
+    from perception.checkpoints import load_distance
+
+    first, _ = dataset
+    second = tmp_path / "ds2"  # 2-frame sequences: enough of them for a train/val split
+    generate(DatasetConfig.from_dict({**SMALL, "frames": 40, "sequence_length": 2, "seed": 14}), second, progress=False)
+    out = tmp_path / "distance.pt"
+    assert main(["train", "distance", "--data", str(first), str(second), "--out", str(out), "--epochs", "1",
+                 "--batch-size", "16", "--aim-weight", "20"]) == 0
+    assert load_distance(out).has_aim
+    report = tmp_path / "eval.json"
+    assert main(["evaluate", "perception", "--data", str(first), "--weights-distance", str(out), "--json", str(report),
+                 "--out", str(tmp_path / "figs")]) == 0
+    aim = json.loads(report.read_text())["distance"]["aim"]
+    for key in ("exact_boxes", "detector_boxes"):
+        assert aim[key]["n"] == len(read_manifest(first)) and aim[key]["centre_rmse_px_v"] > 0
+        assert aim[key]["aim_rmse_deg_u"] >= 0 and "by_width" in aim[key]

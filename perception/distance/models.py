@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import torch
 from torch import nn
@@ -73,6 +74,9 @@ class DistanceConfig(Config):
                                       "pooling: where the drone's parts lie in the box tells its yaw")
     type_weight: float = option(0.0, ge=0.0, le=10.0, doc="weight of an auxiliary drone-type classification loss "
                                                          "(0: no type head); the type sets the physical size")
+    aim_weight: float = option(0.0, ge=0.0, le=100.0, doc="weight of the aim-point loss (0: no aim head): the net "
+                               "also predicts where the target's centre of mass images, as an offset from the box "
+                               "centre in box widths and heights (a hanging payload stretches the box downwards)")
 
 
 def geometry_features(box: torch.Tensor, fx: torch.Tensor, cx: torch.Tensor, cy: torch.Tensor) -> torch.Tensor:
@@ -82,6 +86,15 @@ def geometry_features(box: torch.Tensor, fx: torch.Tensor, cx: torch.Tensor, cy:
     u = 0.5 * (box[:, 0] + box[:, 2])
     v = 0.5 * (box[:, 1] + box[:, 3])
     return torch.stack([torch.log(fx / w), torch.log(fx / h), h / w, (u - cx) / fx, (v - cy) / fx], dim=1)
+
+
+class DistanceOutputs(NamedTuple):
+    """Everything :class:`DistanceNet` predicts for a batch of N crops."""
+
+    mu: torch.Tensor  # (N,) log-distance mean
+    log_var: torch.Tensor  # (N,) log-variance of the log-distance
+    types: torch.Tensor | None  # (N, 5) drone-type logits, None without a type head
+    aim: torch.Tensor | None  # (N, 2) centre-of-mass offset (du / w, dv / h) from the box centre, None without
 
 
 class DistanceNet(nn.Module):
@@ -103,21 +116,28 @@ class DistanceNet(nn.Module):
         n_feat = c * side * side if cfg.spatial else c
         self.geometry = nn.Sequential(nn.Linear(N_GEOMETRY, 32), nn.ReLU())
         hidden = 128 if cfg.spatial else 64
-        n_out = 2 + (len(DRONE_TYPES) if cfg.type_weight > 0 else 0)
+        self.n_types = len(DRONE_TYPES) if cfg.type_weight > 0 else 0
+        n_out = 2 + self.n_types + (2 if cfg.aim_weight > 0 else 0)
         self.head = nn.Sequential(nn.Linear(n_feat + 32, hidden), nn.ReLU(), nn.Linear(hidden, n_out))
 
     def forward(self, x: torch.Tensor, geom: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(log-distance mean, log-variance of log-distance), each (N,)."""
-        mu, log_var, _ = self.forward_all(x, geom)
-        return mu, log_var
+        out = self.forward_all(x, geom)
+        return out.mu, out.log_var
 
-    def forward_all(self, x: torch.Tensor, geom: torch.Tensor
-                    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-        """(log-distance mean, its log-variance, drone-type logits or None without a type head)."""
+    def forward_all(self, x: torch.Tensor, geom: torch.Tensor) -> DistanceOutputs:
+        """All heads: log-distance mean and log-variance, type logits and aim offset (when built)."""
         out = self.head(torch.cat([self.features(x - 0.5), self.geometry(geom)], dim=1))
         prior = geom[:, 0] + math.log(0.5)  # pinhole prior for a 0.5 m wide drone: log(0.5 fx / w)
-        types = out[:, 2:] if out.shape[1] > 2 else None
-        return prior + out[:, 0], out[:, 1].clamp(-12.0, 4.0), types
+        k = 2 + self.n_types
+        types = out[:, 2:k] if self.n_types else None
+        aim = out[:, k:k + 2] if out.shape[1] > k else None
+        return DistanceOutputs(prior + out[:, 0], out[:, 1].clamp(-12.0, 4.0), types, aim)
+
+    @property
+    def has_aim(self) -> bool:
+        """Whether this net predicts the aim point (centre-of-mass offset from the box centre)."""
+        return self.cfg.aim_weight > 0
 
     @staticmethod
     def to_metres(mu: torch.Tensor, log_var: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -7,9 +7,10 @@ detections that arrived with it. For each detection it
 
 1. gates: confidence below ``min_confidence`` is dropped, as is a range beyond ``max_range_m``;
 2. measures (range, azimuth, elevation) in the camera frame: angles from the box centre
-   (:mod:`perception.angles`, exact pinhole or the published approximation), range and σ from a
-   pluggable :class:`DistanceEstimator` (the classical focal-length method by default; the learned
-   regressor later), angle σ from a pixel error model;
+   (:mod:`perception.angles`, exact pinhole or the published approximation) or, with an
+   :class:`AimingDistanceEstimator` such as the learned regressor's aim head, from where the
+   target's centre of mass images; range and σ from a pluggable :class:`DistanceEstimator` (the
+   classical focal-length method by default); angle σ from a pixel error model;
 3. maps it into the world through the measured pose with the navigation noise folded into R
    (:func:`perception.tracking.camera_measurement`: attitude σ at the measured attitude, the
    own-position σ);
@@ -71,12 +72,13 @@ This package imports neither ``cuav_env`` nor ``policies``: it runs on real came
 """
 
 from perception.pipeline.config import NavigationNoise, PerceptionConfig
-from perception.pipeline.interfaces import DistanceEstimator, PayloadClassifier
+from perception.pipeline.interfaces import AimingDistanceEstimator, DistanceEstimator, PayloadClassifier
 from perception.pipeline.own_state import OwnStateFilter
 from perception.pipeline.perception import Perception
 from perception.pipeline.records import CameraObservation, NavSample, PerceptionResult, TargetEstimate
 
 __all__ = [
+    "AimingDistanceEstimator",
     "CameraObservation",
     "DistanceEstimator",
     "NavSample",

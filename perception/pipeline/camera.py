@@ -2,12 +2,13 @@
 coverage for counting misses, and the per-track camera range calibration learnt from radar.
 
 A detection is measured as (range, azimuth, elevation) in the camera frame: angles from the box
-centre (:mod:`perception.angles`), range and σ from the :class:`DistanceEstimator`, angle σ from a
-pixel error model; it is then mapped into the world through the measured pose with the navigation
-noise folded into R (:func:`perception.tracking.camera_measurement`). With a track predicted near
-the detection, the covariance is laid along the line of sight to that prediction
-(``orient_by_prediction``) and the range σ is raised for a radar-supported track
-(``radar_range_priority``) or replaced by the calibrated range (``range_calibration``).
+centre (:mod:`perception.angles`) or from the estimator's aim point when it gives one, range and σ
+from the :class:`DistanceEstimator`, angle σ from a pixel error model; it is then mapped into the
+world through the measured pose with the navigation noise folded into R
+(:func:`perception.tracking.camera_measurement`). With a track predicted near the detection, the
+covariance is laid along the line of sight to that prediction (``orient_by_prediction``) and the
+range σ is raised for a radar-supported track (``radar_range_priority``) or replaced by the
+calibrated range (``range_calibration``).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from perception.angles import approx_pixel_to_angles, pixel_to_angles
 from perception.camera_model import Intrinsics
 from perception.geometry import Mount, Pose
 from perception.pipeline.config import PerceptionConfig
-from perception.pipeline.interfaces import DistanceEstimator
+from perception.pipeline.interfaces import AimingDistanceEstimator, DistanceEstimator
 from perception.pipeline.records import CameraObservation, NavSample
 from perception.pipeline.track_info import TrackInfo
 from perception.tracking import PositionMeasurement, Track, camera_measurement
@@ -55,12 +56,15 @@ def convert_detection(det: Detection, nav: NavSample, intr: Intrinsics, mount: M
     has it already.
     """
     c = config
-    rng_m, sig_m = distance.estimate(det, crop, intr)
+    if c.use_aim_point and isinstance(distance, AimingDistanceEstimator):
+        rng_m, sig_m, (u, v) = distance.estimate_aimed(det, crop, intr)
+    else:
+        rng_m, sig_m = distance.estimate(det, crop, intr)
+        u, v = det.center
     if not (math.isfinite(rng_m) and rng_m > 0 and math.isfinite(sig_m) and sig_m > 0):
         return None
     if rng_m > c.max_range_m:
         return None
-    u, v = det.center
     fn = pixel_to_angles if c.angle_model == "exact" else approx_pixel_to_angles
     az, el = fn(float(u), float(v), intr)
     var_az, var_el = angle_variances(det, intr, c)

@@ -57,6 +57,8 @@ class PerceptionConfig(Config):
     angle_model: str = option("exact", choices=("exact", "approx"), doc="pinhole angles or the published "
                                                                          "linear approximation")
     conversion: str = option("jacobian", choices=("jacobian", "unscented"), doc="(r, az, el) -> xyz covariance")
+    use_aim_point: bool = option(True, doc="measure the angles at the estimator's aim point (where the target's "
+                                           "centre of mass images) when it gives one, not at the box centre")
     center_abs_std_px: float = option(1.0, ge=0, doc="fixed σ of the box centre (px)")
     center_rel_std: float = option(0.05, ge=0, le=1, doc="σ of the box centre as a fraction of the box size")
     min_confidence: float = option(0.1, ge=0, le=1, doc="detections below this confidence are dropped")

@@ -1,4 +1,5 @@
-"""The pluggable parts of the pipeline: a :class:`DistanceEstimator` (range from a detection) and a
+"""The pluggable parts of the pipeline: a :class:`DistanceEstimator` (range from a detection, and
+optionally the pixel to measure the angles at: :class:`AimingDistanceEstimator`) and a
 :class:`PayloadClassifier` (P(loaded) from a crop)."""
 
 from __future__ import annotations
@@ -16,6 +17,16 @@ class DistanceEstimator(Protocol):
     """Range to a detected target: ``estimate(det, crop or None, intrinsics) -> (range_m, sigma_m)``."""
 
     def estimate(self, det: Detection, crop: np.ndarray | None, intr: Intrinsics) -> tuple[float, float]: ...
+
+
+@runtime_checkable
+class AimingDistanceEstimator(DistanceEstimator, Protocol):
+    """A :class:`DistanceEstimator` that also says where the target's centre of mass images:
+    ``estimate_aimed(det, crop or None, intrinsics) -> (range_m, sigma_m, (u, v))``; the pipeline
+    then measures azimuth and elevation at (u, v) instead of at the box centre."""
+
+    def estimate_aimed(self, det: Detection, crop: np.ndarray | None, intr: Intrinsics
+                       ) -> tuple[float, float, tuple[float, float]]: ...
 
 
 @runtime_checkable

@@ -146,8 +146,8 @@ def test_distance_variants_spatial_and_type_head_train_and_round_trip(tmp_path):
         r["model"] = ("phantom", "fpv", "no-such-type")[i % 3]  # unknown types are ignored by the type loss
     arch = DistanceConfig(input_size=32, spatial=True, blocks=4, type_weight=0.5)
     net = DistanceNet(arch)
-    mu, log_var, types = net.forward_all(torch.rand(3, 3, 32, 32), torch.rand(3, 5))
-    assert mu.shape == log_var.shape == (3,) and types is not None and types.shape == (3, 5)
+    mu, log_var, types, aim = net.forward_all(torch.rand(3, 3, 32, 32), torch.rand(3, 5))
+    assert mu.shape == log_var.shape == (3,) and types is not None and types.shape == (3, 5) and aim is None
     assert DistanceNet(DistanceConfig(input_size=32)).forward_all(torch.rand(1, 3, 32, 32), torch.rand(1, 5))[2] is None
     task = DistanceTask(data, arch)
     b = task.batch(np.arange(6), None, None)

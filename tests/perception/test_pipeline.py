@@ -138,6 +138,36 @@ def test_payload_belief_accumulates_log_odds_and_distance_is_pluggable():
     assert np.linalg.norm(est.position - _target(60 * DT)) < 1.0  # the plugged-in range is used
 
 
+class _AimedTrueRange(_TrueRange):
+    """Knows where the target images although the box hangs below it (a payload on a tether)."""
+
+    def estimate_aimed(self, det, crop, intr):
+        cam = MOUNT.camera_pose(Pose.from_euler(OBSERVER, 0.0, 0.0, 0.0))
+        x, y, z = cam.apply_inverse(_target(det.t))
+        return (*self.estimate(det, crop, intr), (INTR.cx + INTR.fx * x / z, INTR.cy + INTR.fy * y / z))
+
+
+def _elevation_error_deg(use_aim_point: bool) -> float:
+    """Tracked elevation error when every box is stretched downwards by 0.6 of its width."""
+    rng = np.random.default_rng(4)
+    p = Perception(_config(use_radar=False, use_aim_point=use_aim_point), distance=_AimedTrueRange())
+    for k in range(60):
+        t = k * DT
+        p.add_fix(t, OBSERVER)
+        x0, y0, x1, y1 = _box(_target(t))
+        dets = [Detection((x0, y0, x1, y1 + 0.6 * (x1 - x0)), 0.9, t, 1)]
+        p.update(t, dets, _nav(rng, t, 0.0), INTR, MOUNT, crops=[np.zeros((8, 8, 3), np.uint8)])
+    d = p.estimate(60 * DT).position - OBSERVER
+    true = _target(60 * DT) - OBSERVER
+    return math.degrees(math.atan2(d[2], math.hypot(d[0], d[1])) - math.atan2(true[2], math.hypot(true[0], true[1])))
+
+
+def test_angles_are_measured_at_the_estimators_aim_point_when_it_gives_one():
+    assert abs(_elevation_error_deg(True)) < 0.02
+    # the box centre sits 0.3 box widths below the target: about 0.19 deg at 46 m for a 0.5 m box
+    assert _elevation_error_deg(False) < -0.1
+
+
 def test_covariance_along_the_predicted_line_of_sight_reduces_the_short_range_bias():
     """Long thin camera ellipsoids whose directions jitter with the attitude noise pull a Cartesian
     filter's range towards the camera; laying them along the predicted line of sight halves that."""

@@ -87,6 +87,17 @@ def _bin_label(edges: Sequence[float], k: int, unit: str) -> str:
     return f"{edges[k]:g}-{hi:g}{unit}" if hi < 1e8 else f">={edges[k]:g}{unit}"
 
 
+def _by_pair(rows: Sequence[dict[str, Any]], correct: np.ndarray, mask: np.ndarray, a: str, b: str
+             ) -> dict[str, dict[str, float]]:
+    """Accuracy and count per (``a``, ``b``) value pair among the rows in ``mask``, keyed "a_value/b_value"
+    (e.g. an attached payload seen from above sits behind the body)."""
+    groups: dict[str, list[bool]] = defaultdict(list)
+    for r, c, m in zip(rows, correct, mask, strict=True):
+        if m:
+            groups[f"{r.get(a)}/{r.get(b)}"].append(bool(c))
+    return {k: {"accuracy": float(np.mean(v)), "n": len(v)} for k, v in sorted(groups.items())}
+
+
 def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> dict[str, Any]:
     """Accuracy overall and by slice, confusion matrix, calibration error."""
     y = np.array([r["loaded"] for r in data.rows])
@@ -141,6 +152,8 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
         "accuracy_by_color": by("payload_color"),
         "accuracy_by_world": by("world"),
         "accuracy_by_weather": by("weather"),
+        "accuracy_by_view": by("view"),
+        "accuracy_ge12px_by_payload_view": _by_pair(data.rows, correct, width >= 12, "payload", "view"),
         "accuracy_by_distance": binned(dist, (0, 20, 40, 60, 80, 100, 130), " m"),
         "accuracy_by_width": binned(width, WIDTH_BINS, " px"),
         "confusion": {"labels": ["unloaded", "loaded"], "matrix": conf.tolist()},

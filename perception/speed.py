@@ -1,4 +1,7 @@
-"""Inference speed of the learned models on the CPU: per crop on one core, and batched."""
+"""Inference speed of the learned models on the CPU: per crop on one core, and batched.
+
+Each figure is the *median* over the timed calls: on a shared machine other processes stall a
+few calls by milliseconds, which moves a mean far more than the model's own cost."""
 
 from __future__ import annotations
 
@@ -15,12 +18,15 @@ from perception.payload.models import PayloadNet
 
 
 def _time(fn, repeats: int) -> float:
-    fn()  # warm-up
+    """Median seconds per call of ``fn`` over ``repeats`` calls, after two warm-up calls."""
     fn()
-    t0 = time.perf_counter()
-    for _ in range(repeats):
+    fn()
+    times = np.empty(repeats)
+    for k in range(repeats):
+        t0 = time.perf_counter()
         fn()
-    return (time.perf_counter() - t0) / repeats
+        times[k] = time.perf_counter() - t0
+    return float(np.median(times))
 
 
 @contextmanager

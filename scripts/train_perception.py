@@ -1,7 +1,8 @@
 """Reproduces the shipped perception weights and their model cards, end to end.
 
     python scripts/train_perception.py --train-frames 24000 --test-frames 6000 --epochs 15 \
-        --train-seed 1 --test-seed 2 --extra-seeds 11 12 --out runs/perception_v3 --install
+        --payload-epochs 18 --payload-classes 3 --aim-weight 20 \
+        --train-seed 1 --test-seed 2 --extra-seeds 11 12 --out runs/perception_v4 --install
 
 1. generates the training set (seed --train-seed, 8-frame sequences), one more training set
    per --extra-seeds seed (2-frame sequences: more independent scenes per frame) and a test
@@ -73,12 +74,18 @@ def main() -> int:
     ap.add_argument("--extra-sequence-length", type=int, default=2,
                     help="frames per sequence in the extra sets (short: more independent scenes per frame)")
     ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument("--payload-epochs", type=int, default=None, help="epochs of the payload classifier "
+                    "(default: --epochs)")
+    ap.add_argument("--payload-classes", type=int, default=2, choices=(2, 3),
+                    help="payload head: 2 (loaded/unloaded) or 3 (none/attached/hanging; P(loaded) = the sum)")
+    ap.add_argument("--aim-weight", type=float, default=None, help="distance: weight of the aim-point head "
+                    "(0: none; default: the DistanceConfig default)")
     ap.add_argument("--seed", type=int, default=0, help="training seed")
     ap.add_argument("--out", default="runs/perception")
     ap.add_argument("--install", action="store_true", help="copy weights + cards into perception/weights/")
-    ap.add_argument("--only", nargs="+", choices=MODELS, default=list(MODELS),
-                    help="train only these models; the others must already be in --out (their recorded "
-                         "training command is kept)")
+    ap.add_argument("--only", nargs="*", choices=MODELS, default=list(MODELS),
+                    help="train only these models (none: evaluate and write the cards only); the others must "
+                         "already be in --out (their recorded training command is kept)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -103,15 +110,19 @@ def main() -> int:
                 ap.error(f"--only: {name} is not trained here and {out / file} does not exist; add {name} to --only")
             meta = checkpoint_meta(out / file, task if arch == "ours" else "published_distance")
             cmds[file] = meta["command"]
-            data_cmds[file] = (f"kept from an earlier run: trained on {meta.get('data')} with the generator "
-                               f"configuration {json.dumps(meta.get('data_info', {}), sort_keys=True)}")
+            if [Path(d).resolve() for d in str(meta.get("data", "")).split()] != [d.resolve() for d in train_dirs]:
+                data_cmds[file] = (f"kept from an earlier run: trained on {meta.get('data')} with the generator "
+                                   f"configuration {json.dumps(meta.get('data_info', {}), sort_keys=True)}")
             continue
         data_args = " ".join(str(d) for d in train_dirs)
-        cmd = (f"cuav train {task} --data {data_args} --out {out / file} --epochs {args.epochs} --seed {args.seed}"
-               + (" --arch published" if arch == "published" else ""))
+        epochs = args.payload_epochs or args.epochs if task == "payload" else args.epochs
+        extra = {"payload": f" --classes {args.payload_classes}", "published": " --arch published",
+                 "distance": f" --aim-weight {args.aim_weight:g}" if args.aim_weight is not None else ""}[name]
+        cmd = f"cuav train {task} --data {data_args} --out {out / file} --epochs {epochs} --seed {args.seed}{extra}"
         cmds[file] = cmd
-        train_model(task, train_dirs, out / file, arch=arch, epochs=args.epochs, seed=args.seed,
-                    log=out / f"{file}.csv", command=cmd)
+        train_model(task, train_dirs, out / file, arch=arch, epochs=epochs, seed=args.seed, log=out / f"{file}.csv",
+                    command=cmd, classes=args.payload_classes,
+                    aim_weight=args.aim_weight if name == "distance" else None)
     eval_cmd = (f"cuav evaluate perception --data {test_dir} --weights-payload {out / 'payload.pt'} "
                 f"--weights-distance {out / 'distance.pt'} --baseline {out / 'published_distance.pt'} "
                 f"--json {out / 'evaluation.json'} --out {out}")
@@ -124,10 +135,16 @@ def main() -> int:
 
     pm = {k: result["payload"][k] for k in ("accuracy", "accuracy_20_100m", "accuracy_ge12px", "accuracy_lt12px",
                                             "accuracy_by_model", "accuracy_by_width", "ece")}
+    pm["accuracy_by_payload"] = result["payload"]["accuracy_by_payload"]
     dm = {k: result["distance"][k] for k in ("rmse_m", "rmse_20_100m", "rel_rmse_ge12px", "rel_rmse_lt12px",
                                              "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "rmse_by_bin")}
+    if "aim" in result["distance"]:  # angles at the aim point vs the box centre, detector-like boxes
+        dm["aim_detector_boxes"] = {k: v for k, v in result["distance"]["aim"]["detector_boxes"].items()
+                                    if k not in ("by_width", "by_payload", "note")}
+    three_way = load_payload(out / "payload.pt").cfg.num_classes == 3
     cards = {
-        "payload.md": _card("Payload classifier (loaded / unloaded)", "payload", out / "payload.pt",
+        "payload.md": _card("Payload classifier (none / attached / hanging; P(loaded) = attached + hanging)"
+                            if three_way else "Payload classifier (loaded / unloaded)", "payload", out / "payload.pt",
                             checkpoint_meta(out / "payload.pt", "payload"), cmds["payload.pt"], data_cmds["payload.pt"],
                             test_cmd, pm, {k: v for k, v in speed.items() if "payload" in k or k == "threads"},
                             eval_cmd),

@@ -199,6 +199,10 @@ def test_metrics_on_known_predictions():
     y = np.array([r["loaded"] for r in data.rows])
     pm = payload_metrics(np.where(y == 1, 0.9, 0.1), data)
     assert pm["accuracy"] == 1.0 and pm["confusion"]["matrix"] == [[20, 0], [0, 20]]
+    wrong = payload_metrics(np.where(y == 1, 0.1, 0.1), data)  # every loaded sample missed
+    pairs = wrong["accuracy_ge12px_by_payload_view"]
+    assert pairs["attached/None"]["accuracy"] == 0.0 and pairs["none/None"]["accuracy"] == 1.0
+    assert sum(v["n"] for v in pairs.values()) == int((data.box_width() >= 12).sum())
     true = np.array([r["distance_m"] for r in data.rows])
     dm = distance_metrics(true * 1.1, data)
     assert dm["rel_rmse"] == pytest.approx(0.1) and dm["bias_m"] == pytest.approx(float(np.mean(true * 0.1)))

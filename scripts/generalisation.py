@@ -28,6 +28,7 @@ from perception.data import CropSet, load_crops
 from perception.distance.models import DRONE_TYPES as TYPES
 from perception.distance.models import DistanceConfig
 from perception.evaluate import distance_metrics, payload_metrics, predict_distance, predict_payload
+from perception.evaluate_aim import aim_metrics, eval_boxes, predict_aim
 from perception.payload.models import ClassifierConfig
 from perception.train import DistanceTask, PayloadTask, TrainConfig, train
 
@@ -65,7 +66,13 @@ def _test_shipped(models: Path, test_set: CropSet) -> dict[str, Any]:
     payload, distance = load_payload(models / "payload.pt"), load_distance(models / "distance.pt")
     pm = payload_metrics(predict_payload(payload, test_set), test_set)
     d, sigma = predict_distance(distance, test_set)
-    return {**_summary(pm, distance_metrics(d, test_set, sigma)), "test_samples": len(test_set)}
+    out = {**_summary(pm, distance_metrics(d, test_set, sigma)), "test_samples": len(test_set)}
+    if distance.has_aim:  # does the aim point carry over too (detector-like boxes)?
+        boxes = eval_boxes(test_set, 0)
+        a = aim_metrics(predict_aim(distance, test_set, boxes), boxes, test_set)
+        out["aim_rmse_deg"] = {"aim": [a["aim_rmse_deg_u"], a["aim_rmse_deg_v"]],
+                               "box_centre": [a["centre_rmse_deg_u"], a["centre_rmse_deg_v"]], "axes": ["u", "v"]}
+    return out
 
 
 def main() -> int:

@@ -78,8 +78,9 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
         plot_distance,
         predict_classical,
         predict_distance,
-        predict_payload,
+        predict_payload_classes,
         predict_published,
+        three_way_metrics,
     )
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -87,7 +88,8 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
     t0 = time.perf_counter()
     payload_model = load_payload(payload_weights)
     distance_model = load_distance(distance_weights)
-    prob = predict_payload(payload_model, crops)
+    class_probs = predict_payload_classes(payload_model, crops)
+    prob = class_probs[:, 1] if class_probs.shape[1] == 2 else class_probs[:, 1:].sum(axis=1)
     dist, sigma = predict_distance(distance_model, crops)
     classical = predict_classical(crops)
     pm = payload_metrics(prob, crops)
@@ -120,6 +122,11 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
                                                    if k in ("command", "seed", "train_seconds", "epochs_run")}
     plot_confusion(pm["confusion"]["matrix"], pm["confusion"]["labels"], out_dir / "confusion.png",
                    f"payload, accuracy {pm['accuracy']:.3f}")
+    if class_probs.shape[1] == 3:  # the head's own classes, beside the loaded/unloaded decision
+        pm["three_way"] = three_way_metrics(class_probs, crops)
+        plot_confusion(pm["three_way"]["confusion"]["matrix"], pm["three_way"]["confusion"]["labels"],
+                       out_dir / "confusion_3way.png", f"none / attached / hanging, accuracy "
+                       f"{pm['three_way']['accuracy']:.3f}")
     for key in ("model", "payload", "world", "weather"):
         plot_confusion_grid(pm["confusion_by_slice"], out_dir / f"confusion_by_{key}.png", f"{key}=")
     true = np.array([r["distance_m"] for r in crops.rows])

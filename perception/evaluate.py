@@ -28,14 +28,32 @@ def _batches(n: int, size: int) -> list[slice]:
     return [slice(k, min(n, k + size)) for k in range(0, n, size)]
 
 
-def predict_payload(model: PayloadNet, data: CropSet, batch: int = 256) -> np.ndarray:
-    """P(loaded) per sample (calibrated)."""
+def predict_payload_classes(model: PayloadNet, data: CropSet, batch: int = 256) -> np.ndarray:
+    """(N, num_classes) calibrated class probabilities per sample."""
     out = []
     with torch.no_grad():
         for s in _batches(len(data), batch):
             patches = [payload_patch(data.images[i], data.box_in_crop(i), model.cfg) for i in range(s.start, s.stop)]
-            out.append(model.prob_loaded(images_to_tensor(patches)).numpy())
+            out.append(model.probabilities(images_to_tensor(patches)).numpy())
     return np.concatenate(out)
+
+
+def predict_payload(model: PayloadNet, data: CropSet, batch: int = 256) -> np.ndarray:
+    """P(loaded) per sample (calibrated): the loaded class, or attached + hanging for three classes."""
+    probs = predict_payload_classes(model, data, batch)
+    return probs[:, 1] if probs.shape[1] == 2 else probs[:, 1:].sum(axis=1)
+
+
+def three_way_metrics(probs: np.ndarray, data: CropSet) -> dict[str, Any]:
+    """Accuracy and 3 x 3 confusion matrix (none / attached / hanging) of a three-way head's argmax."""
+    labels = ["none", "attached", "hanging"]
+    if probs.ndim != 2 or probs.shape[1] != 3:
+        raise ValueError(f"probs: shape {probs.shape} is not allowed; expected (N, 3) from a three-way head")
+    y = np.array([labels.index(r["payload"]) for r in data.rows])
+    pred = probs.argmax(axis=1)
+    m = np.zeros((3, 3), dtype=int)
+    np.add.at(m, (y, pred), 1)
+    return {"accuracy": float((pred == y).mean()), "confusion": {"labels": labels, "matrix": m.tolist()}}
 
 
 def predict_distance(model: DistanceNet, data: CropSet, batch: int = 256) -> tuple[np.ndarray, np.ndarray]:

@@ -12,7 +12,13 @@ import torch
 from perception.checkpoints import load_distance, load_payload, read_checkpoint, save_checkpoint
 from perception.data import SEQUENCE_STRIDE, CropSet, cut, join_crops, split_by_sequence, square_region
 from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN, geometry_features
-from perception.evaluate import distance_metrics, payload_metrics
+from perception.evaluate import (
+    distance_metrics,
+    payload_metrics,
+    predict_payload,
+    predict_payload_classes,
+    three_way_metrics,
+)
 from perception.payload.models import BACKBONES, ClassifierConfig, PayloadNet, build_classifier
 from perception.train import DistanceTask, PayloadTask, PublishedDistanceTask, TrainConfig, train
 
@@ -203,6 +209,20 @@ def test_metrics_on_known_predictions():
     pairs = wrong["accuracy_ge12px_by_payload_view"]
     assert pairs["attached/None"]["accuracy"] == 0.0 and pairs["none/None"]["accuracy"] == 1.0
     assert sum(v["n"] for v in pairs.values()) == int((data.box_width() >= 12).sum())
+    kind = np.array([("none", "attached", "hanging").index(r["payload"]) for r in data.rows])
+    probs = np.full((len(kind), 3), 0.1)
+    probs[np.arange(len(kind)), kind] = 0.8
+    probs[0] = (0.1, 0.1, 0.8)  # the first (unloaded) sample called hanging
+    tw = three_way_metrics(probs, data)
+    assert tw["accuracy"] == pytest.approx(1 - 1 / len(kind))
+    matrix = np.asarray(tw["confusion"]["matrix"])
+    assert np.trace(matrix) == len(kind) - 1 and matrix[kind[0], 2] == 1
+    with pytest.raises(ValueError, match=r"expected \(N, 3\)"):
+        three_way_metrics(probs[:, :2], data)
+    net = PayloadNet(ClassifierConfig(input_size=32, num_classes=3)).eval()
+    p3 = predict_payload_classes(net, data)
+    assert p3.shape == (len(kind), 3) and np.allclose(p3.sum(axis=1), 1.0, atol=1e-5)
+    assert np.allclose(predict_payload(net, data), p3[:, 1:].sum(axis=1))
     true = np.array([r["distance_m"] for r in data.rows])
     dm = distance_metrics(true * 1.1, data)
     assert dm["rel_rmse"] == pytest.approx(0.1) and dm["bias_m"] == pytest.approx(float(np.mean(true * 0.1)))

@@ -80,6 +80,7 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
         predict_distance,
         predict_payload_classes,
         predict_published,
+        prob_loaded_from_classes,
         three_way_metrics,
     )
 
@@ -89,7 +90,7 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
     payload_model = load_payload(payload_weights)
     distance_model = load_distance(distance_weights)
     class_probs = predict_payload_classes(payload_model, crops)
-    prob = class_probs[:, 1] if class_probs.shape[1] == 2 else class_probs[:, 1:].sum(axis=1)
+    prob = prob_loaded_from_classes(class_probs)
     dist, sigma = predict_distance(distance_model, crops)
     classical = predict_classical(crops)
     pm = payload_metrics(prob, crops)

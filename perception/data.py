@@ -25,6 +25,9 @@ from typing import Any
 import cv2
 import numpy as np
 
+from perception.angles import angles_to_pixel
+from perception.camera_model import Intrinsics
+
 REQUIRED = ("sample_id", "sequence", "crop_file", "box_x0", "box_y0", "box_x1", "box_y1", "crop_x0", "crop_y0",
             "loaded", "payload", "distance_m", "model", "image_width", "image_height", "fx")
 _NUMERIC = {"sequence": int, "loaded": int, "image_width": int, "image_height": int, "crop_x0": int, "crop_y0": int,
@@ -99,21 +102,25 @@ def load_crops(root: Path, limit: int | None = None) -> CropSet:
 AIM_COLUMNS = ("azimuth_deg", "elevation_deg")
 
 
+_NORMALISED = Intrinsics(width=1, height=1, fx=1.0, fy=1.0, cx=0.0, cy=0.0)  # pixels = normalised coordinates
+
+
 def aim_pixels(rows: Sequence[dict[str, Any]]) -> np.ndarray:
     """(N, 2) full-frame pixels (u, v) where each row's target position images: the pinhole
     inverse of its camera-frame ``azimuth_deg`` / ``elevation_deg`` (principal point at the
     image centre, square pixels). ValueError naming the column when a row lacks one."""
-    out = np.empty((len(rows), 2))
     for i, r in enumerate(rows):
         for k in AIM_COLUMNS:
             if not isinstance(r.get(k), float):
                 raise ValueError(f"data: row {r.get('sample_id', i)!r} has {k}={r.get(k)!r}; the aim head needs "
                                  f"the target's camera-frame angles in the columns {list(AIM_COLUMNS)}")
-        az, el = math.radians(r["azimuth_deg"]), math.radians(r["elevation_deg"])
-        x = math.tan(az)
-        y = -math.tan(el) / math.cos(az)
-        out[i] = (r["image_width"] / 2 + r["fx"] * x, r["image_height"] / 2 + r["fx"] * y)
-    return out
+    az = np.radians([r["azimuth_deg"] for r in rows])
+    el = np.radians([r["elevation_deg"] for r in rows])
+    x, y = angles_to_pixel(az, el, _NORMALISED)
+    fx = np.array([r["fx"] for r in rows])
+    w = np.array([r["image_width"] for r in rows], dtype=float)
+    h = np.array([r["image_height"] for r in rows], dtype=float)
+    return np.stack([w / 2 + fx * x, h / 2 + fx * y], axis=1)
 
 
 SEQUENCE_STRIDE = 10_000_000  # sequence ids of the k-th joined dataset are shifted by k x this

@@ -18,7 +18,14 @@ import torch
 from perception.data import CropSet
 from perception.distance.classical import ClassicalDistance, ClassicalDistanceConfig
 from perception.distance.models import DistanceNet, PublishedDistanceCNN
-from perception.inputs import distance_patch, geometry_tensor, images_to_tensor, payload_patch, published_patch
+from perception.inputs import (
+    aim_from_offsets,
+    distance_patch,
+    geometry_tensor,
+    images_to_tensor,
+    payload_patch,
+    published_patch,
+)
 from perception.payload.models import PayloadNet
 
 WIDTH_BINS = (0.0, 4.0, 8.0, 12.0, 20.0, 40.0, 80.0, 1e9)
@@ -38,10 +45,14 @@ def predict_payload_classes(model: PayloadNet, data: CropSet, batch: int = 256) 
     return np.concatenate(out)
 
 
-def predict_payload(model: PayloadNet, data: CropSet, batch: int = 256) -> np.ndarray:
-    """P(loaded) per sample (calibrated): the loaded class, or attached + hanging for three classes."""
-    probs = predict_payload_classes(model, data, batch)
+def prob_loaded_from_classes(probs: np.ndarray) -> np.ndarray:
+    """P(loaded) from (N, 2 or 3) class probabilities: the loaded class, or attached + hanging."""
     return probs[:, 1] if probs.shape[1] == 2 else probs[:, 1:].sum(axis=1)
+
+
+def predict_payload(model: PayloadNet, data: CropSet, batch: int = 256) -> np.ndarray:
+    """P(loaded) per sample (calibrated)."""
+    return prob_loaded_from_classes(predict_payload_classes(model, data, batch))
 
 
 def three_way_metrics(probs: np.ndarray, data: CropSet) -> dict[str, Any]:
@@ -56,21 +67,37 @@ def three_way_metrics(probs: np.ndarray, data: CropSet) -> dict[str, Any]:
     return {"accuracy": float((pred == y).mean()), "confusion": {"labels": labels, "matrix": m.tolist()}}
 
 
-def predict_distance(model: DistanceNet, data: CropSet, batch: int = 256) -> tuple[np.ndarray, np.ndarray]:
-    """Distance and sigma (m) per sample."""
-    ds, ss = [], []
+Boxes = Sequence[tuple[float, float, float, float]]
+
+
+def forward_distance(model: DistanceNet, data: CropSet, boxes: Boxes | None = None, batch: int = 256
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Distance and sigma (m) per sample, and the aim pixels (N, 2) when the net has an aim head
+    (else None), for full-frame ``boxes`` (default: each row's exact box)."""
+    if boxes is None:
+        boxes = [(r["box_x0"], r["box_y0"], r["box_x1"], r["box_y1"]) for r in data.rows]
+    ds, ss, aims = [], [], []
     with torch.no_grad():
         for s in _batches(len(data), batch):
-            idx = range(s.start, s.stop)
-            rows = [data.rows[i] for i in idx]
-            x = images_to_tensor([distance_patch(data.images[i], data.box_in_crop(i), model.cfg) for i in idx])
-            g = geometry_tensor([(r["box_x0"], r["box_y0"], r["box_x1"], r["box_y1"]) for r in rows],
-                                [r["fx"] for r in rows], [r["image_width"] for r in rows],
+            rows, full = data.rows[s], boxes[s]
+            x = images_to_tensor([distance_patch(data.images[s.start + k], (b[0] - r["crop_x0"], b[1] - r["crop_y0"],
+                                                                            b[2] - r["crop_x0"], b[3] - r["crop_y0"]),
+                                                 model.cfg) for k, (b, r) in enumerate(zip(full, rows, strict=True))])
+            g = geometry_tensor(full, [r["fx"] for r in rows], [r["image_width"] for r in rows],
                                 [r["image_height"] for r in rows])
-            d, sigma = DistanceNet.to_metres(*model(x, g))
+            out = model.forward_all(x, g)
+            d, sigma = DistanceNet.to_metres(out.mu, out.log_var)
             ds.append(d.numpy())
             ss.append(sigma.numpy())
-    return np.concatenate(ds), np.concatenate(ss)
+            if out.aim is not None:
+                aims.append(aim_from_offsets(full, out.aim.numpy()))
+    return np.concatenate(ds), np.concatenate(ss), np.concatenate(aims) if aims else None
+
+
+def predict_distance(model: DistanceNet, data: CropSet, batch: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """Distance and sigma (m) per sample."""
+    d, sigma, _ = forward_distance(model, data, batch=batch)
+    return d, sigma
 
 
 def predict_published(model: PublishedDistanceCNN, data: CropSet, batch: int = 256) -> np.ndarray:

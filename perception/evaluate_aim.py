@@ -12,12 +12,10 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import torch
 
 from perception.data import Augment, CropSet, aim_pixels
 from perception.distance.models import DistanceNet
-from perception.evaluate import WIDTH_BINS, _batches, _bin_label
-from perception.inputs import aim_from_offsets, distance_patch, geometry_tensor, images_to_tensor
+from perception.evaluate import WIDTH_BINS, _bin_label, forward_distance
 
 
 def eval_boxes(data: CropSet, jitter_seed: int | None) -> list[tuple[float, float, float, float]]:
@@ -35,21 +33,9 @@ def predict_aim(model: DistanceNet, data: CropSet, boxes: list[tuple[float, floa
     """(N, 2) predicted aim pixels for full-frame ``boxes`` (one per row of ``data``)."""
     if not model.has_aim:
         raise ValueError("weights: this distance regressor has no aim head (trained with aim_weight 0)")
-    out = []
-    with torch.no_grad():
-        for s in _batches(len(data), batch):
-            idx = range(s.start, s.stop)
-            rows = [data.rows[i] for i in idx]
-            crop_boxes = [(b[0] - r["crop_x0"], b[1] - r["crop_y0"], b[2] - r["crop_x0"], b[3] - r["crop_y0"])
-                          for b, r in zip(boxes[s], rows, strict=True)]
-            x = images_to_tensor([distance_patch(data.images[i], cb, model.cfg)
-                                  for i, cb in zip(idx, crop_boxes, strict=True)])
-            g = geometry_tensor(boxes[s], [r["fx"] for r in rows], [r["image_width"] for r in rows],
-                                [r["image_height"] for r in rows])
-            aim = model.forward_all(x, g).aim
-            assert aim is not None
-            out.append(aim_from_offsets(boxes[s], aim.numpy()))
-    return np.concatenate(out)
+    aim = forward_distance(model, data, boxes, batch)[2]
+    assert aim is not None
+    return aim
 
 
 def aim_metrics(pred: np.ndarray, boxes: list[tuple[float, float, float, float]], data: CropSet) -> dict[str, Any]:

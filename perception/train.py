@@ -132,6 +132,7 @@ class DistanceTask(Task):
     def __init__(self, data: CropSet, cfg: DistanceConfig):
         super().__init__(data)
         self.cfg = cfg
+        self.aim_px = aim_pixels(data.rows) if cfg.aim_weight > 0 else None  # fixed per sample: once
 
     def batch(self, idx, rng, augment):
         images, boxes, full = self._boxes(idx, rng, augment)
@@ -142,8 +143,8 @@ class DistanceTask(Task):
         d = torch.tensor([r["distance_m"] for r in rows], dtype=torch.float32)
         kind = torch.tensor([DRONE_TYPES.index(r["model"]) if r["model"] in DRONE_TYPES else -100 for r in rows])
         out = {"x": x, "g": g, "d": d, "type": kind}
-        if self.cfg.aim_weight > 0:
-            out["aim"] = aim_offsets(aim_pixels(rows), full)
+        if self.aim_px is not None:
+            out["aim"] = aim_offsets(self.aim_px[idx], full)
         return out
 
     def model(self):

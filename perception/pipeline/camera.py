@@ -47,17 +47,19 @@ def angle_variances(det: Detection, intr: Intrinsics, config: PerceptionConfig) 
 def convert_detection(det: Detection, nav: NavSample, intr: Intrinsics, mount: Mount, *, config: PerceptionConfig,
                       distance: DistanceEstimator, own_state: Callable[[float, NavSample], OwnState | None],
                       tracks: Iterable[Track], info: Mapping[int, TrackInfo], crop: np.ndarray | None = None,
-                      cam: Pose | None = None) -> CameraObservation | None:
+                      cam: Pose | None = None, aimer: AimingDistanceEstimator | None = None
+                      ) -> CameraObservation | None:
     """One detection -> :class:`CameraObservation` (None when its range is unusable).
 
     ``own_state(t, nav)`` is the observer's (position, velocity, position covariance); ``tracks``
     and ``info`` are the current tracks and their bookkeeping (for the prediction-oriented
     covariance and the range calibration); ``cam`` is the camera's world pose when the caller
-    has it already.
+    has it already; ``aimer`` (the distance estimator itself, when it aims and the config uses
+    its aim point) measures range and the angle pixel in one call.
     """
     c = config
-    if c.use_aim_point and isinstance(distance, AimingDistanceEstimator):
-        rng_m, sig_m, (u, v) = distance.estimate_aimed(det, crop, intr)
+    if aimer is not None:
+        rng_m, sig_m, (u, v) = aimer.estimate_aimed(det, crop, intr)
     else:
         rng_m, sig_m = distance.estimate(det, crop, intr)
         u, v = det.center

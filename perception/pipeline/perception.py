@@ -16,7 +16,7 @@ from perception.distance.classical import ClassicalDistance
 from perception.geometry import Mount, Pose
 from perception.pipeline.camera import calibrate_range, camera_coverage, convert_detection
 from perception.pipeline.config import PerceptionConfig
-from perception.pipeline.interfaces import DistanceEstimator, PayloadClassifier
+from perception.pipeline.interfaces import AimingDistanceEstimator, DistanceEstimator, PayloadClassifier
 from perception.pipeline.own_state import OwnStateFilter
 from perception.pipeline.payload_belief import fuse_payload, payload_probability
 from perception.pipeline.records import CameraObservation, NavSample, PerceptionResult, TargetEstimate
@@ -48,6 +48,8 @@ class Perception:
             raise ValueError(f"payload: {payload!r} is not allowed; expected an object with prob_loaded(crop)")
         self.config = config
         self.distance: DistanceEstimator = distance if distance is not None else ClassicalDistance(config.distance)
+        self._aimer = (self.distance if config.use_aim_point and isinstance(self.distance, AimingDistanceEstimator)
+                       else None)
         self.payload = payload
         self.reset()
 
@@ -106,7 +108,7 @@ class Perception:
         :meth:`camera_pose` when the caller has it already."""
         return convert_detection(det, nav, intr, mount, config=self.config, distance=self.distance,
                                  own_state=self.own_state, tracks=self.tracks.tracks, info=self._info, crop=crop,
-                                 cam=cam)
+                                 cam=cam, aimer=self._aimer)
 
     # ---- the scans -----------------------------------------------------------------------
     def update(self, t: float, detections: Sequence[Detection], nav: NavSample | None, intrinsics: Intrinsics,

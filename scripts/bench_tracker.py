@@ -5,6 +5,7 @@ Usage: python scripts/bench_tracker.py [--n 3000] [--repeats 5] [--json FILE]
 Reports microseconds per measurement (median and best over the repeats) for:
   kf_lean        ConstantVelocityKF.process, numpy hot path (the default)   -- target <= 100 us
   kf_filterpy    the same through filterpy's generic KalmanFilter predict()/update()
+  imm_lean       IMMKF.process (constant velocity + hover, motion='imm')    -- target <= 100 us
   manager_1x1    TrackManager.step with one confirmed track and one measurement per scan
   camera_meas    building a PositionMeasurement from camera (range, az, el) + covariance
 """
@@ -22,11 +23,11 @@ import numpy as np
 
 from perception.geometry import Mount, Pose, camera_xyz_to_rae
 from perception.tracking import (
-    ConstantVelocityKF,
     KalmanConfig,
     PositionMeasurement,
     TrackManager,
     camera_measurement,
+    make_filter,
 )
 
 
@@ -65,9 +66,9 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit("--n must be >= 10 and --repeats >= 1")
     ms, raes, cam, cov = _measurements(args.n)
 
-    def kf_run(hot_path: str):
+    def kf_run(hot_path: str, motion: str = "cv"):
         def run() -> None:
-            kf = ConstantVelocityKF(KalmanConfig(hot_path=hot_path))
+            kf = make_filter(KalmanConfig(hot_path=hot_path, motion=motion))
             for m in ms:
                 kf.process(m)
 
@@ -85,6 +86,7 @@ def main(argv: list[str] | None = None) -> dict:
     results = {
         "kf_lean": _time(kf_run("lean"), args.n, args.repeats),
         "kf_filterpy": _time(kf_run("filterpy"), args.n, args.repeats),
+        "imm_lean": _time(kf_run("lean", "imm"), args.n, args.repeats),
         "manager_1x1": _time(manager_run, args.n, args.repeats),
         "camera_meas": _time(meas_run, args.n, args.repeats),
     }
@@ -95,6 +97,7 @@ def main(argv: list[str] | None = None) -> dict:
         "repeats": args.repeats,
         "target_us": 100.0,
         "meets_target": results["kf_lean"]["median_us"] <= 100.0,
+        "imm_meets_target": results["imm_lean"]["median_us"] <= 100.0,
         "python": platform.python_version(),
         "numpy": np.__version__,
         "machine": platform.machine(),
@@ -103,7 +106,8 @@ def main(argv: list[str] | None = None) -> dict:
     }
     for name, r in results.items():
         print(f"{name:12s} median {r['median_us']:7.1f} us   best {r['best_us']:7.1f} us")
-    print(f"target <= 100 us per measurement (kf_lean): {'met' if out['meets_target'] else 'NOT met'}")
+    print(f"target <= 100 us per measurement: kf_lean {'met' if out['meets_target'] else 'NOT met'}, "
+          f"imm_lean {'met' if out['imm_meets_target'] else 'NOT met'}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(out, f, indent=2)

@@ -31,12 +31,15 @@ from perception.types import Detection
 OwnState = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
-def angle_variances(det: Detection, intr: Intrinsics, config: PerceptionConfig) -> tuple[float, float]:
-    """(azimuth, elevation) variances (rad²) of a detection from the box-centre pixel error model."""
+def angle_variances(det: Detection, intr: Intrinsics, config: PerceptionConfig,
+                    aim: tuple[float, float] | None = None) -> tuple[float, float]:
+    """(azimuth, elevation) variances (rad²) of a detection: the pixel error model of the box centre,
+    or of the estimator's aim point ``aim`` = (u, v) when the angles are measured there."""
     c = config
-    su = math.hypot(c.center_rel_std * det.width, c.center_abs_std_px)
-    sv = math.hypot(c.center_rel_std * det.height, c.center_abs_std_px)
-    u, v = det.center
+    rel, fixed = (c.center_rel_std, c.center_abs_std_px) if aim is None else (c.aim_rel_std, c.aim_abs_std_px)
+    su = math.hypot(rel * det.width, fixed)
+    sv = math.hypot(rel * det.height, fixed)
+    u, v = det.center if aim is None else aim
     x, y = (u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy
     # exact pinhole derivatives: d(az)/du = 1/(fx(1+x²)), d(el)/dv = sqrt(1+x²)/(fy(1+x²+y²))
     d_az = 1.0 / (intr.fx * (1.0 + x * x))
@@ -69,7 +72,7 @@ def convert_detection(det: Detection, nav: NavSample, intr: Intrinsics, mount: M
         return None
     fn = pixel_to_angles if c.angle_model == "exact" else approx_pixel_to_angles
     az, el = fn(float(u), float(v), intr)
-    var_az, var_el = angle_variances(det, intr, c)
+    var_az, var_el = angle_variances(det, intr, c, (float(u), float(v)) if aimer is not None else None)
     rae = np.array([rng_m, az, el])
     cov = np.diag([sig_m * sig_m, var_az, var_el])
     own = own_state(det.t, nav)

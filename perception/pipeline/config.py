@@ -61,6 +61,9 @@ class PerceptionConfig(Config):
                                            "centre of mass images) when it gives one, not at the box centre")
     center_abs_std_px: float = option(1.0, ge=0, doc="fixed σ of the box centre (px)")
     center_rel_std: float = option(0.05, ge=0, le=1, doc="σ of the box centre as a fraction of the box size")
+    aim_abs_std_px: float = option(0.5, ge=0, doc="fixed σ of the aim point (px); fitted to the aim head's error "
+                                                 "by box width (cuav evaluate perception, distance.aim)")
+    aim_rel_std: float = option(0.04, ge=0, le=1, doc="σ of the aim point as a fraction of the box size")
     min_confidence: float = option(0.1, ge=0, le=1, doc="detections below this confidence are dropped")
     confirm_confidence: float = option(0.38, ge=0, le=1,
                                        doc="mean confidence a camera track needs to be trusted")

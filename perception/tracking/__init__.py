@@ -1,6 +1,7 @@
-"""Tracking: constant-velocity Kalman filter (filterpy), gating, fusion of camera and radar
+"""Tracking: constant-velocity Kalman filter (filterpy) or a CV + hover IMM, gating, fusion of camera and radar
 position measurements, multi-target track management and a moving-average baseline."""
 
+from perception.tracking.imm import IMMKF, make_filter
 from perception.tracking.kalman import ConstantVelocityKF, KalmanConfig, UpdateResult, process_noise
 from perception.tracking.measurements import PositionMeasurement, camera_measurement, radar_measurement
 from perception.tracking.smoothing import MovingAverage, moving_average
@@ -8,6 +9,8 @@ from perception.tracking.track_manager import Track, TrackManager, TrackManagerC
 
 __all__ = [
     "ConstantVelocityKF",
+    "IMMKF",
+    "make_filter",
     "KalmanConfig",
     "UpdateResult",
     "process_noise",

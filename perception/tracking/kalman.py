@@ -42,7 +42,7 @@ from filterpy.kalman import KalmanFilter
 from scipy.stats import chi2
 
 from perception.tracking.measurements import PositionMeasurement
-from perception.validation import Config, option
+from perception.validation import Config, ConfigError, option
 
 _I3 = np.eye(3)
 _MA = np.kron(np.array([[1.0, 0.0], [0.0, 0.0]]), _I3)
@@ -57,13 +57,18 @@ def _chi2_3(p: float) -> float:
     return float(chi2.ppf(p, df=3))
 
 
-def _inv3(S: np.ndarray) -> np.ndarray:
-    """Inverse of a symmetric positive-definite 3x3 matrix by cofactors (faster than np.linalg.inv)."""
+def _inv3_det(S: np.ndarray) -> tuple[np.ndarray, float]:
+    """(inverse, determinant) of a symmetric positive-definite 3x3 matrix by cofactors (faster than numpy's)."""
     (a, b, c), (_, d, e), (_, _, f) = S.tolist()
     A, B, C = d * f - e * e, c * e - b * f, b * e - c * d
-    inv_det = 1.0 / (a * A + b * B + c * C)
+    det = a * A + b * B + c * C
     D, E, G = a * f - c * c, b * c - a * e, a * d - b * b
-    return np.array([[A, B, C], [B, D, E], [C, E, G]]) * inv_det
+    return np.array([[A, B, C], [B, D, E], [C, E, G]]) * (1.0 / det), det
+
+
+def _inv3(S: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric positive-definite 3x3 matrix by cofactors (faster than np.linalg.inv)."""
+    return _inv3_det(S)[0]
 
 
 @dataclass(frozen=True)
@@ -81,12 +86,26 @@ class KalmanConfig(Config):
     clamp_speed: bool = option(True, doc="clamp the estimated speed to max_speed after each update")
     history_length: int = option(64, ge=1, doc="measurements kept for re-processing late ones")
     hot_path: str = option("lean", choices=("lean", "filterpy"), doc="numpy algebra or filterpy's generic KF")
+    motion: str = option("cv", choices=("cv", "imm"),
+                         doc="constant velocity, or the IMM of constant velocity + hover (perception.tracking.imm)")
+    hover_position_std: float = option(0.1, gt=0, doc="IMM hover model: position random walk σ (m/√s)")
+    hover_speed_std: float = option(0.2, gt=0, doc="IMM hover model: σ of each velocity component (m/s)")
+    mean_move_s: float = option(10.0, gt=0, doc="IMM: mean time the target keeps moving before it hovers (s)")
+    mean_hover_s: float = option(10.0, gt=0, doc="IMM: mean time the target hovers before it moves (s)")
+    initial_hover_probability: float = option(0.5, gt=0, lt=1, doc="IMM: hover probability of a new track")
+    min_mode_probability: float = option(1e-3, gt=0, lt=0.5, doc="IMM: floor of each mode's probability")
 
     PRESETS = {
         "default": {},
         "agile": {"accel_std": 6.0, "max_accel": 60.0, "max_speed": 60.0},
         "smooth": {"accel_std": 0.7},
+        "imm": {"motion": "imm"},
     }
+
+    def validate(self) -> None:
+        if self.motion == "imm" and self.hot_path == "filterpy":
+            raise ConfigError("hot_path", "'filterpy' is not allowed with motion='imm'; the IMM runs numpy "
+                                          "algebra (checked against filterpy's IMMEstimator in the tests)")
 
     @property
     def gate_threshold(self) -> float:
@@ -113,6 +132,7 @@ class _Eval:
     S: np.ndarray | None = None
     Sinv: np.ndarray | None = None
     dt: float = 0.0
+    modes: tuple | None = None  # IMM: per-model predictions and predicted mode probabilities
 
 
 def process_noise(dt: float, accel_std: float) -> np.ndarray:
@@ -177,15 +197,21 @@ class ConstantVelocityKF:
         Q = (np.array([0.25 * var * dt2 * dt2, 0.5 * var * dt2 * dt, var * dt2]) @ _QBASIS).reshape(6, 6)
         return F @ x, F @ P @ F.T + Q
 
-    def _evaluate(self, m: PositionMeasurement, state: tuple[float, np.ndarray, np.ndarray]) -> _Eval:
-        """Predict ``state`` to m.t and run the three checks."""
-        t0, x, P = state
-        cfg = self.config
+    def _evaluate(self, m: PositionMeasurement, state: tuple) -> _Eval:
+        """Predict ``state`` (a :meth:`_snapshot`) to m.t and run the three checks."""
+        t0, x, P = state[:3]
         dt = m.t - t0
         if dt > 0:
             xp, Pp = self._predict(x, P, dt)
         else:
             dt, xp, Pp = 0.0, x, P
+        return self._check(m, x, P, xp, Pp, dt)
+
+    def _check(self, m: PositionMeasurement, x: np.ndarray, P: np.ndarray, xp: np.ndarray, Pp: np.ndarray,
+               dt: float) -> _Eval:
+        """Gate, speed and acceleration checks of ``m`` against the state (x, P) and its
+        prediction (xp, Pp) over ``dt``."""
+        cfg = self.config
         y = m.z - xp[:3]
         S = Pp[:3, :3] + m.R
         Sinv = _inv3(S)
@@ -229,14 +255,18 @@ class ConstantVelocityKF:
             P = Pp - K @ Pp[:3, :]
         P += P.T
         P *= 0.5
+        self._clamp(x)
+        self.x, self.P, self.t = x, P, m.t
+        self.n_updates += 1
+        self.last_update_t = m.t
+
+    def _clamp(self, x: np.ndarray) -> None:
+        """Clamp the speed of state ``x`` (in place) to max_speed when ``clamp_speed``."""
         if self.config.clamp_speed:
             v = x[3:]
             sp2 = float(v @ v)
             if sp2 > self.config.max_speed**2:
                 x[3:] = v * (self.config.max_speed / math.sqrt(sp2))
-        self.x, self.P, self.t = x, P, m.t
-        self.n_updates += 1
-        self.last_update_t = m.t
 
     def _initialize(self, m: PositionMeasurement) -> None:
         self.x = np.concatenate([m.z, np.zeros(3)])
@@ -254,13 +284,13 @@ class ConstantVelocityKF:
         if not self.initialized:
             return "init", 0.0
         if not self._hist_t or m.t >= self._hist_t[-1]:
-            ev = self._evaluate(m, (self.t, self.x, self.P))
+            ev = self._evaluate(m, self._snapshot())
             self._cache = (m, self.x, self.P, ev)  # process(m) right after reuses it
             return ev.reason, ev.d2
         i = bisect.bisect_right(self._hist_t, m.t)
         if i == 0:
             return ("init", 0.0) if self._hist[0][1] is None else ("too_old", math.inf)
-        ev = self._evaluate(m, self._hist[i][1][:3])
+        ev = self._evaluate(m, self._hist[i][1])
         return ev.reason, ev.d2
 
     def process(self, m: PositionMeasurement) -> UpdateResult:
@@ -281,7 +311,7 @@ class ConstantVelocityKF:
         if c is not None and c[0] is m and c[1] is self.x and c[2] is self.P:
             ev = c[3]  # state arrays are replaced, never mutated: same objects, same evaluation
         else:
-            ev = self._evaluate(m, (self.t, self.x, self.P))
+            ev = self._evaluate(m, self._snapshot())
         self._cache = None
         if ev.reason != "accepted":
             return UpdateResult(False, ev.reason, ev.d2)
@@ -298,7 +328,7 @@ class ConstantVelocityKF:
         )  # arrays are replaced, not mutated
 
     def _restore(self, snap: tuple) -> None:
-        self.t, self.x, self.P, self.n_updates, self.last_update_t = snap
+        self.t, self.x, self.P, self.n_updates, self.last_update_t = snap[:5]
 
     def _record(self, i: int, m: PositionMeasurement, snap: tuple | None) -> None:
         self._hist.insert(i, (m, snap))

@@ -33,7 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from perception.tracking.kalman import ConstantVelocityKF, KalmanConfig
+from perception.tracking.imm import make_filter
+from perception.tracking.kalman import KalmanConfig
 from perception.tracking.measurements import SOURCES, PositionMeasurement
 from perception.validation import Config, ConfigError, option
 
@@ -75,7 +76,7 @@ class Track:
 
     def __init__(self, track_id: int, first: PositionMeasurement, config: TrackManagerConfig):
         self.id = track_id
-        self.kf = ConstantVelocityKF(config.kalman, first)
+        self.kf = make_filter(config.kalman, first)
         self.status = "tentative"
         self.hits: deque[bool] = deque([True], maxlen=config.confirm_n)
         self.consecutive_misses = 0

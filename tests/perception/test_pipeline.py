@@ -168,6 +168,20 @@ def test_angles_are_measured_at_the_estimators_aim_point_when_it_gives_one():
     assert _elevation_error_deg(False) < -0.1
 
 
+def test_aimed_angles_carry_the_aim_points_pixel_error_model():
+    from perception.pipeline.camera import angle_variances
+
+    cfg = PerceptionConfig()
+    det = Detection((950.0, 530.0, 956.0, 534.0), 0.9, 0.0, 1)  # 6 x 4 px, near the principal point
+    centre = np.sqrt(angle_variances(det, INTR, cfg)) * INTR.fx
+    aimed = np.sqrt(angle_variances(det, INTR, cfg, aim=(953.0, 532.0))) * INTR.fx
+    np.testing.assert_allclose(centre, [math.hypot(0.05 * 6, 1.0), math.hypot(0.05 * 4, 1.0)], rtol=1e-3)
+    np.testing.assert_allclose(aimed, [math.hypot(0.04 * 6, 0.5), math.hypot(0.04 * 4, 0.5)], rtol=1e-3)
+    # the pinhole derivative is taken at the aim pixel: far off axis the angle per pixel shrinks
+    off = np.sqrt(angle_variances(det, INTR, cfg, aim=(1900.0, 532.0))) * INTR.fx
+    assert off[0] < 0.8 * aimed[0]
+
+
 def test_covariance_along_the_predicted_line_of_sight_reduces_the_short_range_bias():
     """Long thin camera ellipsoids whose directions jitter with the attitude noise pull a Cartesian
     filter's range towards the camera; laying them along the predicted line of sight halves that."""

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from perception.tracking.kalman import ConstantVelocityKF, KalmanConfig, _Eval, _inv3_det
+from perception.tracking.kalman import ConstantVelocityKF, KalmanConfig, _Eval, _inv3_det, process_noise
 from perception.tracking.measurements import PositionMeasurement
 
 MODES = ("cv", "hover")
@@ -63,8 +63,13 @@ class IMMKF(ConstantVelocityKF):
 
     # ---- model algebra (two models written out: this is the per-measurement hot path) -----
     def _hover_predict(self, x: np.ndarray, P: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """p' = p + w_p, v' = w_v: F = [[I, 0], [0, 0]], Q = diag(σ_p²·dt, σ_v²)."""
+        """p' = p + w_p, v' = w_v: F = [[I, 0], [0, 0]], Q = diag(σ_p²·dt, σ_v²); or, with
+        ``hover_accel_std``, a constant-velocity model with that acceleration noise."""
         cfg = self.config
+        if cfg.hover_accel_std is not None:
+            F = np.eye(6)
+            F[0, 3] = F[1, 4] = F[2, 5] = dt
+            return F @ x, F @ P @ F.T + process_noise(dt, cfg.hover_accel_std)
         xp = np.zeros(6)
         xp[:3] = x[:3]
         Pp = np.zeros((6, 6))

@@ -90,6 +90,8 @@ class KalmanConfig(Config):
                          doc="constant velocity, or the IMM of constant velocity + hover (perception.tracking.imm)")
     hover_position_std: float = option(0.1, gt=0, doc="IMM hover model: position random walk σ (m/√s)")
     hover_speed_std: float = option(0.2, gt=0, doc="IMM hover model: σ of each velocity component (m/s)")
+    hover_accel_std: float | None = option(None, gt=0, doc="IMM: None = the hover model above; a value = a quiet "
+                                                           "constant-velocity model with this acceleration σ (m/s²)")
     mean_move_s: float = option(10.0, gt=0, doc="IMM: mean time the target keeps moving before it hovers (s)")
     mean_hover_s: float = option(10.0, gt=0, doc="IMM: mean time the target hovers before it moves (s)")
     initial_hover_probability: float = option(0.5, gt=0, lt=1, doc="IMM: hover probability of a new track")

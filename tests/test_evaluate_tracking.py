@@ -54,7 +54,8 @@ def test_learned_range_beats_the_classical_range_on_the_same_episode():
 def test_cli_writes_json(tmp_path, capsys):
     out = tmp_path / "eval.json"
     assert main(["evaluate", "tracking", "--json", str(out), "--out", str(tmp_path / "figs"), "--patterns",
-                 "left_right", "--seconds", "3", "--episodes", "1", "--no-compare", "--distance", "classical", "--motion", "imm"]) == 0
+                 "left_right", "--seconds", "3", "--episodes", "1", "--no-compare", "--distance", "classical",
+                 "--motion", "imm"]) == 0
     data = json.loads(out.read_text())
     assert data["patterns"] == ["left_right"] and data["navigation"] == "consumer"
     assert data["distance_model"] == "classical"

@@ -14,7 +14,8 @@ mixed at every measurement with the Markov switching probabilities of a two-stat
 chain with mean sojourn times ``mean_move_s`` / ``mean_hover_s`` (so the transition matrix depends
 on the variable dt between measurements). The equations are the standard IMM (Blom & Bar-Shalom
 1988), the same as filterpy's ``IMMEstimator`` (checked against it in the tests at a fixed rate),
-in plain numpy for speed; gating and the speed/acceleration checks run on the combined prediction.
+in plain numpy for speed. Gating and the speed/acceleration checks run on the combined prediction
+and, when that rejects a measurement, on the constant-velocity model's (a union gate).
 Late measurements are re-ordered exactly as in the CV filter (the snapshots carry the model states
 and mode probabilities).
 """
@@ -124,6 +125,13 @@ class IMMKF(ConstantVelocityKF):
             dt, (xs, Ps, cbar) = 0.0, modes
         xp, Pp = self._combine(xs, Ps, cbar)
         ev = self._check(m, x, P, xp, Pp, dt)
+        if ev.reason != "accepted":
+            # union gate: a measurement the constant-velocity model accepts is kept even when the
+            # hover-dominated mixture rejects it; otherwise a target that starts to move after a hover
+            # is gated out before its innovations can switch the mode (with precise angles, within frames)
+            ev_cv = self._check(m, x, P, xs[0], Ps[0], dt)
+            if ev_cv.reason == "accepted":
+                ev = ev_cv
         ev.modes = (xs, Ps, cbar)
         return ev
 

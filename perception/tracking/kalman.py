@@ -95,7 +95,9 @@ class KalmanConfig(Config):
     mean_move_s: float = option(10.0, gt=0, doc="IMM: mean time the target keeps moving before it hovers (s)")
     mean_hover_s: float = option(10.0, gt=0, doc="IMM: mean time the target hovers before it moves (s)")
     initial_hover_probability: float = option(0.5, gt=0, lt=1, doc="IMM: hover probability of a new track")
-    min_mode_probability: float = option(1e-3, gt=0, lt=0.5, doc="IMM: floor of each mode's probability")
+    min_mode_probability: float = option(0.1, gt=0, lt=0.5, doc="IMM: floor of each mode's probability; keeps "
+                                         "the constant-velocity model in the mixture so that, after a hover, "
+                                         "radar ranges of a target flying off along the line of sight still gate in")
 
     PRESETS = {
         "default": {},

@@ -97,8 +97,9 @@ def test_mode_probabilities_follow_the_motion() -> None:
         kf.process(PositionMeasurement(t, rng.multivariate_normal(_fly_then_hover(t), R), R))
         p_hover.append(kf.mode_probabilities["hover"])
     p_hover = np.array(p_hover)
-    assert p_hover[int(1.5 / dt):int(3.0 / dt)].mean() < 0.1  # flying at 3 m/s: constant velocity
-    assert p_hover[int(5.0 / dt):].mean() > 0.9  # hovering
+    floor = KalmanConfig().min_mode_probability
+    assert p_hover[int(1.5 / dt):int(3.0 / dt)].mean() < floor + 0.05  # flying at 3 m/s: constant velocity
+    assert p_hover[int(5.0 / dt):].mean() > 1.0 - floor - 0.05  # hovering
     assert np.linalg.norm(kf.velocity) < 0.2
 
 
@@ -175,3 +176,48 @@ def test_imm_configuration_and_factory() -> None:
         tm.step(k * 0.1, [PositionMeasurement(k * 0.1, np.array([10.0, 0.0, 30.0]), R)])
     (track,) = tm.confirmed_tracks()
     assert isinstance(track.kf, IMMKF) and track.kf.mode_probabilities["hover"] > 0.5
+
+
+def _radial_departure_error(cfg: KalmanConfig) -> tuple[float, int]:
+    """A target hovers 10 s at 100 m on the x axis, then flies away along the line of sight (6 m/s²
+    for 1 s, then 6 m/s). Camera: 30 Hz, 1 cm across the line of sight, 20 m along it; radar: 5 Hz,
+    1 m. Returns (range error 4 s after the departure, radar returns rejected after it)."""
+    rng = np.random.default_rng(3)
+    Rc, Rr = np.diag([400.0, 1e-4, 1e-4]), np.eye(3)
+    kf = make_filter(cfg)
+    rejected = 0
+    for k in range(int(15.0 * 30)):
+        t = k / 30
+        s = max(t - 10.0, 0.0)
+        x = 100.0 + (3.0 * s * s if s < 1.0 else 3.0 + 6.0 * (s - 1.0))
+        truth = np.array([x, 0.0, 30.0])
+        kf.process(PositionMeasurement(t, rng.multivariate_normal(truth, Rc), Rc, "camera"))
+        if k % 6 == 0:
+            res = kf.process(PositionMeasurement(t + 0.001, rng.multivariate_normal(truth, Rr), Rr, "radar"))
+            rejected += (t > 10.0) and not res.accepted
+    return abs(kf.x[0] - truth[0]), rejected
+
+
+def test_a_target_leaving_a_hover_along_the_line_of_sight_keeps_its_radar_range() -> None:
+    """The camera cannot see the departure (it is along its line of sight); the radar ranges must keep
+    gating in although the hover model had the range pinned (the pipeline's accel_std of 4 m/s²)."""
+    err, rejected = _radial_departure_error(KalmanConfig(motion="imm", accel_std=4.0))
+    assert err < 2.0 and rejected <= 2, (err, rejected)
+
+
+def test_a_target_leaving_its_hover_is_followed_not_gated_out() -> None:
+    """Precise measurements (1 cm) of a target that hovers 5 s, then accelerates at 2 m/s²: the
+    hover-dominated mixture alone would gate the first moving frames out and lose the target."""
+    R = np.eye(3) * 1e-4
+    kf = IMMKF(KalmanConfig(motion="imm"))
+    rejected, err = 0, []
+    for k in range(int(8.0 * 30)):
+        t = k / 30
+        moving = max(t - 5.0, 0.0)
+        truth = np.array([50.0 + moving**2, 0.0, 30.0])  # a = 2 m/s² along x
+        res = kf.process(PositionMeasurement(t, truth, R))
+        rejected += not res.accepted
+        err.append(np.linalg.norm(kf.x[:3] - truth))
+    assert rejected == 0
+    assert max(err[-30:]) < 0.05
+    assert kf.mode_probabilities["cv"] > 0.85

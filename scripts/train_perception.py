@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import shutil
 import subprocess
 import sys
@@ -45,14 +46,16 @@ def _generate(out: Path, frames: int, seed: int, sequence_length: int | None = N
 
 
 def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_cmd: str, test_cmd: str,
-          metrics: dict, speed: dict, eval_cmd: str) -> str:
+          metrics: dict, speed: dict, eval_cmd: str, notes: list[str] | None = None) -> str:
     size_mb = weights.stat().st_size / 1e6
     lines = [f"# {name}", "", f"- file: `perception/weights/{weights.name}` ({size_mb:.2f} MB, {kind})",
              f"- trained by: `{train_cmd}`", f"- training data: `{data_cmd}`",
              f"- test data (seed never used for training): `{test_cmd}`",
              f"- evaluation: `{eval_cmd}`",
              f"- split: by sequence, 70/15/15 (seed {meta.get('seed')}); epochs run {meta.get('epochs_run')}, "
-             f"training time {meta.get('train_seconds', 0) / 60:.1f} min on a 2-core CPU", "",
+             f"training time {meta.get('train_seconds', 0) / 60:.1f} min on a 2-core CPU",
+             f"- this card: `{shlex.join(['python', 'scripts/train_perception.py', *sys.argv[1:]])}`",
+             *[f"- note: {n}" for n in notes or []], "",
              "## Metrics on the test set", "", "```json", json.dumps(metrics, indent=2), "```", "",
              "## Speed (one CPU core)", "", "```json", json.dumps(speed, indent=2), "```", "",
              "## Limits", "",
@@ -86,6 +89,8 @@ def main() -> int:
     ap.add_argument("--only", nargs="*", choices=MODELS, default=list(MODELS),
                     help="train only these models (none: evaluate and write the cards only); the others must "
                          "already be in --out (their recorded training command is kept)")
+    ap.add_argument("--payload-note", action="append", default=[], help="a line for the payload card (repeatable)")
+    ap.add_argument("--distance-note", action="append", default=[], help="a line for the distance card (repeatable)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -147,11 +152,12 @@ def main() -> int:
                             if three_way else "Payload classifier (loaded / unloaded)", "payload", out / "payload.pt",
                             checkpoint_meta(out / "payload.pt", "payload"), cmds["payload.pt"], data_cmds["payload.pt"],
                             test_cmd, pm, {k: v for k, v in speed.items() if "payload" in k or k == "threads"},
-                            eval_cmd),
+                            eval_cmd, args.payload_note),
         "distance.md": _card("Distance regressor (focal-normalised, with uncertainty)", "distance",
                              out / "distance.pt", checkpoint_meta(out / "distance.pt", "distance"),
                              cmds["distance.pt"], data_cmds["distance.pt"], test_cmd, dm,
-                             {k: v for k, v in speed.items() if "distance" in k or k == "threads"}, eval_cmd),
+                             {k: v for k, v in speed.items() if "distance" in k or k == "threads"}, eval_cmd,
+                             args.distance_note),
     }
     for name, text in cards.items():
         (out / name).write_text(text)

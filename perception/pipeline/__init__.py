@@ -38,6 +38,10 @@ tracker honest with it (each measured on the tracking evaluation, see ``cuav eva
 * ``accel_std`` (4 m/s², above the filter's 2 m/s² default): with the range weakly measured, a
   too-smooth motion model lets the track's range variance collapse while the observer flies past the
   target (bearings-only triangulation with biased bearings), after which radar returns fail the gate.
+* ``tracker.kalman.motion='imm'`` (opt-in) swaps the constant-velocity filter for a constant-velocity
+  + hover IMM (:mod:`perception.tracking.imm`): a hovering target then keeps its camera angles
+  between rare detections, but the same smoothness that holds the angles also averages the camera's
+  correlated range error for longer (see ``cuav evaluate tracking --motion imm``).
 
 **Own position.** GNSS fixes given to :meth:`Perception.add_fix` and, when available, velocity
 measurements given to :meth:`Perception.add_velocity` feed a small constant-velocity filter of the

@@ -56,8 +56,7 @@ def _cmd_tracking(args: argparse.Namespace) -> int:
                                         compare_navigation=compare, patterns=patterns, chase_policy=PurePursuit(),
                                         seconds=args.seconds, distance=args.distance,
                                         distance_weights=args.weights_distance,
-                                        perception={"tracker": {"kalman": {"motion": args.motion}}}
-                                        if args.motion != "cv" else None)
+                                        perception={"motion": args.motion} if args.motion != "imm" else None)
     out = Path(args.out)
     result["figures"] = [str(out / f) for f in write_figures(result, records[args.navigation], out)]
     path = Path(args.json)
@@ -86,8 +85,8 @@ def add_evaluate_parser(sub: argparse._SubParsersAction) -> argparse._SubParsers
                     help="camera range: the learned regressor (default) or the classical focal-length method")
     tr.add_argument("--weights-distance", default=None, help="distance regressor checkpoint (default: shipped)")
     tr.add_argument("--no-compare", action="store_true", help="skip the ideal-navigation comparison")
-    tr.add_argument("--motion", default="cv", choices=("cv", "imm"),
-                    help="the tracker's motion model: constant velocity (default) or the CV + hover IMM")
+    tr.add_argument("--motion", default="imm", choices=("cv", "imm"),
+                    help="the tracker's motion model: the constant-velocity + hover IMM (default) or constant velocity")
     tr.set_defaults(func=_cmd_tracking)
     return what
 

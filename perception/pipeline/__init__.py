@@ -22,7 +22,7 @@ Radar detections (world-frame :class:`~perception.tracking.PositionMeasurement`,
 are further scans of the same manager, so camera and radar fuse in one track.
 
 **Fusing a good angle with a poor range.** A camera measurement is a long thin ellipsoid: σ of a
-few centimetres across the line of sight, metres along it. Three choices keep the constant-velocity
+few centimetres across the line of sight, metres along it. Four choices keep the
 tracker honest with it (each measured on the tracking evaluation, see ``cuav evaluate tracking``):
 
 * ``orient_by_prediction``: the covariance is laid along the line of sight to the track's
@@ -38,10 +38,11 @@ tracker honest with it (each measured on the tracking evaluation, see ``cuav eva
 * ``accel_std`` (4 m/s², above the filter's 2 m/s² default): with the range weakly measured, a
   too-smooth motion model lets the track's range variance collapse while the observer flies past the
   target (bearings-only triangulation with biased bearings), after which radar returns fail the gate.
-* ``tracker.kalman.motion='imm'`` (opt-in) swaps the constant-velocity filter for a constant-velocity
-  + hover IMM (:mod:`perception.tracking.imm`): a hovering target then keeps its camera angles
-  between rare detections, but the same smoothness that holds the angles also averages the camera's
-  correlated range error for longer (see ``cuav evaluate tracking --motion imm``).
+* ``motion='imm'`` (the default; ``'cv'`` for the plain filter) tracks with a constant-velocity
+  + hover IMM (:mod:`perception.tracking.imm`): a hovering target keeps its camera angles between
+  rare detections (a 3–5 px Phantom at 70–100 m) instead of drifting on radar angles. Each mode is
+  floored at 0.1 so that, after a hover, radar ranges of a target flying off along the line of
+  sight still gate in (floored at 1e-3 the range went stale for 20 s).
 
 **Own position.** GNSS fixes given to :meth:`Perception.add_fix` and, when available, velocity
 measurements given to :meth:`Perception.add_velocity` feed a small constant-velocity filter of the

@@ -49,6 +49,9 @@ class PerceptionConfig(Config):
     tracker: TrackManagerConfig = option(default_factory=TrackManagerConfig, doc="track management")
     accel_std: float | None = option(4.0, gt=0, doc="target white-noise acceleration σ (m/s²), replacing "
                                                     "tracker.kalman.accel_std; None keeps the tracker's")
+    motion: str | None = option("imm", choices=("cv", "imm", None),
+                                doc="the tracker's motion model, replacing tracker.kalman.motion: 'imm' (constant "
+                                    "velocity + hover), 'cv'; None keeps the tracker's")
     distance: ClassicalDistanceConfig = option(default_factory=ClassicalDistanceConfig,
                                                doc="classical range, used when no DistanceEstimator is given")
     navigation: NavigationNoise = option(default_factory=NavigationNoise, doc="assumed navigation errors")

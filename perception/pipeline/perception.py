@@ -58,6 +58,8 @@ class Perception:
         tcfg = self.config.tracker
         if self.config.accel_std is not None:
             tcfg = tcfg.replace(kalman=tcfg.kalman.replace(accel_std=self.config.accel_std))
+        if self.config.motion is not None:
+            tcfg = tcfg.replace(kalman=tcfg.kalman.replace(motion=self.config.motion))
         self.tracks = TrackManager(tcfg)
         self._info: dict[int, TrackInfo] = {}
         self._own = OwnStateFilter(self.config.own_accel_std)

@@ -87,7 +87,7 @@ class IMMKF(ConstantVelocityKF):
         mu0, mu1 = float(mu[0]), float(mu[1])
         c0, c1 = mu0 * m00 + mu1 * m10, mu0 * m01 + mu1 * m11  # predicted mode probabilities
         d = xs[0] - xs[1]
-        dd = np.outer(d, d)
+        dd = d[:, None] * d[None, :]
         out_x, out_P = np.empty((2, 6)), np.empty((2, 6, 6))
         # omega[i, j] = P(was i | now j) = M[i, j] mu_i / c_j
         for j, (w0, w1, predict) in enumerate(((mu0 * m00 / c0, mu1 * m10 / c0, ConstantVelocityKF._predict),
@@ -102,7 +102,7 @@ class IMMKF(ConstantVelocityKF):
         """Moment-matched mixture of the two models with weights ``w``."""
         w0, w1 = float(w[0]), float(w[1])
         d = xs[0] - xs[1]
-        return w0 * xs[0] + w1 * xs[1], w0 * Ps[0] + w1 * Ps[1] + (w0 * w1) * np.outer(d, d)
+        return w0 * xs[0] + w1 * xs[1], w0 * Ps[0] + w1 * Ps[1] + (w0 * w1) * (d[:, None] * d[None, :])
 
     # ---- overrides of the CV filter -------------------------------------------------------
     def predicted(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -140,7 +140,7 @@ class IMMKF(ConstantVelocityKF):
         y = m.z - xs_p[:, :3]  # (2, 3): both models at once
         S = Ps_p[:, :3, :3] + m.R
         (Si0, det0), (Si1, det1) = _inv3_det(S[0]), _inv3_det(S[1])
-        Sinv = np.stack([Si0, Si1])
+        Sinv = np.array([Si0, Si1])
         K = Ps_p[:, :, :3] @ Sinv  # (2, 6, 3)
         xs = xs_p + (K @ y[:, :, None])[:, :, 0]
         Ps = Ps_p - K @ Ps_p[:, :3, :]

@@ -221,3 +221,13 @@ def test_a_target_leaving_its_hover_is_followed_not_gated_out() -> None:
     assert rejected == 0
     assert max(err[-30:]) < 0.05
     assert kf.mode_probabilities["cv"] > 0.85
+
+
+def test_quiet_cv_second_model_keeps_the_velocity_the_hover_model_drops() -> None:
+    x = np.array([10.0, 0.0, 30.0, 2.0, 0.0, 0.0])
+    P = np.eye(6) * 0.01
+    hover = IMMKF(KalmanConfig(motion="imm"))._hover_predict(x, P, 1.0)
+    quiet = IMMKF(KalmanConfig(motion="imm", hover_accel_std=0.3))._hover_predict(x, P, 1.0)
+    np.testing.assert_allclose(hover[0], [10.0, 0.0, 30.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(quiet[0], [12.0, 0.0, 30.0, 2.0, 0.0, 0.0])
+    np.testing.assert_allclose(quiet[1][3, 3], 0.01 + 0.3**2, rtol=1e-9)  # P_vv + σ_a²·dt²

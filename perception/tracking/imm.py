@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from perception.tracking.kalman import ConstantVelocityKF, KalmanConfig, _Eval, _inv3_det, process_noise
+from perception.tracking.kalman import ConstantVelocityKF, KalmanConfig, _Eval, _inv3_det
 from perception.tracking.measurements import PositionMeasurement
 
 MODES = ("cv", "hover")
@@ -68,9 +68,7 @@ class IMMKF(ConstantVelocityKF):
         ``hover_accel_std``, a constant-velocity model with that acceleration noise."""
         cfg = self.config
         if cfg.hover_accel_std is not None:
-            F = np.eye(6)
-            F[0, 3] = F[1, 4] = F[2, 5] = dt
-            return F @ x, F @ P @ F.T + process_noise(dt, cfg.hover_accel_std)
+            return self._predict(x, P, dt, cfg.hover_accel_std**2)
         xp = np.zeros(6)
         xp[:3] = x[:3]
         Pp = np.zeros((6, 6))
@@ -105,13 +103,8 @@ class IMMKF(ConstantVelocityKF):
         return w0 * xs[0] + w1 * xs[1], w0 * Ps[0] + w1 * Ps[1] + (w0 * w1) * (d[:, None] * d[None, :])
 
     # ---- overrides of the CV filter -------------------------------------------------------
-    def predicted(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(x, P) of the combined estimate predicted to ``t`` (the current state if t <= :attr:`t`)."""
-        if not self.initialized:
-            raise ValueError("predicted: the filter has no state yet; process a measurement first")
-        dt = t - self.t
-        if dt <= 0:
-            return self.x.copy(), self.P.copy()
+    def _predict_estimate(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The combined estimate predicted ``dt`` > 0 ahead (mixing, both models, moment matching)."""
         xs, Ps, cbar = self._mix_predict((self._xs, self._Ps, self._mu), dt)
         return self._combine(xs, Ps, cbar)
 

@@ -190,13 +190,19 @@ class ConstantVelocityKF:
         dt = t - self.t
         if dt <= 0:
             return self.x.copy(), self.P.copy()
-        return self._predict(self.x, self.P, dt)
+        return self._predict_estimate(dt)
 
     # ---- core algebra -------------------------------------------------------------------
-    def _predict(self, x: np.ndarray, P: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def _predict_estimate(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The current estimate predicted ``dt`` > 0 ahead."""
+        return self._predict(self.x, self.P, dt)
+
+    def _predict(self, x: np.ndarray, P: np.ndarray, dt: float, accel_var: float | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """CV prediction of (x, P) over ``dt`` with acceleration variance ``accel_var`` (default: the config's)."""
         F = self._F
         F[0, 3] = F[1, 4] = F[2, 5] = dt
-        var = self._accel_var
+        var = self._accel_var if accel_var is None else accel_var
         dt2 = dt * dt
         Q = (np.array([0.25 * var * dt2 * dt2, 0.5 * var * dt2 * dt, var * dt2]) @ _QBASIS).reshape(6, 6)
         return F @ x, F @ P @ F.T + Q

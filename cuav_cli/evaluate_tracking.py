@@ -45,6 +45,18 @@ def print_summary(result: dict[str, Any]) -> None:
     print(f"  env speed (sensors + pipeline): {_fmt(result['env_steps_per_s'], '.0f')} steps/s")
 
 
+def _overrides(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The PerceptionConfig fields the command line changes (None: the pipeline's defaults)."""
+    over: dict[str, Any] = {}
+    if args.motion != "imm":
+        over["motion"] = args.motion
+    if args.accel_std is not None:
+        if not args.accel_std > 0:
+            raise ValueError(f"--accel-std: {args.accel_std!r} is not allowed; expected a number > 0 (m/s²)")
+        over["accel_std"] = args.accel_std
+    return over or None
+
+
 def _cmd_tracking(args: argparse.Namespace) -> int:
     from cuav_env.evaluation.tracking import PATTERNS, evaluate_tracking, write_figures
     from cuav_env.recording import write_json
@@ -56,7 +68,7 @@ def _cmd_tracking(args: argparse.Namespace) -> int:
                                         compare_navigation=compare, patterns=patterns, chase_policy=PurePursuit(),
                                         seconds=args.seconds, distance=args.distance,
                                         distance_weights=args.weights_distance,
-                                        perception={"motion": args.motion} if args.motion != "imm" else None)
+                                        perception=_overrides(args))
     out = Path(args.out)
     result["figures"] = [str(out / f) for f in write_figures(result, records[args.navigation], out)]
     path = Path(args.json)
@@ -87,6 +99,8 @@ def add_evaluate_parser(sub: argparse._SubParsersAction) -> argparse._SubParsers
     tr.add_argument("--no-compare", action="store_true", help="skip the ideal-navigation comparison")
     tr.add_argument("--motion", default="imm", choices=("cv", "imm"),
                     help="the tracker's motion model: the constant-velocity + hover IMM (default) or constant velocity")
+    tr.add_argument("--accel-std", type=float, default=None,
+                    help="the tracker's white-noise acceleration σ (m/s²; default: PerceptionConfig.accel_std)")
     tr.set_defaults(func=_cmd_tracking)
     return what
 

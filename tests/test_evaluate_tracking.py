@@ -55,12 +55,14 @@ def test_cli_writes_json(tmp_path, capsys):
     out = tmp_path / "eval.json"
     assert main(["evaluate", "tracking", "--json", str(out), "--out", str(tmp_path / "figs"), "--patterns",
                  "left_right", "--seconds", "3", "--episodes", "1", "--no-compare", "--distance", "classical",
-                 "--motion", "cv"]) == 0
+                 "--motion", "cv", "--accel-std", "5"]) == 0
     data = json.loads(out.read_text())
     assert data["patterns"] == ["left_right"] and data["navigation"] == "consumer"
     assert data["distance_model"] == "classical"
-    assert data["perception_overrides"] == {"motion": "cv"}
+    assert data["perception_overrides"] == {"motion": "cv", "accel_std": 5.0}
     assert "azimuth RMSE" in capsys.readouterr().out
+    assert main(["evaluate", "tracking", "--json", str(out), "--seconds", "1", "--accel-std", "-1"]) == 2
+    assert "--accel-std: -1.0 is not allowed" in capsys.readouterr().err
     assert main(["evaluate", "tracking", "--json", str(out), "--patterns", "spiral", "--seconds", "1"]) == 2
 
 

@@ -47,7 +47,7 @@ class PerceptionConfig(Config):
     """Settings of :class:`Perception`; presets ``default`` (camera + radar), ``camera_only``, ``radar_only``."""
 
     tracker: TrackManagerConfig = option(default_factory=TrackManagerConfig, doc="track management")
-    accel_std: float | None = option(4.0, gt=0, doc="target white-noise acceleration σ (m/s²), replacing "
+    accel_std: float | None = option(8.0, gt=0, doc="target white-noise acceleration σ (m/s²), replacing "
                                                     "tracker.kalman.accel_std; None keeps the tracker's")
     motion: str | None = option("imm", choices=("cv", "imm", None),
                                 doc="the tracker's motion model, replacing tracker.kalman.motion: 'imm' (constant "

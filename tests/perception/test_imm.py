@@ -19,8 +19,12 @@ from perception.tracking import (
     make_filter,
     process_noise,
 )
+from perception.pipeline import PerceptionConfig
 from perception.tracking.imm import transition_matrix
 from perception.validation import ConfigError
+
+PIPELINE_ACCEL_STD = PerceptionConfig().accel_std
+"""The white-noise acceleration σ the perception pipeline gives its tracker (m/s²)."""
 
 
 def _filterpy_imm(cfg: KalmanConfig, dt: float, z0: np.ndarray, R: np.ndarray) -> IMMEstimator:
@@ -109,7 +113,7 @@ def _hover_coast_error(motion: str, seed: int) -> float:
     rng = np.random.default_rng(seed)
     truth = np.array([100.0, 5.0, 30.0])
     Rc, Rr = np.diag([4.0, 0.0004, 0.0004]), np.diag([4.0, 2.0, 2.0])
-    kf = make_filter(KalmanConfig(motion=motion, accel_std=4.0))
+    kf = make_filter(KalmanConfig(motion=motion, accel_std=PIPELINE_ACCEL_STD))
     err = []
     for k in range(300):
         t = 0.1 * k
@@ -200,8 +204,8 @@ def _radial_departure_error(cfg: KalmanConfig) -> tuple[float, int]:
 
 def test_a_target_leaving_a_hover_along_the_line_of_sight_keeps_its_radar_range() -> None:
     """The camera cannot see the departure (it is along its line of sight); the radar ranges must keep
-    gating in although the hover model had the range pinned (the pipeline's accel_std of 4 m/s²)."""
-    err, rejected = _radial_departure_error(KalmanConfig(motion="imm", accel_std=4.0))
+    gating in although the hover model had the range pinned (with the pipeline's accel_std)."""
+    err, rejected = _radial_departure_error(KalmanConfig(motion="imm", accel_std=PIPELINE_ACCEL_STD))
     assert err < 2.0 and rejected <= 2, (err, rejected)
 
 
@@ -231,3 +235,48 @@ def test_quiet_cv_second_model_keeps_the_velocity_the_hover_model_drops() -> Non
     np.testing.assert_allclose(hover[0], [10.0, 0.0, 30.0, 0.0, 0.0, 0.0])
     np.testing.assert_allclose(quiet[0], [12.0, 0.0, 30.0, 2.0, 0.0, 0.0])
     np.testing.assert_allclose(quiet[1][3, 3], 0.01 + 0.3**2, rtol=1e-9)  # P_vv + σ_a²·dt²
+
+
+def _turn_errors(accel_std: float, seed: int) -> tuple[int, float]:
+    """A target at 25 m flies across the line of sight at 6 m/s and turns 90° away at 15 m/s² (the
+    chase target at a waypoint), seen by a precise camera: 30 Hz, 2 cm across the line of sight, 2 m
+    along it. Returns (camera measurements gated out, largest cross-range error after the turn began)."""
+    rng = np.random.default_rng(seed)
+    v, a = 6.0, 15.0
+    r = v * v / a
+    t_turn, t_len = 3.0, 0.5 * np.pi * r / v
+    centre = np.array([25.0 + r, -18.0 + v * t_turn, 30.0])
+
+    def truth(t: float) -> np.ndarray:
+        if t < t_turn:
+            return np.array([25.0, -18.0 + v * t, 30.0])
+        if t < t_turn + t_len:
+            ph = (t - t_turn) * v / r
+            return centre + r * np.array([-np.cos(ph), np.sin(ph), 0.0])
+        return centre + np.array([v * (t - t_turn - t_len), r, 0.0])
+
+    kf = IMMKF(KalmanConfig(motion="imm", accel_std=accel_std))
+    rejected, worst = 0, 0.0
+    for k in range(int(6.0 * 30)):
+        t = k / 30
+        p = truth(t)
+        u = p / np.linalg.norm(p)
+        a1 = np.cross(u, [0.0, 0.0, 1.0])
+        a1 /= np.linalg.norm(a1)
+        basis = np.stack([a1, np.cross(u, a1), u], axis=1)
+        R = basis @ np.diag([0.02**2, 0.02**2, 2.0**2]) @ basis.T
+        rejected += not kf.process(PositionMeasurement(t, rng.multivariate_normal(p, R), R, "camera")).accepted
+        if t >= t_turn:
+            e = kf.x[:3] - p
+            worst = max(worst, float(np.linalg.norm(e - (e @ u) * u)))
+    return rejected, worst
+
+
+def test_the_pipelines_tracker_follows_a_sharp_turn_seen_by_a_precise_camera() -> None:
+    """With the pipeline's process noise the turn is followed; with the earlier 4 m/s² the precise
+    angles gate the turning target out and the track coasts off (the chase's worst azimuth errors)."""
+    for seed in range(3):
+        rejected, worst = _turn_errors(PIPELINE_ACCEL_STD, seed)
+        assert rejected <= 1 and worst < 0.25, (seed, rejected, worst)
+    rejected, worst = _turn_errors(4.0, 0)
+    assert rejected >= 5 and worst > 1.0, (rejected, worst)

@@ -9,6 +9,7 @@ from filterpy.kalman import IMMEstimator, KalmanFilter
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from perception.pipeline import PerceptionConfig
 from perception.tracking import (
     IMMKF,
     ConstantVelocityKF,
@@ -19,7 +20,6 @@ from perception.tracking import (
     make_filter,
     process_noise,
 )
-from perception.pipeline import PerceptionConfig
 from perception.tracking.imm import transition_matrix
 from perception.validation import ConfigError
 

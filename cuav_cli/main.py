@@ -10,6 +10,7 @@ from pathlib import Path
 from cuav_cli.dataset_cmd import add_dataset_parser
 from cuav_cli.evaluate_tracking import add_evaluate_parser
 from cuav_cli.perception_cmd import add_evaluate_perception, add_train_parser
+from cuav_cli.speed_cmd import add_evaluate_speed
 from perception.validation import ConfigError
 
 
@@ -90,7 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_dataset_parser(sub)
     add_train_parser(sub)
-    add_evaluate_perception(add_evaluate_parser(sub))
+    evaluations = add_evaluate_parser(sub)
+    add_evaluate_perception(evaluations)
+    add_evaluate_speed(evaluations)
     return parser
 
 

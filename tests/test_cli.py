@@ -8,6 +8,7 @@ import sys
 
 import imageio.v3 as iio
 import numpy as np
+import pytest
 
 from cuav_cli.main import main
 
@@ -44,3 +45,17 @@ def test_benchmark_pieces_measure_something():
     env.close()
     q = step_response("observer", 120.0)
     assert q["t90_s"] < 1.5 and q["overshoot_pct"] < 20 and q["hover_drift_10s_m"] < 0.1
+
+
+def test_evaluate_speed_writes_the_per_crop_times(tmp_path, capsys):
+    out = tmp_path / "speed.json"
+    assert main(["evaluate", "speed", "--json", str(out), "--rounds", "2", "--repeats", "5"]) == 0
+    data = json.loads(out.read_text())
+    assert data["threads"] == 1 and data["rounds"] == 2 and len(data["both_ms_per_crop_by_round"]) == 2
+    assert 0 < data["distance_ms_per_crop"] < data["both_ms_per_crop"]
+    assert data["both_ms_per_crop"] == pytest.approx(data["payload_ms_per_crop"] + data["distance_ms_per_crop"],
+                                                    rel=0.5)  # medians of sums vs sums of medians
+    assert data["parameters"]["payload"] > data["parameters"]["distance"] > 0
+    assert "ms per crop" in capsys.readouterr().out
+    assert main(["evaluate", "speed", "--json", str(out), "--rounds", "0"]) == 2
+    assert "rounds: 0 is not allowed" in capsys.readouterr().err

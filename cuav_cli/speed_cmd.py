@@ -26,7 +26,7 @@ def measure_speed(payload_weights: Path, distance_weights: Path, rounds: int = 5
         raise ValueError(f"repeats: {repeats!r} is not allowed; expected an integer >= 5")
     payload, distance = load_payload(Path(payload_weights)), load_distance(Path(distance_weights))
     runs = [inference_speed(payload, distance, repeats=repeats) for _ in range(rounds)]
-    timed = [k for k, v in runs[0].items() if k.endswith("_ms_per_crop") or "_ms_per_crop_batch" in k]
+    timed = [k for k in runs[0] if "_ms_per_crop" in k]
     out: dict[str, Any] = {k: statistics.median(r[k] for r in runs) for k in timed}
     out.update({"threads": runs[0]["threads"], "parameters": runs[0]["parameters"], "rounds": rounds,
                 "repeats": repeats, "both_ms_per_crop_by_round": [r["both_ms_per_crop"] for r in runs],

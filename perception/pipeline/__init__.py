@@ -35,9 +35,11 @@ tracker honest with it (each measured on the tracking evaluation, see ``cuav eva
   factor; otherwise 30 biased camera ranges a second out-vote 5 radar ranges. (``range_calibration``
   instead learns each track's range scale from radar-ranged frames; it lets the camera range dominate
   again and is off by default.)
-* ``accel_std`` (4 m/s², above the filter's 2 m/s² default): with the range weakly measured, a
+* ``accel_std`` (8 m/s², above the filter's 2 m/s² default): with the range weakly measured, a
   too-smooth motion model lets the track's range variance collapse while the observer flies past the
-  target (bearings-only triangulation with biased bearings), after which radar returns fail the gate.
+  target (bearings-only triangulation with biased bearings), after which radar returns fail the gate;
+  and with angles precise to centimetres, a target turning at a waypoint (up to 16 m/s², see
+  ``scripts/target_motion.py``) fails the camera gate at 4 m/s² and the track coasts off.
 * ``motion='imm'`` (the default; ``'cv'`` for the plain filter) tracks with a constant-velocity
   + hover IMM (:mod:`perception.tracking.imm`): a hovering target keeps its camera angles between
   rare detections (a 3–5 px Phantom at 70–100 m) instead of drifting on radar angles. Each mode is

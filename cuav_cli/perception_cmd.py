@@ -156,7 +156,7 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--classes", type=int, default=2, choices=(2, 3), help="payload: 2 or 3 (none/attached/hanging)")
     tr.add_argument("--arch", default="ours", choices=("ours", "published"), help="distance: our model or the "
                                                                                   "published CNN")
-    tr.add_argument("--loss", default=None, choices=("nll", "huber", "mse"),
+    tr.add_argument("--loss", default=None, choices=("nll", "beta_nll", "huber", "mse"),
                     help="distance (ours) loss (default: the DistanceConfig default)")
     tr.add_argument("--aim-weight", type=float, default=None,
                     help="distance (ours): weight of the aim-point head's loss (0: no aim head; default: the "

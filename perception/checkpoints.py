@@ -70,8 +70,8 @@ def load_payload(path: Path, expect: ClassifierConfig | None = None) -> PayloadN
 def load_distance(path: Path, expect: DistanceConfig | None = None) -> DistanceNet:
     """A trained :class:`DistanceNet` (see :func:`load_payload` for ``expect``)."""
     ckpt = read_checkpoint(path, "distance")
-    # checkpoints written before the ``spatial`` option existed hold the pooled network
-    cfg = DistanceConfig.from_dict({"spatial": False, **ckpt["config"]})
+    # checkpoints written before the ``spatial`` / ``border`` options existed hold networks without them
+    cfg = DistanceConfig.from_dict({"spatial": False, "border": False, **ckpt["config"]})
     if expect is not None and cfg != expect:
         raise ValueError(f"weights: {str(path)!r} has architecture {cfg.to_dict()}; requested {expect.to_dict()}")
     return _load_state(DistanceNet(cfg), ckpt, path)  # type: ignore[return-value]

@@ -199,6 +199,7 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
         "accuracy_by_weather": by("weather"),
         "accuracy_by_view": by("view"),
         "accuracy_ge12px_by_payload_view": _by_pair(data.rows, correct, width >= 12, "payload", "view"),
+        "accuracy_ge12px_by_payload_color": _by_pair(data.rows, correct, width >= 12, "payload", "payload_color"),
         "accuracy_by_distance": binned(dist, (0, 20, 40, 60, 80, 100, 130), " m"),
         "accuracy_by_width": binned(width, WIDTH_BINS, " px"),
         "confusion": {"labels": ["unloaded", "loaded"], "matrix": conf.tolist()},
@@ -208,12 +209,17 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
     }
 
 
+def _percentiles(values: np.ndarray, q: Sequence[int] = (1, 5, 25, 50, 75, 95, 99)) -> dict[str, float]:
+    return {f"p{k}": float(v) for k, v in zip(q, np.percentile(values, q), strict=True)}
+
+
 def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None = None) -> dict[str, Any]:
     """RMSE, MAE, bias, R^2 overall, per 10 m bin (published table format) and per width bin."""
     true = np.array([r["distance_m"] for r in data.rows])
     width = data.box_width()
     err = pred - true
     rel = err / true
+    cut = np.array([bool(r.get("truncated", 0)) for r in data.rows])
 
     def summary(m: np.ndarray) -> dict[str, float]:
         e = err[m]
@@ -241,6 +247,15 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         "rmse_20_100m": summary(in_range)["rmse_m"] if in_range.any() else None,
         "rel_rmse_ge12px": summary(width >= 12)["rel_rmse"] if (width >= 12).any() else None,
         "rel_rmse_lt12px": summary(width < 12)["rel_rmse"] if (width < 12).any() else None,
+        # a box cut by the image border no longer measures the drone: the same figures without those
+        "rel_rmse_ge12px_whole_box": summary((width >= 12) & ~cut)["rel_rmse"] if ((width >= 12) & ~cut).any()
+        else None,
+        "rel_rmse_lt12px_whole_box": summary((width < 12) & ~cut)["rel_rmse"] if ((width < 12) & ~cut).any()
+        else None,
+        "n_cut_by_border": int(cut.sum()),
+        # the RMSE hides the shape: a narrow core and a heavy tail (a drone ranged as another type)
+        "rel_error_percentiles": {f">={lo} px": _percentiles(rel[width >= lo]) for lo in (12, 40)
+                                  if (width >= lo).any()},
         "rmse_by_bin": {row["distance_m"]: row["rmse_m"] for row in table},
         "error_table": table,
         "by_width": by_width,

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from perception.distance.models import DistanceNet
+from perception.inputs import geometry_tensor
 from perception.payload.models import PayloadNet
 
 
@@ -53,7 +54,7 @@ def inference_speed(payload: PayloadNet, distance: DistanceNet, repeats: int = 2
     with _torch_threads(threads):
         sp, sd = payload.cfg.input_size, distance.cfg.input_size
         xd1 = torch.rand(1, 3, sd, sd)
-        g1 = torch.tensor([[np.log(1104 / 20), np.log(1104 / 10), 0.5, 0.0, 0.0]], dtype=torch.float32)
+        g1 = geometry_tensor([(950.0, 535.0, 970.0, 545.0)], [1104.0], [1920.0], [1080.0])  # a 20 x 10 px box
         xpb, xdb, gb = torch.rand(batch, 3, sp, sp), torch.rand(batch, 3, sd, sd), g1.repeat(batch, 1)
         t_p = payload_ms_per_crop(payload, repeats, threads) / 1e3
         with torch.no_grad():

@@ -153,12 +153,7 @@ class DistanceTask(Task):
     def loss(self, model, b):
         mu, log_var, types, aim = model.forward_all(b["x"], b["g"])
         err = mu - torch.log(b["d"])
-        if self.cfg.loss == "nll":
-            loss = (0.5 * (err * err * torch.exp(-log_var) + log_var)).mean()
-        elif self.cfg.loss == "huber":
-            loss = nn.functional.huber_loss(mu, torch.log(b["d"]), delta=0.1) + 0.01 * log_var.pow(2).mean()
-        else:
-            loss = (err * err).mean() + 0.01 * log_var.pow(2).mean()
+        loss = log_distance_loss(err, log_var, self.cfg.loss, self.cfg.beta)
         if types is not None and bool((b["type"] >= 0).any()):
             loss = loss + self.cfg.type_weight * nn.functional.cross_entropy(types, b["type"], ignore_index=-100)
         if aim is not None:
@@ -172,6 +167,23 @@ class DistanceTask(Task):
         if out.aim is not None:
             pred["aim"], pred["aim_true"] = out.aim, b["aim"]
         return pred
+
+
+def log_distance_loss(err: torch.Tensor, log_var: torch.Tensor, kind: str, beta: float = 0.5) -> torch.Tensor:
+    """Batch loss of log-distance errors ``err`` (N,) with predicted log-variances (N,).
+
+    ``beta_nll``: each sample's NLL times its detached variance**beta, the weights normalised to
+    mean 1 over the batch (so the range keeps its weight beside the aim loss); beta = 1 fits the
+    mean as a squared error would, whatever variance is predicted."""
+    if kind in ("nll", "beta_nll"):
+        nll = 0.5 * (err * err * torch.exp(-log_var) + log_var)
+        if kind == "beta_nll":
+            weight = torch.exp(beta * log_var).detach()
+            nll = nll * weight / weight.mean()
+        return nll.mean()
+    if kind == "huber":
+        return nn.functional.huber_loss(err, torch.zeros_like(err), delta=0.1) + 0.01 * log_var.pow(2).mean()
+    return (err * err).mean() + 0.01 * log_var.pow(2).mean()
 
 
 def aim_offsets(pixels: np.ndarray, boxes: list[tuple[float, ...]]) -> torch.Tensor:

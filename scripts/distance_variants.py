@@ -1,7 +1,12 @@
-"""Compare distance-regressor variants trained on the same data (the ablation in the README).
+"""Compare distance-regressor variants trained on the same data (the ablations in the README).
 
     python scripts/distance_variants.py --train runs/perception/data_train --test runs/perception/data_test \
         --epochs 12 --seed 0 --json runs/distance_variants.json
+
+The second study (border features and beta-NLL on the 94k frames; ``--train`` takes several folders):
+
+    python scripts/distance_variants.py --train DIR [DIR ...] --test runs/perception/data_test_seed6 \
+        --epochs 5 --seed 0 --variants shipped --json runs/distance_variants_v7/screen_5ep.json
 
 Each variant is a set of :class:`~perception.distance.models.DistanceConfig` and
 :class:`~perception.train.TrainConfig` overrides (options and ``--json`` resuming:
@@ -15,6 +20,7 @@ comparison picks a default (the README reports the chosen model on a second, fre
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -28,13 +34,23 @@ from perception.distance.models import DistanceConfig
 from perception.evaluate import predict_distance
 from perception.train import DistanceTask, TrainConfig, train
 
+OLD = {"border": False, "loss": "nll"}  # the first study predates the border features and beta-NLL
 DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {
-    "pooled (old default)": {"arch": {"spatial": False}},
-    "pooled, old box jitter": {"arch": {"spatial": False}, "train": {"box_shift": 0.08, "box_scale": 0.10}},
-    "pooled, 64 px, width 64": {"arch": {"spatial": False, "width": 64, "input_size": 64}},
-    "spatial (default)": {"arch": {"spatial": True}},
-    "spatial + type head": {"arch": {"spatial": True, "type_weight": 0.3}},
+    "pooled (old default)": {"arch": {**OLD, "spatial": False}},
+    "pooled, old box jitter": {"arch": {**OLD, "spatial": False}, "train": {"box_shift": 0.08, "box_scale": 0.10}},
+    "pooled, 64 px, width 64": {"arch": {**OLD, "spatial": False, "width": 64, "input_size": 64}},
+    "spatial": {"arch": {**OLD, "spatial": True}},
+    "spatial + type head": {"arch": {**OLD, "spatial": True, "type_weight": 0.3}},
 }
+"""The first study (README, 24k frames, 12 epochs)."""
+
+AIM = {"aim_weight": 20.0}
+SHIPPED_VARIANTS: dict[str, dict[str, Any]] = {
+    "nll (the v6 recipe)": {"arch": {**AIM, "border": False, "loss": "nll"}},
+    "nll + border": {"arch": {**AIM, "border": True, "loss": "nll"}},
+    "beta_nll 0.5 + border (default)": {"arch": {**AIM, "border": True, "loss": "beta_nll"}},
+}
+"""The second study (README, 94k frames, 5 epochs): ``--variants shipped``."""
 
 
 def evaluate_variant(train_set: CropSet, test_set: CropSet, spec: dict[str, Any], epochs: int, seed: int,
@@ -68,7 +84,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(ap, train="runs/perception/data_train", test="runs/perception/data_test", epochs=12,
                   json_path="runs/distance_variants.json")
-    return run_study(ap, ap.parse_args(), DEFAULT_VARIANTS, evaluate_variant, _describe)
+    args = ap.parse_args()
+    if args.variants == "shipped":  # the named second study
+        args.variants = json.dumps(SHIPPED_VARIANTS)
+    return run_study(ap, args, DEFAULT_VARIANTS, evaluate_variant, _describe)
 
 
 if __name__ == "__main__":

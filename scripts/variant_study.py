@@ -16,14 +16,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from perception.data import CropSet, load_crops
+from perception.data import CropSet, join_crops, load_crops
 
 Evaluate = Callable[[CropSet, CropSet, dict[str, Any], int, int, Path], dict[str, Any]]
 
 
 def add_arguments(ap: argparse.ArgumentParser, *, train: str, test: str, epochs: int, json_path: str) -> None:
     """The options every study takes, with the script's defaults."""
-    ap.add_argument("--train", default=train)
+    ap.add_argument("--train", default=[train], nargs="+", help="training dataset folder(s), joined")
     ap.add_argument("--test", default=test)
     ap.add_argument("--epochs", type=int, default=epochs)
     ap.add_argument("--seed", type=int, default=0)
@@ -44,7 +44,8 @@ def run_study(ap: argparse.ArgumentParser, args: argparse.Namespace, defaults: d
     unknown = set(args.only or ()) - set(variants)
     if unknown:
         ap.error(f"--only: {sorted(unknown)} are not variants; choose from {list(variants)}")
-    train_set, test_set = load_crops(Path(args.train)), load_crops(Path(args.test))
+    train_set = join_crops([load_crops(Path(t)) for t in args.train])
+    test_set = load_crops(Path(args.test))
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     setup = {"train": args.train, "test": args.test, "epochs": args.epochs, "seed": args.seed}

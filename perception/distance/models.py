@@ -11,7 +11,12 @@ principal point / fx -- so one model serves cameras of any FOV and resolution. I
 log-distance relative to the pinhole prior ``log(fx / w)`` (the network learns the drone's
 apparent size from its look, and the corrections for yaw, roll and truncation) and a
 log-variance, trained with the Gaussian negative log-likelihood (or Huber on the mean), so
-its sigma is a calibrated measurement noise for the tracker. By default the last feature map is
+its sigma is a calibrated measurement noise for the tracker. ``beta_nll`` (Seitzer et al., "On the
+pitfalls of heteroscedastic uncertainty estimation", ICLR 2022) weights each sample's NLL by its
+detached variance**beta: plain NLL divides the mean's gradient by the variance, so the hard samples
+(small, foggy, truncated boxes) that dominate the RMSE are the ones it fits least. ``border`` adds
+how far the box lies from the image edges (in box sizes): a box cut by the border no longer
+measures the drone. By default the last feature map is
 flattened, not averaged: *where* the rotors and arms lie inside the box tells the yaw, hence
 which span of the airframe the box width measures (20.7 % -> 15.3 % relative RMSE at >= 12 px
 in the comparison of README "Learned perception").
@@ -29,7 +34,9 @@ from torch import nn
 from perception.validation import Config, option
 
 PUBLISHED_INPUT = (80, 150)  # rows x cols
-N_GEOMETRY = 5
+N_GEOMETRY = 7
+"""Box-geometry features: the five focal-normalised ones, then the two border gaps (``border``)."""
+N_GEOMETRY_NO_BORDER = 5
 DRONE_TYPES = ("phantom", "quadrotor", "inspire", "mavic", "fpv")
 """Classes of the optional auxiliary type head (the SPEC's five target types)."""
 
@@ -68,7 +75,11 @@ class DistanceConfig(Config):
     input_size: int = option(48, ge=16, le=256, doc="square crop side (px)")
     context: float = option(1.6, ge=1.0, le=4.0, doc="crop side = context x the box's longer side")
     width: int = option(32, ge=8, le=256, doc="channels of the last conv block")
-    loss: str = option("nll", choices=("nll", "huber", "mse"), doc="nll learns a calibrated sigma too")
+    loss: str = option("beta_nll", choices=("nll", "beta_nll", "huber", "mse"),
+                       doc="nll learns a calibrated sigma too; beta_nll weights it by the detached variance**beta")
+    beta: float = option(0.5, ge=0.0, le=1.0, doc="exponent of beta_nll (0: plain nll, 1: the mean fitted as by mse)")
+    border: bool = option(True, doc="also feed the box's gaps to the image edges (a cut box does not measure "
+                                    "the drone)")
     blocks: int = option(3, ge=2, le=5, doc="conv blocks (each halves the map)")
     spatial: bool = option(True, doc="keep the last feature map's layout (flatten) instead of global average "
                                       "pooling: where the drone's parts lie in the box tells its yaw")
@@ -80,12 +91,18 @@ class DistanceConfig(Config):
 
 
 def geometry_features(box: torch.Tensor, fx: torch.Tensor, cx: torch.Tensor, cy: torch.Tensor) -> torch.Tensor:
-    """(N, 5) focal-normalised box geometry from boxes (N, 4) px and intrinsics (N,)."""
+    """(N, 7) box geometry from boxes (N, 4) px and intrinsics (N,): log(fx/w), log(fx/h), h/w, the
+    centre's offset from the principal point / fx (u, v), and the gap to the nearer image edge in box
+    widths (left/right) and heights (top/bottom), capped at 1 (0: the box touches the border). The
+    image is taken as 2 cx by 2 cy pixels."""
     w = (box[:, 2] - box[:, 0]).clamp(min=0.5)
     h = (box[:, 3] - box[:, 1]).clamp(min=0.5)
     u = 0.5 * (box[:, 0] + box[:, 2])
     v = 0.5 * (box[:, 1] + box[:, 3])
-    return torch.stack([torch.log(fx / w), torch.log(fx / h), h / w, (u - cx) / fx, (v - cy) / fx], dim=1)
+    gap_u = (torch.minimum(box[:, 0], 2 * cx - box[:, 2]) / w).clamp(0.0, 1.0)
+    gap_v = (torch.minimum(box[:, 1], 2 * cy - box[:, 3]) / h).clamp(0.0, 1.0)
+    return torch.stack([torch.log(fx / w), torch.log(fx / h), h / w, (u - cx) / fx, (v - cy) / fx, gap_u, gap_v],
+                       dim=1)
 
 
 class DistanceOutputs(NamedTuple):
@@ -114,7 +131,8 @@ class DistanceNet(nn.Module):
         pool: list[nn.Module] = [nn.Flatten()] if cfg.spatial else [nn.AdaptiveAvgPool2d(1), nn.Flatten()]
         self.features = nn.Sequential(*layers, nn.Conv2d(c, c, 3, padding=1), nn.ReLU(), *pool)
         n_feat = c * side * side if cfg.spatial else c
-        self.geometry = nn.Sequential(nn.Linear(N_GEOMETRY, 32), nn.ReLU())
+        self.n_geometry = N_GEOMETRY if cfg.border else N_GEOMETRY_NO_BORDER
+        self.geometry = nn.Sequential(nn.Linear(self.n_geometry, 32), nn.ReLU())
         hidden = 128 if cfg.spatial else 64
         self.n_types = len(DRONE_TYPES) if cfg.type_weight > 0 else 0
         n_out = 2 + self.n_types + (2 if cfg.aim_weight > 0 else 0)
@@ -127,7 +145,7 @@ class DistanceNet(nn.Module):
 
     def forward_all(self, x: torch.Tensor, geom: torch.Tensor) -> DistanceOutputs:
         """All heads: log-distance mean and log-variance, type logits and aim offset (when built)."""
-        out = self.head(torch.cat([self.features(x - 0.5), self.geometry(geom)], dim=1))
+        out = self.head(torch.cat([self.features(x - 0.5), self.geometry(geom[:, :self.n_geometry])], dim=1))
         prior = geom[:, 0] + math.log(0.5)  # pinhole prior for a 0.5 m wide drone: log(0.5 fx / w)
         k = 2 + self.n_types
         types = out[:, 2:k] if self.n_types else None

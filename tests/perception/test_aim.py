@@ -12,7 +12,7 @@ from perception.angles import pixel_to_angles
 from perception.camera_model import Intrinsics
 from perception.checkpoints import load_distance
 from perception.data import aim_pixels
-from perception.distance.models import DistanceConfig, DistanceNet
+from perception.distance.models import N_GEOMETRY, DistanceConfig, DistanceNet
 from perception.evaluate_aim import aim_metrics, eval_boxes, predict_aim
 from perception.learned import LearnedDistance
 from perception.train import DistanceTask, TrainConfig, aim_offsets, train
@@ -53,12 +53,12 @@ def test_aim_pixels_invert_the_pinhole_angles_and_name_a_missing_column():
 
 def test_outputs_keep_their_places_with_type_and_aim_heads():
     net = DistanceNet(DistanceConfig(input_size=32, type_weight=0.5, aim_weight=5.0))
-    out = net.forward_all(torch.rand(3, 3, 32, 32), torch.rand(3, 5))
+    out = net.forward_all(torch.rand(3, 3, 32, 32), torch.rand(3, N_GEOMETRY))
     assert out.types is not None and out.types.shape == (3, 5)
     assert out.aim is not None and out.aim.shape == (3, 2)
     assert net.has_aim and not DistanceNet(DistanceConfig(input_size=32)).has_aim
     plain = DistanceNet(DistanceConfig(input_size=32))
-    assert plain.forward_all(torch.rand(1, 3, 32, 32), torch.rand(1, 5)).aim is None
+    assert plain.forward_all(torch.rand(1, 3, 32, 32), torch.rand(1, N_GEOMETRY)).aim is None
     with pytest.raises(ValueError, match="aim_weight"):
         DistanceConfig(aim_weight=-1.0)
 
@@ -71,7 +71,8 @@ def test_aim_head_learns_the_offset_the_box_centre_misses_and_round_trips(tmp_pa
     loaded = np.array([data.rows[i]["loaded"] for i in range(8)], dtype=bool)
     assert np.all(b["aim"][~loaded].numpy() == pytest.approx(0.0, abs=1e-6))
     assert np.all(b["aim"][loaded, 1].numpy() < -0.1)  # the body is above the centre of a loaded box
-    model, s = train(DistanceTask(data, arch), TrainConfig(epochs=12, batch_size=16, seed=0, threads=1),
+    # 30 epochs: at 12 the 160-sample toy set leaves the aim head half-trained for some initialisations
+    model, s = train(DistanceTask(data, arch), TrainConfig(epochs=30, batch_size=16, seed=0, threads=1),
                      tmp_path / "d.pt", {}, arch_config=arch.to_dict(), progress=False)
     assert s["history"][-1]["train_loss"] < s["history"][0]["train_loss"]
     boxes = eval_boxes(data, None)

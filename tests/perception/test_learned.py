@@ -11,7 +11,13 @@ import torch
 
 from perception.checkpoints import load_distance, load_payload, read_checkpoint, save_checkpoint
 from perception.data import SEQUENCE_STRIDE, CropSet, cut, join_crops, split_by_sequence, square_region
-from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN, geometry_features
+from perception.distance.models import (
+    N_GEOMETRY,
+    DistanceConfig,
+    DistanceNet,
+    PublishedDistanceCNN,
+    geometry_features,
+)
 from perception.evaluate import (
     distance_metrics,
     payload_metrics,
@@ -20,7 +26,7 @@ from perception.evaluate import (
     three_way_metrics,
 )
 from perception.payload.models import BACKBONES, ClassifierConfig, PayloadNet, build_classifier
-from perception.train import DistanceTask, PayloadTask, PublishedDistanceTask, TrainConfig, train
+from perception.train import DistanceTask, PayloadTask, PublishedDistanceTask, TrainConfig, log_distance_loss, train
 
 
 def _synthetic(n_seq: int = 12, per_seq: int = 4, seed: int = 0) -> CropSet:
@@ -91,6 +97,42 @@ def test_geometry_features_are_resolution_and_fov_independent():
     assert (d > 0).all() and (sigma > 0).all()
 
 
+def test_border_features_mark_a_box_cut_by_the_image_edge_and_only_a_border_net_reads_them():
+    fx, cx, cy = torch.tensor([1104.0] * 3), torch.tensor([960.0] * 3), torch.tensor([540.0] * 3)
+    boxes = torch.tensor([[900.0, 500.0, 930.0, 515.0],  # well inside
+                          [0.0, 500.0, 30.0, 515.0],  # cut by the left edge
+                          [900.0, 1070.0, 930.0, 1080.0]])  # cut by the bottom edge
+    g = geometry_features(boxes, fx, cx, cy)
+    assert g.shape == (3, N_GEOMETRY)
+    assert g[0, 5:].tolist() == [1.0, 1.0]
+    assert g[1, 5].item() == 0.0 and g[1, 6].item() == 1.0
+    assert g[2, 5].item() == 1.0 and g[2, 6].item() == 0.0
+    x = torch.rand(3, 3, 32, 32)
+    for border in (True, False):
+        net = DistanceNet(DistanceConfig(input_size=32, border=border)).eval()
+        changed = g.clone()
+        changed[:, 5:] = 0.5
+        moved = not torch.allclose(net(x, g)[0], net(x, changed)[0])
+        assert moved == border
+
+
+def test_beta_nll_keeps_fitting_the_mean_where_the_predicted_variance_is_large():
+    err = torch.tensor([0.1, 0.1], requires_grad=True)
+    log_var = torch.log(torch.tensor([0.01, 1.0]))  # a confident and an uncertain sample, the same error
+    grads = {}
+    for kind, beta in (("nll", 0.5), ("beta_nll", 1.0), ("beta_nll", 0.5), ("mse", 0.5)):
+        err.grad = None
+        log_distance_loss(err, log_var, kind, beta).backward()
+        grads[kind, beta] = err.grad.clone()
+    ratio = {k: (g[1] / g[0]).item() for k, g in grads.items()}
+    assert ratio["nll", 0.5] == pytest.approx(0.01)  # plain NLL all but ignores the uncertain sample's error
+    assert ratio["beta_nll", 1.0] == pytest.approx(1.0)  # beta = 1: weighted as by a squared error
+    assert ratio["beta_nll", 0.5] == pytest.approx(0.1)
+    assert ratio["mse", 0.5] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="beta"):
+        DistanceConfig(beta=1.5)
+
+
 def test_cut_is_identity_on_the_whole_image_and_replicates_outside():
     img = np.random.default_rng(0).integers(0, 255, (20, 30, 3), dtype=np.uint8)
     assert np.array_equal(cut(img, (0, 0, 30, 20), (30, 20)), img)
@@ -152,9 +194,10 @@ def test_distance_variants_spatial_and_type_head_train_and_round_trip(tmp_path):
         r["model"] = ("phantom", "fpv", "no-such-type")[i % 3]  # unknown types are ignored by the type loss
     arch = DistanceConfig(input_size=32, spatial=True, blocks=4, type_weight=0.5)
     net = DistanceNet(arch)
-    mu, log_var, types, aim = net.forward_all(torch.rand(3, 3, 32, 32), torch.rand(3, 5))
+    mu, log_var, types, aim = net.forward_all(torch.rand(3, 3, 32, 32), torch.rand(3, N_GEOMETRY))
     assert mu.shape == log_var.shape == (3,) and types is not None and types.shape == (3, 5) and aim is None
-    assert DistanceNet(DistanceConfig(input_size=32)).forward_all(torch.rand(1, 3, 32, 32), torch.rand(1, 5))[2] is None
+    plain = DistanceNet(DistanceConfig(input_size=32))
+    assert plain.forward_all(torch.rand(1, 3, 32, 32), torch.rand(1, N_GEOMETRY))[2] is None
     task = DistanceTask(data, arch)
     b = task.batch(np.arange(6), None, None)
     assert b["type"].tolist() == [0, 4, -100, 0, 4, -100]
@@ -163,15 +206,16 @@ def test_distance_variants_spatial_and_type_head_train_and_round_trip(tmp_path):
     assert s["history"][-1]["train_loss"] < s["history"][0]["train_loss"]
     back = load_distance(tmp_path / "d.pt")
     assert back.cfg == arch
-    x, g = torch.rand(2, 3, 32, 32), torch.rand(2, 5)
+    x, g = torch.rand(2, 3, 32, 32), torch.rand(2, N_GEOMETRY)
     assert all(torch.equal(a, c) for a, c in zip(model(x, g), back(x, g), strict=True))
     with pytest.raises(ValueError, match="type_weight"):
         DistanceConfig(type_weight=-1.0)
     # a checkpoint from before the spatial option (its config lacks the key) is the pooled network
     old = DistanceConfig(input_size=32, spatial=False)
-    legacy = {k: v for k, v in old.to_dict().items() if k not in ("spatial", "blocks", "type_weight")}
-    save_checkpoint(tmp_path / "old.pt", "distance", DistanceNet(old), legacy, {})
-    assert load_distance(tmp_path / "old.pt").cfg == old
+    legacy = {k: v for k, v in old.to_dict().items() if k not in ("spatial", "blocks", "type_weight", "border")}
+    save_checkpoint(tmp_path / "old.pt", "distance", DistanceNet(DistanceConfig(input_size=32, spatial=False,
+                                                                                border=False)), legacy, {})
+    assert load_distance(tmp_path / "old.pt").cfg == DistanceConfig(input_size=32, spatial=False, border=False)
 
 
 def test_checkpoints_round_trip_and_fail_clearly(tmp_path):
@@ -227,3 +271,16 @@ def test_metrics_on_known_predictions():
     dm = distance_metrics(true * 1.1, data)
     assert dm["rel_rmse"] == pytest.approx(0.1) and dm["bias_m"] == pytest.approx(float(np.mean(true * 0.1)))
     assert dm["r2"] < 1.0 and sum(row["n"] for row in dm["error_table"]) == len(true)
+    # boxes cut by the image border are reported apart: here they are the only ones that err
+    for i, r in enumerate(data.rows):
+        r["truncated"] = int(i % 4 == 0)
+    cut = np.array([r["truncated"] for r in data.rows], dtype=bool)
+    dm = distance_metrics(np.where(cut, true * 1.5, true), data)
+    assert dm["n_cut_by_border"] == int(cut.sum()) and dm["rel_rmse"] > 0.2
+    tail = dm["rel_error_percentiles"][">=12 px"]
+    assert tail["p50"] == 0.0 and tail["p99"] == pytest.approx(0.5)
+    wide = data.box_width() >= 12
+    assert dm["rel_rmse_ge12px_whole_box"] == (0.0 if (wide & ~cut).any() else None)
+    assert dm["rel_rmse_lt12px_whole_box"] == (0.0 if (~wide & ~cut).any() else None)
+    colours = wrong["accuracy_ge12px_by_payload_color"]
+    assert colours["attached/None"]["accuracy"] == 0.0 and sum(v["n"] for v in colours.values()) == int(wide.sum())

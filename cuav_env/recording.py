@@ -92,6 +92,10 @@ class EpisodeLog:
             true = a[has][:, col("tgt_x"):col("tgt_z") + 1]
             err = np.linalg.norm(est - true, axis=1)
             out["position_error_m"] = {"rmse": float(np.sqrt(np.mean(err**2))), "median": float(np.median(err))}
+            obs = a[has][:, col("obs_x"):col("obs_z") + 1]
+            range_err = np.linalg.norm(est - obs, axis=1) - np.linalg.norm(true - obs, axis=1)
+            out["range_error_m"] = {"bias": float(range_err.mean()), "std": float(range_err.std()),
+                                    "rmse": float(np.sqrt(np.mean(range_err**2)))}
             prob = a[:, col("est_payload_prob")]
             out["final_payload_prob"] = float(prob[-1]) if np.isfinite(prob[-1]) else None
         return out

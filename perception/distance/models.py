@@ -11,13 +11,13 @@ principal point / fx -- so one model serves cameras of any FOV and resolution. I
 log-distance relative to the pinhole prior ``log(fx / w)`` (the network learns the drone's
 apparent size from its look, and the corrections for yaw, roll and truncation) and a
 log-variance, trained with the Gaussian negative log-likelihood (or Huber on the mean), so
-its sigma is a calibrated measurement noise for the tracker. ``beta_nll`` (Seitzer et al., "On the
-pitfalls of heteroscedastic uncertainty estimation", ICLR 2022) weights each sample's NLL by its
-detached variance**beta: plain NLL divides the mean's gradient by the variance, so the hard samples
-(small, foggy, truncated boxes) that dominate the RMSE are the ones it fits least. ``border`` adds
-how far the box lies from the image edges (in box sizes): a box cut by the border no longer
-measures the drone. By default the last feature map is
-flattened, not averaged: *where* the rotors and arms lie inside the box tells the yaw, hence
+its sigma is a calibrated measurement noise for the tracker. ``beta_nll`` (Seitzer et al., "On
+the pitfalls of heteroscedastic uncertainty estimation", ICLR 2022; the default) weights each
+sample's NLL by its detached variance**beta, normalised over the batch: plain NLL divides the
+mean's gradient by the variance, so the hard samples (small, foggy, truncated boxes) that
+dominate the RMSE are the ones it fits least. ``border`` adds how far the box lies from the
+image edges (in box sizes): a box cut by the border no longer measures the drone. By default
+the last feature map is flattened, not averaged: *where* the rotors and arms lie inside the box tells the yaw, hence
 which span of the airframe the box width measures (20.7 % -> 15.3 % relative RMSE at >= 12 px
 in the comparison of README "Learned perception").
 """

@@ -17,9 +17,9 @@ sample's NLL by its detached variance**beta, normalised over the batch: plain NL
 mean's gradient by the variance, so the hard samples (small, foggy, truncated boxes) that
 dominate the RMSE are the ones it fits least. ``border`` adds how far the box lies from the
 image edges (in box sizes): a box cut by the border no longer measures the drone. By default
-the last feature map is flattened, not averaged: *where* the rotors and arms lie inside the box tells the yaw, hence
-which span of the airframe the box width measures (20.7 % -> 15.3 % relative RMSE at >= 12 px
-in the comparison of README "Learned perception").
+the last feature map is flattened, not averaged: *where* the rotors and arms lie inside the
+box tells the yaw, hence which span of the airframe the box width measures (20.7 % -> 15.3 %
+relative RMSE at >= 12 px in the comparison of README "Learned perception").
 """
 
 from __future__ import annotations

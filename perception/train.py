@@ -278,6 +278,8 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
     augment = Augment(box_shift=cfg.box_shift, box_scale=cfg.box_scale) if cfg.augment else None
     best, best_state, stale, history = math.inf, None, 0, []
     t0 = time.perf_counter()
+    if log_csv:  # like the checkpoint, the log may go to a folder that does not exist yet
+        Path(log_csv).parent.mkdir(parents=True, exist_ok=True)
     log = open(log_csv, "w", newline="") if log_csv else None
     writer = csv.DictWriter(log, fieldnames=["epoch", "train_loss", "val_loss", "lr", "seconds"]) if log else None
     if writer:

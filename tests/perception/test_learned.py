@@ -201,9 +201,11 @@ def test_distance_variants_spatial_and_type_head_train_and_round_trip(tmp_path):
     task = DistanceTask(data, arch)
     b = task.batch(np.arange(6), None, None)
     assert b["type"].tolist() == [0, 4, -100, 0, 4, -100]
+    log = tmp_path / "logs" / "d.csv"  # a folder that does not exist yet
     model, s = train(task, TrainConfig(epochs=3, batch_size=8, seed=0, threads=1), tmp_path / "d.pt", {},
-                     arch_config=arch.to_dict(), progress=False)
+                     log_csv=log, arch_config=arch.to_dict(), progress=False)
     assert s["history"][-1]["train_loss"] < s["history"][0]["train_loss"]
+    assert len(log.read_text().splitlines()) == 1 + len(s["history"])
     back = load_distance(tmp_path / "d.pt")
     assert back.cfg == arch
     x, g = torch.rand(2, 3, 32, 32), torch.rand(2, N_GEOMETRY)

@@ -202,6 +202,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_weights_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--weights-payload`` / ``--weights-distance``: checkpoints to use instead of the shipped ones."""
+    parser.add_argument("--weights-payload", help="payload checkpoint (default: the shipped one)")
+    parser.add_argument("--weights-distance", help="distance checkpoint (default: the shipped one)")
+
+
 def add_evaluate_perception(evaluations: argparse._SubParsersAction) -> None:
     """``cuav evaluate perception`` (joins the ``evaluate`` sub-commands)."""
     ev = evaluations.add_parser("perception", help="payload accuracy and distance errors by slice; JSON + PNGs")
@@ -210,7 +216,6 @@ def add_evaluate_perception(evaluations: argparse._SubParsersAction) -> None:
     ev.add_argument("--data", help="dataset folder to evaluate on")
     ev.add_argument("--generate", type=int, help="or generate a fresh test set of N frames ...")
     ev.add_argument("--seed", type=int, default=2, help="... with this seed (never one used for training)")
-    ev.add_argument("--weights-payload", help="payload checkpoint (default: the shipped one)")
-    ev.add_argument("--weights-distance", help="distance checkpoint (default: the shipped one)")
+    add_weights_arguments(ev)
     ev.add_argument("--baseline", help="published-CNN checkpoint trained on the same data (optional)")
     ev.set_defaults(func=_cmd_evaluate)

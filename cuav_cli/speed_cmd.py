@@ -13,6 +13,8 @@ import statistics
 from pathlib import Path
 from typing import Any
 
+from cuav_cli.perception_cmd import add_weights_arguments
+
 
 def measure_speed(payload_weights: Path, distance_weights: Path, rounds: int = 5, repeats: int = 200
                   ) -> dict[str, Any]:
@@ -54,8 +56,7 @@ def add_evaluate_speed(evaluations: argparse._SubParsersAction) -> None:
     """``cuav evaluate speed`` (joins the ``evaluate`` sub-commands)."""
     ev = evaluations.add_parser("speed", help="inference ms per crop of the perception models on one CPU core")
     ev.add_argument("--json", required=True, help="write the figures here")
-    ev.add_argument("--weights-payload", help="payload checkpoint (default: the shipped one)")
-    ev.add_argument("--weights-distance", help="distance checkpoint (default: the shipped one)")
+    add_weights_arguments(ev)
     ev.add_argument("--rounds", type=int, default=5, help="repeated measurements; the median is reported")
     ev.add_argument("--repeats", type=int, default=200, help="calls per measurement (median)")
     ev.set_defaults(func=_cmd_speed)

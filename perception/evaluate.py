@@ -240,18 +240,20 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         if m.any():
             by_width[_bin_label(WIDTH_BINS, k, " px")] = summary(m)
     in_range = (true >= 20) & (true <= 100)
+
+    def rel_rmse(m: np.ndarray) -> float | None:
+        return summary(m)["rel_rmse"] if m.any() else None
+
     ss_res, ss_tot = float(np.sum(err**2)), float(np.sum((true - true.mean()) ** 2))
     out: dict[str, Any] = {
         **summary(np.ones_like(true, dtype=bool)),
         "r2": 1.0 - ss_res / ss_tot if ss_tot > 0 else math.nan,
         "rmse_20_100m": summary(in_range)["rmse_m"] if in_range.any() else None,
-        "rel_rmse_ge12px": summary(width >= 12)["rel_rmse"] if (width >= 12).any() else None,
-        "rel_rmse_lt12px": summary(width < 12)["rel_rmse"] if (width < 12).any() else None,
+        "rel_rmse_ge12px": rel_rmse(width >= 12),
+        "rel_rmse_lt12px": rel_rmse(width < 12),
         # a box cut by the image border no longer measures the drone: the same figures without those
-        "rel_rmse_ge12px_whole_box": summary((width >= 12) & ~cut)["rel_rmse"] if ((width >= 12) & ~cut).any()
-        else None,
-        "rel_rmse_lt12px_whole_box": summary((width < 12) & ~cut)["rel_rmse"] if ((width < 12) & ~cut).any()
-        else None,
+        "rel_rmse_ge12px_whole_box": rel_rmse((width >= 12) & ~cut),
+        "rel_rmse_lt12px_whole_box": rel_rmse((width < 12) & ~cut),
         "n_cut_by_border": int(cut.sum()),
         # the RMSE hides the shape: a narrow core and a heavy tail (a drone ranged as another type)
         "rel_error_percentiles": {f">={lo} px": _percentiles(rel[width >= lo]) for lo in (12, 40)

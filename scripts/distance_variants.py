@@ -20,7 +20,6 @@ comparison picks a default (the README reports the chosen model on a second, fre
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -84,10 +83,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(ap, train="runs/perception/data_train", test="runs/perception/data_test", epochs=12,
                   json_path="runs/distance_variants.json")
-    args = ap.parse_args()
-    if args.variants == "shipped":  # the named second study
-        args.variants = json.dumps(SHIPPED_VARIANTS)
-    return run_study(ap, args, DEFAULT_VARIANTS, evaluate_variant, _describe)
+    return run_study(ap, ap.parse_args(), {"first": DEFAULT_VARIANTS, "shipped": SHIPPED_VARIANTS},
+                     evaluate_variant, _describe)
 
 
 if __name__ == "__main__":

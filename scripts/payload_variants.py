@@ -62,7 +62,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(ap, train="runs/perception_v2/data_train", test="runs/perception_v2/data_test", epochs=6,
                   json_path="runs/payload_variants.json")
-    return run_study(ap, ap.parse_args(), DEFAULT_VARIANTS, evaluate_variant, _describe)
+    return run_study(ap, ap.parse_args(), {"first": DEFAULT_VARIANTS}, evaluate_variant, _describe)
 
 
 if __name__ == "__main__":

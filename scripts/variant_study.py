@@ -27,18 +27,24 @@ def add_arguments(ap: argparse.ArgumentParser, *, train: str, test: str, epochs:
     ap.add_argument("--test", default=test)
     ap.add_argument("--epochs", type=int, default=epochs)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--variants", default=None, help="JSON object of variants (default: the script's set)")
+    ap.add_argument("--variants", default=None, help="the name of one of the script's variant sets, or a JSON "
+                                                    "object of variants (default: the script's first set)")
     ap.add_argument("--only", nargs="+", default=None, help="run only these variant names")
     ap.add_argument("--json", default=json_path)
 
 
-def run_study(ap: argparse.ArgumentParser, args: argparse.Namespace, defaults: dict[str, dict[str, Any]],
+def run_study(ap: argparse.ArgumentParser, args: argparse.Namespace, variant_sets: dict[str, dict[str, Any]],
               evaluate: Evaluate, describe: Callable[[str, dict[str, Any]], str]) -> int:
-    """Train and measure each chosen variant with ``evaluate``; print ``describe(name, result)``."""
-    try:
-        variants = json.loads(args.variants) if args.variants else defaults
-    except json.JSONDecodeError as e:
-        ap.error(f"--variants: not valid JSON ({e})")
+    """Train and measure each chosen variant with ``evaluate``; print ``describe(name, result)``.
+    ``variant_sets`` names the script's studies ({set name: {variant name: spec}}); ``--variants``
+    picks one by name or gives its own JSON, the first set is the default."""
+    if args.variants is None or args.variants in variant_sets:
+        variants = variant_sets[args.variants or next(iter(variant_sets))]
+    else:
+        try:
+            variants = json.loads(args.variants)
+        except json.JSONDecodeError as e:
+            ap.error(f"--variants: neither a set name ({', '.join(variant_sets)}) nor valid JSON ({e})")
     if not isinstance(variants, dict):
         ap.error("--variants: expected a JSON object {name: {arch: {...}, train: {...}}}")
     unknown = set(args.only or ()) - set(variants)

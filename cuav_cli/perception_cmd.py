@@ -18,17 +18,22 @@ DEFAULT_PAYLOAD = WEIGHTS / "payload.pt"
 DEFAULT_DISTANCE = WEIGHTS / "distance.pt"
 
 
-def _command() -> str:
-    return "cuav " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+def _command(args: argparse.Namespace) -> str:
+    """The command line of this run (``main(argv)`` called from Python records ``argv``, not the caller's)."""
+    return "cuav " + shlex.join(getattr(args, "argv", sys.argv[1:]))
 
 
 def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: str = "mobilenet_v3_small",
                 input_size: int = 64, classes: int = 2, arch: str = "ours", loss: str | None = None,
                 aim_weight: float | None = None, epochs: int = 20, batch_size: int = 128, lr: float = 2e-3,
-                seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None
-                ) -> dict[str, Any]:
+                seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None,
+                init: Path | None = None) -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
-    :func:`~perception.data.join_crops`); returns the training summary."""
+    :func:`~perception.data.join_crops`); returns the training summary.
+
+    ``init``: a checkpoint of the same architecture to start from (fine-tuning); its own
+    training command is kept in the new checkpoint's metadata."""
+    from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
     from perception.data import join_crops, load_crops
     from perception.distance.models import DistanceConfig
     from perception.payload.models import ClassifierConfig
@@ -50,11 +55,24 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     else:
         raise ValueError(f"task: {task!r} / arch {arch!r} is not allowed; "
                          "payload, or distance with arch ours|published")
-    meta = {"command": command or _command(), "data": " ".join(str(d) for d in folders),
+    meta = {"command": command or "train_model() from Python", "data": " ".join(str(d) for d in folders),
             "data_info": _data_info(folders[0]), "seed": seed}
     if len(folders) > 1:
         meta["data_info_all"] = {str(d): _data_info(d) for d in folders}
-    _, summary = run_training(job, cfg, out, meta, log_csv=log, arch_config=arch_dict, progress=progress)
+    init_state = None
+    if init is not None:  # the loaders name a mismatch between the checkpoint and the requested architecture
+        if task == "payload":
+            start = load_payload(Path(init), expect=arch_cfg)
+        elif arch == "ours":
+            start = load_distance(Path(init), expect=arch_cfg)
+        else:
+            start = load_published_distance(Path(init))
+        init_state = start.state_dict()
+        kind = "published_distance" if arch == "published" and task == "distance" else task
+        meta["init"] = {"weights": str(init), **{k: v for k, v in checkpoint_meta(Path(init), kind).items()
+                                                 if k in ("command", "data", "seed", "epochs_run")}}
+    _, summary = run_training(job, cfg, out, meta, log_csv=log, arch_config=arch_dict, progress=progress,
+                              init_state=init_state)
     return summary
 
 
@@ -139,7 +157,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     summary = train_model(args.task, [Path(d) for d in args.data], Path(args.out), backbone=args.backbone,
                           input_size=args.input_size, classes=args.classes, arch=args.arch, loss=args.loss,
                           aim_weight=args.aim_weight, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                          seed=args.seed, log=Path(args.log) if args.log else None)
+                          seed=args.seed, log=Path(args.log) if args.log else None,
+                          init=Path(args.init) if args.init else None, command=_command(args))
     print(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=2))
     print(f"wrote {args.out}")
     return 0
@@ -166,6 +185,8 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--lr", type=float, default=2e-3)
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--log", help="CSV file of per-epoch losses")
+    tr.add_argument("--init", help="start from this checkpoint's weights (fine-tuning); its architecture must be "
+                                   "the one requested")
     tr.set_defaults(func=_cmd_train)
 
 
@@ -186,7 +207,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     baseline = Path(args.baseline) if args.baseline else None
     result = evaluate_perception(data, out, Path(args.weights_payload or DEFAULT_PAYLOAD),
                                  Path(args.weights_distance or DEFAULT_DISTANCE), baseline)
-    result["command"] = _command()
+    result["command"] = _command(args)
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
     p, d = result["payload"], result["distance"]

@@ -257,8 +257,11 @@ def fit_temperature(task: PayloadTask, model: PayloadNet, idx: np.ndarray, batch
 
 def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv: Path | None = None,
           arch_config: dict[str, Any] | None = None, progress: bool = True,
-          on_epoch: Callable[[dict[str, Any]], None] | None = None) -> tuple[nn.Module, dict[str, Any]]:
-    """Train ``task`` and write the best checkpoint to ``out``; returns (model, summary)."""
+          on_epoch: Callable[[dict[str, Any]], None] | None = None,
+          init_state: dict[str, torch.Tensor] | None = None) -> tuple[nn.Module, dict[str, Any]]:
+    """Train ``task`` and write the best checkpoint to ``out``; returns (model, summary).
+
+    ``init_state``: start from these weights (fine-tuning) instead of a fresh initialisation."""
     torch.manual_seed(cfg.seed)
     torch.use_deterministic_algorithms(True)
     torch.set_num_threads(cfg.threads)
@@ -268,6 +271,8 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
         raise ValueError(f"data: {len(task.data)} samples in {len({r['sequence'] for r in task.data.rows})} "
                          "sequences are too few for a train/val split; generate more")
     model = task.model()
+    if init_state is not None:
+        model.load_state_dict(init_state)
     params = [p for p in model.parameters() if p.requires_grad]
     if cfg.optimizer == "adamw":
         opt: torch.optim.Optimizer = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)

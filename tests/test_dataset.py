@@ -141,6 +141,26 @@ def test_cuav_train_joins_several_datasets_into_one_run(dataset, tmp_path):
     assert load_payload(out).cfg.input_size == 32
 
 
+def test_cuav_train_init_fine_tunes_a_matching_checkpoint_and_names_a_mismatch(dataset, tmp_path, capsys):
+    from cuav_cli.main import main
+    from perception.checkpoints import checkpoint_meta
+
+    first, _ = dataset
+    second = tmp_path / "ds2"
+    generate(DatasetConfig.from_dict({**SMALL, "frames": 40, "sequence_length": 2, "seed": 15}), second, progress=False)
+    base = ["train", "payload", "--data", str(first), str(second), "--epochs", "1", "--input-size", "32",
+            "--batch-size", "16"]
+    start, tuned = tmp_path / "start.pt", tmp_path / "tuned.pt"
+    assert main([*base, "--out", str(start), "--seed", "3"]) == 0
+    assert main([*base, "--out", str(tuned), "--init", str(start), "--lr", "5e-4"]) == 0
+    init = checkpoint_meta(tuned, "payload")["init"]
+    assert init["weights"] == str(start) and init["seed"] == 3 and "--seed 3" in init["command"]
+    assert main([*base, "--out", str(tmp_path / "x.pt"), "--init", str(start), "--classes", "3"]) != 0
+    err = capsys.readouterr().err
+    assert "is a mobilenet_v3_small at 32 px with 2 classes" in err and "with 3 classes" in err
+    assert not (tmp_path / "x.pt").exists()
+
+
 def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_path):
     import json
 

@@ -188,6 +188,21 @@ def test_training_is_deterministic_and_learns(tmp_path):
     assert ps["epochs_run"] == 2
 
 
+def test_fine_tuning_starts_from_the_given_weights(tmp_path):
+    data = _synthetic(n_seq=24)
+    arch = ClassifierConfig(input_size=32)
+    start, _ = train(PayloadTask(data, arch), TrainConfig(epochs=2, batch_size=16, seed=1, threads=1),
+                     tmp_path / "a.pt", {}, arch_config=arch.to_dict(), progress=False)
+    init = {k: v.clone() for k, v in start.state_dict().items()}
+    tiny = TrainConfig(epochs=1, batch_size=16, seed=2, lr=1e-9, threads=1)  # too small a step to move a weight
+    tuned, _ = train(PayloadTask(data, arch), tiny, tmp_path / "b.pt", {}, arch_config=arch.to_dict(),
+                     progress=False, init_state=init)
+    fresh, _ = train(PayloadTask(data, arch), tiny, tmp_path / "c.pt", {}, arch_config=arch.to_dict(), progress=False)
+    weights = [k for k, v in init.items() if v.dtype.is_floating_point and v.dim() == 4]  # conv kernels
+    assert weights and all(torch.allclose(tuned.state_dict()[k], init[k], atol=1e-6) for k in weights)
+    assert not all(torch.allclose(fresh.state_dict()[k], init[k], atol=1e-3) for k in weights)
+
+
 def test_distance_variants_spatial_and_type_head_train_and_round_trip(tmp_path):
     data = _synthetic(n_seq=24)
     for i, r in enumerate(data.rows):

@@ -29,6 +29,11 @@ from perception.inputs import (
 from perception.payload.models import PayloadNet
 
 WIDTH_BINS = (0.0, 4.0, 8.0, 12.0, 20.0, 40.0, 80.0, 1e9)
+PAYLOAD_PX_BINS = (0.0, 2.0, 3.0, 4.0, 6.0, 10.0, 1e9)
+# the longest side of the payload the dataset generator attaches (7.8 x 9 x 15 cm); a row's own
+# ``payload_size_m`` wins. The classifier's information limit is the payload's size in pixels, not the box's:
+# a 12 px Inspire is ~80 m away, where the payload is ~2 px.
+PAYLOAD_SIZE_M = 0.15
 
 
 def _batches(n: int, size: int) -> list[slice]:
@@ -166,6 +171,8 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
         return out
 
     in_range = (dist >= 20) & (dist <= 100)
+    payload_px = np.array([float(r.get("payload_size_m") or PAYLOAD_SIZE_M) * r["fx"] / r["distance_m"]
+                           for r in data.rows])  # for an unloaded drone: the size a payload would have there
 
     def confusion(mask: np.ndarray) -> list[list[int]]:
         m = np.zeros((2, 2), dtype=int)
@@ -202,6 +209,8 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
         "accuracy_ge12px_by_payload_color": _by_pair(data.rows, correct, width >= 12, "payload", "payload_color"),
         "accuracy_by_distance": binned(dist, (0, 20, 40, 60, 80, 100, 130), " m"),
         "accuracy_by_width": binned(width, WIDTH_BINS, " px"),
+        "accuracy_by_payload_px": binned(payload_px, PAYLOAD_PX_BINS, " px"),
+        "accuracy_ge12px_by_model_payload": _by_pair(data.rows, correct, width >= 12, "model", "payload"),
         "confusion": {"labels": ["unloaded", "loaded"], "matrix": conf.tolist()},
         "confusion_by_slice": slices,
         "ece": float(ece),

@@ -301,3 +301,24 @@ def test_metrics_on_known_predictions():
     assert dm["rel_rmse_lt12px_whole_box"] == (0.0 if (~wide & ~cut).any() else None)
     colours = wrong["accuracy_ge12px_by_payload_color"]
     assert colours["attached/None"]["accuracy"] == 0.0 and sum(v["n"] for v in colours.values()) == int(wide.sum())
+    by_model = wrong["accuracy_ge12px_by_model_payload"]
+    assert by_model["phantom/attached"]["accuracy"] == 0.0 and by_model["phantom/none"]["accuracy"] == 1.0
+
+
+def test_payload_accuracy_is_reported_by_the_payloads_own_size_in_pixels():
+    from cuav_env.drones.payload import Payload
+    from perception.evaluate import PAYLOAD_SIZE_M
+
+    assert max(Payload().size) == PAYLOAD_SIZE_M  # the generator's payload, which old datasets do not record
+    data = _synthetic(n_seq=10)
+    for r in data.rows:  # 1104 px focal length: a 15 cm payload is 11 px at 15 m and 1.7 px at 100 m
+        r["distance_m"] = 15.0 if r["sequence"] < 5 else 100.0
+    near = np.array([r["sequence"] < 5 for r in data.rows])
+    y = np.array([r["loaded"] for r in data.rows])
+    pm = payload_metrics(np.where(near, y, 1 - y).astype(float), data)  # right when near, wrong when far
+    bins = pm["accuracy_by_payload_px"]
+    assert bins[">=10 px"] == {"accuracy": 1.0, "n": int(near.sum())}
+    assert bins["0-2 px"] == {"accuracy": 0.0, "n": int((~near).sum())}
+    data.rows[0]["payload_size_m"] = 0.01  # a row's own payload size wins
+    assert payload_metrics(np.where(near, y, 1 - y).astype(float), data)["accuracy_by_payload_px"]["0-2 px"]["n"] \
+        == int((~near).sum()) + 1

@@ -49,7 +49,10 @@ def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_
           metrics: dict, speed: dict, eval_cmd: str, notes: list[str] | None = None) -> str:
     size_mb = weights.stat().st_size / 1e6
     lines = [f"# {name}", "", f"- file: `perception/weights/{weights.name}` ({size_mb:.2f} MB, {kind})",
-             f"- trained by: `{train_cmd}`", f"- training data: `{data_cmd}`",
+             f"- trained by: `{train_cmd}`",
+             *([f"- fine-tuned from: `{meta['init'].get('weights')}`, itself trained by "
+                f"`{meta['init'].get('command')}`"] if meta.get("init") else []),
+             f"- training data: `{data_cmd}`",
              f"- test data (seed never used for training): `{test_cmd}`",
              f"- evaluation: `{eval_cmd}`",
              f"- split: by sequence, 70/15/15 (seed {meta.get('seed')}); epochs run {meta.get('epochs_run')}, "
@@ -61,7 +64,9 @@ def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_
              "## Limits", "",
              "Targets under ~12 px wide (an FPV beyond ~25 m, a Quadrotor beyond ~65 m with the 82° 1080p "
              "camera) carry only a few pixels of payload; accuracy and range there are bounded by the "
-             "information in the image, see the by-width tables above.", ""]
+             "information in the image, see the by-width tables above. For the payload classifier the limit "
+             "is the payload's own size (15 cm x fx / distance, `accuracy_by_payload_px`), not the box's: a "
+             "12 px Inspire is ~80 m away, where its payload is ~2 px.", ""]
     return "\n".join(lines)
 
 
@@ -141,6 +146,7 @@ def main() -> int:
     pm = {k: result["payload"][k] for k in ("accuracy", "accuracy_20_100m", "accuracy_ge12px", "accuracy_lt12px",
                                             "accuracy_by_model", "accuracy_by_width", "ece")}
     pm["accuracy_by_payload"] = result["payload"]["accuracy_by_payload"]
+    pm["accuracy_by_payload_px"] = result["payload"]["accuracy_by_payload_px"]
     dm = {k: result["distance"][k] for k in ("rmse_m", "rmse_20_100m", "rel_rmse_ge12px", "rel_rmse_lt12px",
                                              "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "rmse_by_bin")}
     if "aim" in result["distance"]:  # angles at the aim point vs the box centre, detector-like boxes

@@ -41,6 +41,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _cmd_benchmark(args: argparse.Namespace) -> int:
     from cuav_env.benchmark import run
+    from cuav_env.recording import write_json
 
     result = run(steps=args.steps, rounds=args.rounds, seed=args.seed)
     sp = result["speed"]
@@ -58,8 +59,7 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
             print(f"  attitude {hz:5.0f} Hz {model:9s} t90={q['t90_s']:.2f}s overshoot={q['overshoot_pct']:.1f}% "
                   f"hover drift={q['hover_drift_10s_m']:.4f}m")
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+        write_json(args.json, result)
         print(f"wrote {args.json}")
     return 0
 

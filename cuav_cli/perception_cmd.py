@@ -62,13 +62,12 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     init_state = None
     if init is not None:  # the loaders name a mismatch between the checkpoint and the requested architecture
         if task == "payload":
-            start = load_payload(Path(init), expect=arch_cfg)
+            start, kind = load_payload(Path(init), expect=arch_cfg), "payload"
         elif arch == "ours":
-            start = load_distance(Path(init), expect=arch_cfg)
+            start, kind = load_distance(Path(init), expect=arch_cfg), "distance"
         else:
-            start = load_published_distance(Path(init))
+            start, kind = load_published_distance(Path(init)), "published_distance"
         init_state = start.state_dict()
-        kind = "published_distance" if arch == "published" and task == "distance" else task
         meta["init"] = {"weights": str(init), **{k: v for k, v in checkpoint_meta(Path(init), kind).items()
                                                  if k in ("command", "data", "seed", "epochs_run")}}
     _, summary = run_training(job, cfg, out, meta, log_csv=log, arch_config=arch_dict, progress=progress,

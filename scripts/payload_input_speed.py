@@ -11,11 +11,10 @@ with the ratio to the first size measured in the same rounds.
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 import numpy as np
 
+from cuav_env.recording import write_json
 from perception.payload.models import ClassifierConfig, PayloadNet
 from perception.speed import payload_ms_per_crop
 from perception.validation import ConfigError
@@ -48,8 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{s:4d} px: {np.median(ms):.2f} ms per crop (rounds {ms.min():.2f}-{ms.max():.2f}), "
               f"{np.median(ratio):.2f}x the {first} px input")
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+        write_json(args.json, result)
         print(f"wrote {args.json}")
     return 0
 

@@ -32,7 +32,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     :func:`~perception.data.join_crops`); returns the training summary.
 
     ``init``: a checkpoint of the same architecture to start from (fine-tuning); its own
-    training command is kept in the new checkpoint's metadata."""
+    training command is kept in the new checkpoint's metadata. A payload checkpoint may have
+    another input size than ``input_size``: the run fine-tunes it at the new resolution."""
     from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
     from perception.data import join_crops, load_crops
     from perception.distance.models import DistanceConfig
@@ -62,7 +63,7 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     init_state = None
     if init is not None:  # the loaders name a mismatch between the checkpoint and the requested architecture
         if task == "payload":
-            start, kind = load_payload(Path(init), expect=arch_cfg), "payload"
+            start, kind = load_payload(Path(init), expect=arch_cfg, any_input_size=True), "payload"
         elif arch == "ours":
             start, kind = load_distance(Path(init), expect=arch_cfg), "distance"
         else:
@@ -70,6 +71,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
         init_state = start.state_dict()
         meta["init"] = {"weights": str(init), **{k: v for k, v in checkpoint_meta(Path(init), kind).items()
                                                  if k in ("command", "data", "seed", "epochs_run")}}
+        if task == "payload":  # may differ from the new input size (fine-tuning to a higher resolution)
+            meta["init"]["input_size"] = start.cfg.input_size
     _, summary = run_training(job, cfg, out, meta, log_csv=log, arch_config=arch_dict, progress=progress,
                               init_state=init_state)
     return summary
@@ -185,7 +188,8 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--log", help="CSV file of per-epoch losses")
     tr.add_argument("--init", help="start from this checkpoint's weights (fine-tuning); its architecture must be "
-                                   "the one requested")
+                                   "the one requested, except that a payload checkpoint's input size may differ "
+                                   "from --input-size (fine-tuning to another resolution)")
     tr.set_defaults(func=_cmd_train)
 
 

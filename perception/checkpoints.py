@@ -8,6 +8,7 @@ loading the weights, so a mismatch is reported as such, not as a shape error dee
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -55,11 +56,16 @@ def _load_state(model: nn.Module, ckpt: dict[str, Any], path: Path) -> nn.Module
     return model.eval()
 
 
-def load_payload(path: Path, expect: ClassifierConfig | None = None) -> PayloadNet:
+def load_payload(path: Path, expect: ClassifierConfig | None = None, *,
+                 any_input_size: bool = False) -> PayloadNet:
     """A trained :class:`PayloadNet`; with ``expect``, ValueError unless the checkpoint's
-    architecture is exactly that one."""
+    architecture is exactly that one. ``any_input_size``: the input side may differ from
+    ``expect``'s (every factory backbone ends in adaptive pooling, so the weights fit any input
+    size); the network returned keeps the checkpoint's own ``input_size``."""
     ckpt = read_checkpoint(path, "payload")
     cfg = ClassifierConfig.from_dict(ckpt["config"])
+    if expect is not None and any_input_size:
+        expect = dataclasses.replace(expect, input_size=cfg.input_size)
     if expect is not None and cfg != expect:
         raise ValueError(f"weights: {str(path)!r} is a {cfg.backbone} at {cfg.input_size} px with "
                          f"{cfg.num_classes} classes; the requested architecture is {expect.backbone} at "

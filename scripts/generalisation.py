@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -47,12 +48,13 @@ def _summary(pm: dict[str, Any], dm: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _train_and_test(train_set: CropSet, test_set: CropSet, out: Path, name: str, epochs: int, seed: int
-                    ) -> dict[str, Any]:
+def _train_and_test(train_set: CropSet, test_set: CropSet, out: Path, name: str, epochs: int, seed: int,
+                    payload_classes: int = 2) -> dict[str, Any]:
     cfg = TrainConfig(epochs=epochs, seed=seed)
     meta = {"experiment": name, "seed": seed}
-    payload, ps = train(PayloadTask(train_set, ClassifierConfig()), cfg, out / f"{name}_payload.pt", meta,
-                        arch_config=ClassifierConfig().to_dict())
+    payload_cfg = ClassifierConfig(num_classes=payload_classes)
+    payload, ps = train(PayloadTask(train_set, payload_cfg), cfg, out / f"{name}_payload.pt", meta,
+                        arch_config=payload_cfg.to_dict())
     distance, ds = train(DistanceTask(train_set, DistanceConfig()), cfg, out / f"{name}_distance.pt", meta,
                          arch_config=DistanceConfig().to_dict())
     pm = payload_metrics(predict_payload(payload, test_set), test_set)
@@ -75,7 +77,7 @@ def _test_shipped(models: Path, test_set: CropSet) -> dict[str, Any]:
     return out
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--train", default="runs/perception/data_train")
     ap.add_argument("--test", default="runs/perception/data_test")
@@ -85,7 +87,10 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--frames", type=int, default=2000, help="frames of each generated test set")
     ap.add_argument("--only", nargs="*", help="run only these experiments")
-    args = ap.parse_args()
+    ap.add_argument("--payload-classes", type=int, choices=(2, 3), default=2,
+                    help="head of the classifiers the loo_* / worlds_weathers experiments train (3: none / "
+                         "attached / hanging, as the shipped one)")
+    args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     train_all, test_all = load_crops(Path(args.train)), load_crops(Path(args.test))
@@ -93,11 +98,11 @@ def main() -> int:
     for t in TYPES:
         jobs[f"loo_{t}"] = lambda t=t: _train_and_test(_where(train_all, lambda r: r["model"] != t),
                                                       _where(test_all, lambda r: r["model"] == t), out,
-                                                      f"loo_{t}", args.epochs, args.seed)
+                                                      f"loo_{t}", args.epochs, args.seed, args.payload_classes)
     jobs["worlds_weathers"] = lambda: _train_and_test(
         _where(train_all, lambda r: r["world"] in ("flat", "blocks") and r["weather"] in ("sunny", "rainy")),
         _where(test_all, lambda r: r["world"] in ("landscape", "citypark") and r["weather"] in ("snowy", "foggy")),
-        out, "worlds_weathers", args.epochs, args.seed)
+        out, "worlds_weathers", args.epochs, args.seed, args.payload_classes)
     flight_dir, colors_dir = out / "data_flight_camera", out / "data_unseen_colors"
     jobs["flight_camera"] = lambda: (generate(DatasetConfig.from_dict(
         {"frames": args.frames, "seed": 3, "camera": {"preset": "flight"}}), flight_dir),
@@ -113,7 +118,8 @@ def main() -> int:
         if path.is_file():
             results[name] = json.loads(path.read_text())
             continue
-        results[name] = {**job(), "command": " ".join(sys.argv)}
+        results[name] = {**job(), "command": shlex.join(["python", "scripts/generalisation.py",
+                                                        *(sys.argv[1:] if argv is None else argv)])}
         path.write_text(json.dumps(results[name], indent=2) + "\n")
         print(name, json.dumps(results[name]), flush=True)
     (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")

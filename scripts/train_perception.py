@@ -50,8 +50,9 @@ def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_
     size_mb = weights.stat().st_size / 1e6
     lines = [f"# {name}", "", f"- file: `perception/weights/{weights.name}` ({size_mb:.2f} MB, {kind})",
              f"- trained by: `{train_cmd}`",
-             *([f"- fine-tuned from: `{meta['init'].get('weights')}`, itself trained by "
-                f"`{meta['init'].get('command')}`"] if meta.get("init") else []),
+             *([f"- fine-tuned from: `{meta['init'].get('weights')}`"
+                + (f" (a {meta['init']['input_size']} px input)" if "input_size" in meta["init"] else "")
+                + f", itself trained by `{meta['init'].get('command')}`"] if meta.get("init") else []),
              f"- training data: `{data_cmd}`",
              f"- test data (seed never used for training): `{test_cmd}`",
              f"- evaluation: `{eval_cmd}`",

@@ -142,8 +142,10 @@ def test_cuav_train_joins_several_datasets_into_one_run(dataset, tmp_path):
 
 
 def test_cuav_train_init_fine_tunes_a_matching_checkpoint_and_names_a_mismatch(dataset, tmp_path, capsys):
+    import torch
+
     from cuav_cli.main import main
-    from perception.checkpoints import checkpoint_meta
+    from perception.checkpoints import checkpoint_meta, load_payload
 
     first, _ = dataset
     second = tmp_path / "ds2"
@@ -158,6 +160,17 @@ def test_cuav_train_init_fine_tunes_a_matching_checkpoint_and_names_a_mismatch(d
     assert main([*base, "--out", str(tmp_path / "x.pt"), "--init", str(start), "--classes", "3"]) != 0
     err = capsys.readouterr().err
     assert "is a mobilenet_v3_small at 32 px with 2 classes" in err and "with 3 classes" in err
+    assert not (tmp_path / "x.pt").exists()
+    # a payload net may be fine-tuned at another input size: the weights carry over, the new size is kept
+    wider = tmp_path / "wider.pt"
+    assert main([*base[:-3], "48", *base[-2:], "--out", str(wider), "--init", str(start), "--lr", "1e-9"]) == 0
+    assert load_payload(wider).cfg.input_size == 48
+    assert checkpoint_meta(wider, "payload")["init"]["input_size"] == 32
+    before, after = load_payload(start).state_dict(), load_payload(wider).state_dict()
+    first_conv = next(k for k, v in before.items() if v.ndim == 4)
+    torch.testing.assert_close(after[first_conv], before[first_conv])
+    assert main([*base, "--out", str(tmp_path / "y.pt"), "--init", str(start), "--backbone", "resnet18"]) != 0
+    assert "the requested architecture is resnet18" in capsys.readouterr().err
     assert not (tmp_path / "x.pt").exists()
 
 

@@ -34,6 +34,10 @@ PAYLOAD_PX_BINS = (0.0, 2.0, 3.0, 4.0, 6.0, 10.0, 1e9)
 # ``payload_size_m`` wins. The classifier's information limit is the payload's size in pixels, not the box's:
 # a 12 px Inspire is ~80 m away, where the payload is ~2 px.
 PAYLOAD_SIZE_M = 0.15
+# bins of the payload's visible pixel *count* (manifest ``payload_visible_pixels``: pixels where the payload
+# is the first surface); under PAYLOAD_SEEN_PX (a 2 x 2 px patch) a loaded target shows next to nothing of it
+PAYLOAD_VISIBLE_BINS = (0.0, 1.0, 4.0, 16.0, 64.0, 1e9)
+PAYLOAD_SEEN_PX = 4
 
 
 def _batches(n: int, size: int) -> list[slice]:
@@ -162,10 +166,11 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
             groups[str(r.get(key))].append(bool(c))
         return {k: float(np.mean(v)) for k, v in sorted(groups.items())}
 
-    def binned(values: np.ndarray, edges: Sequence[float], unit: str) -> dict[str, dict[str, float]]:
+    def binned(values: np.ndarray, edges: Sequence[float], unit: str, within: np.ndarray | None = None
+               ) -> dict[str, dict[str, float]]:
         out = {}
         for k in range(len(edges) - 1):
-            m = (values >= edges[k]) & (values < edges[k + 1])
+            m = (values >= edges[k]) & (values < edges[k + 1]) & (True if within is None else within)
             if m.any():
                 out[_bin_label(edges, k, unit)] = {"accuracy": float(correct[m].mean()), "n": int(m.sum())}
         return out
@@ -192,6 +197,18 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
         m = (conf_p >= 0.5 + 0.05 * k) & (conf_p < 0.5 + 0.05 * (k + 1) + (1e-9 if k == 9 else 0))
         if m.any():
             ece += m.mean() * abs(correct[m].mean() - conf_p[m].mean())
+    seen = {}
+    if all(r.get("payload_visible_pixels") is not None for r in data.rows):  # datasets since that column
+        shown = np.array([r["payload_visible_pixels"] for r in data.rows], dtype=float)
+        loaded, big = y == 1, width >= 12
+        visible = ~loaded | (shown >= PAYLOAD_SEEN_PX)
+        seen = {
+            "accuracy_loaded_by_payload_visible_px": binned(shown, PAYLOAD_VISIBLE_BINS, " px", loaded),
+            "accuracy_loaded_ge12px_by_payload_visible_px": binned(shown, PAYLOAD_VISIBLE_BINS, " px", loaded & big),
+            "accuracy_ge12px_payload_visible": float(correct[big & visible].mean()) if (big & visible).any() else None,
+            "share_loaded_ge12px_payload_hidden": float((shown[loaded & big] < PAYLOAD_SEEN_PX).mean())
+            if (loaded & big).any() else None,
+        }
     return {
         "accuracy": float(correct.mean()),
         "accuracy_20_100m": float(correct[in_range].mean()) if in_range.any() else None,
@@ -215,6 +232,7 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
         "confusion_by_slice": slices,
         "ece": float(ece),
         "n": len(y),
+        **seen,
     }
 
 

@@ -148,6 +148,9 @@ def main() -> int:
                                             "accuracy_by_model", "accuracy_by_width", "ece")}
     pm["accuracy_by_payload"] = result["payload"]["accuracy_by_payload"]
     pm["accuracy_by_payload_px"] = result["payload"]["accuracy_by_payload_px"]
+    for key in ("accuracy_ge12px_payload_visible", "accuracy_loaded_ge12px_by_payload_visible_px"):
+        if key in result["payload"]:  # test sets generated since the manifest has payload_visible_pixels
+            pm[key] = result["payload"][key]
     dm = {k: result["distance"][k] for k in ("rmse_m", "rmse_20_100m", "rel_rmse_ge12px", "rel_rmse_lt12px",
                                              "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "rmse_by_bin")}
     if "aim" in result["distance"]:  # angles at the aim point vs the box centre, detector-like boxes

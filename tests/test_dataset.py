@@ -59,6 +59,11 @@ def test_generated_samples_are_consistent(dataset):
         d = math.dist((r["cam_x"], r["cam_y"], r["cam_z"]), (r["tgt_x"], r["tgt_y"], r["tgt_z"]))
         assert d == pytest.approx(r["distance_m"], rel=1e-3)
         assert r["weather"] in ("sunny", "foggy")
+        # the payload's own visible pixels: none without a payload, never more than the target's
+        assert 0 <= r["payload_visible_pixels"] <= r["visible_pixels"]
+        if r["payload"] == "none":
+            assert r["payload_visible_pixels"] == 0
+    assert any(r["payload_visible_pixels"] > 0 for r in rows if r["loaded"])
 
 
 def test_resume_skips_done_sequences_and_reproduces_a_lost_one(dataset, tmp_path):
@@ -83,6 +88,27 @@ def test_resume_skips_done_sequences_and_reproduces_a_lost_one(dataset, tmp_path
         assert (copy / r["crop_file"]).read_bytes() == (out / r["crop_file"]).read_bytes()
     with pytest.raises(ValueError, match="different configuration"):
         generate(DatasetConfig.from_dict({**SMALL, "seed": 12}), out, progress=False)
+
+
+def test_a_dataset_written_before_the_payload_pixel_column_reads_and_resumes(dataset, tmp_path):
+    import csv
+    import shutil
+
+    out, _ = dataset
+    old = tmp_path / "old"
+    shutil.copytree(out, old)
+    with open(old / "manifest.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    last_seq = rows[-1]["sequence"]
+    with open(old / "manifest.csv", "w", newline="") as fh:  # as generated before the column existed
+        fields = [k for k in rows[0] if k != "payload_visible_pixels"]
+        writer = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(r for r in rows if r["sequence"] != last_seq)
+    assert all("payload_visible_pixels" not in r for r in read_manifest(old))
+    assert generate(DatasetConfig.from_dict(SMALL), old, progress=False)["sequences_generated"] == 1
+    back = read_manifest(old)
+    assert len(back) == len(rows) and all("payload_visible_pixels" not in r for r in back)
 
 
 def test_exporters_and_stats(dataset):

@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.manifest import ManifestWriter, done_sequences, mark_empty
+from cuav_env.dataset.payload_pixels import visible_payload_pixels
 from cuav_env.dataset.sampling import SequencePlan, plan_sequence
 from cuav_env.drones.catalog import get_spec
 from cuav_env.drones.drone import Drone
@@ -148,11 +149,12 @@ class DatasetGenerator:
             if truth.box is None:
                 missed += 1
                 continue
-            rows.append(self._write_sample(plan, frame, camera, pose, truth, conditions.effects(frame)))
+            payload_px = visible_payload_pixels(camera, pose, truth.box, target.built)
+            rows.append(self._write_sample(plan, frame, camera, pose, truth, conditions.effects(frame), payload_px))
         return rows, missed
 
     def _write_sample(self, plan: SequencePlan, frame: int, camera: Camera, pose: CameraPose, truth: Truth,
-                      effects: Any) -> dict[str, Any]:
+                      effects: Any, payload_px: int) -> dict[str, Any]:
         cfg = self.cfg
         k = camera.intrinsics
         roi = crop_region(truth.box, cfg.crop_margin, cfg.min_crop_px, k.width, k.height)
@@ -178,7 +180,7 @@ class DatasetGenerator:
             "view": plan.view, "mount": plan.mount, "box_x0": x0, "box_y0": y0, "box_x1": x1, "box_y1": y1,
             "crop_x0": roi[0], "crop_y0": roi[1], "crop_x1": roi[2], "crop_y1": roi[3],
             "visible_pixels": truth.visible_pixels, "visible_fraction": truth.visible_fraction,
-            "truncated": int(truth.truncated), "occluded": int(truth.occluded),
+            "truncated": int(truth.truncated), "occluded": int(truth.occluded), "payload_visible_pixels": payload_px,
             "cam_x": float(pose.position[0]), "cam_y": float(pose.position[1]), "cam_z": float(pose.position[2]),
             "tgt_x": truth.target.position[0], "tgt_y": truth.target.position[1], "tgt_z": truth.target.position[2],
             "distance_m": truth.distance, "azimuth_deg": math.degrees(truth.azimuth),

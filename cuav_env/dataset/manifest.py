@@ -22,12 +22,16 @@ COLUMNS: tuple[tuple[str, type], ...] = (
     ("box_x0", float), ("box_y0", float), ("box_x1", float), ("box_y1", float),
     ("crop_x0", int), ("crop_y0", int), ("crop_x1", int), ("crop_y1", int),
     ("visible_pixels", int), ("visible_fraction", float), ("truncated", int), ("occluded", int),
+    ("payload_visible_pixels", int),
     ("cam_x", float), ("cam_y", float), ("cam_z", float), ("tgt_x", float), ("tgt_y", float), ("tgt_z", float),
     ("distance_m", float), ("azimuth_deg", float), ("elevation_deg", float),
     ("observer_roll_deg", float), ("observer_pitch_deg", float), ("observer_yaw_deg", float),
     ("image_width", int), ("image_height", int), ("hfov_deg", float), ("fx", float), ("seed", int),
 )
 COLUMN_NAMES = tuple(c for c, _ in COLUMNS)
+# columns added after datasets were already generated without them: reading does not require them,
+# and resuming such a dataset keeps its own header (the new column stays absent there)
+OPTIONAL_COLUMNS = ("payload_visible_pixels",)
 _TYPES = dict(COLUMNS)
 
 
@@ -38,8 +42,13 @@ class ManifestWriter:
     def __init__(self, directory: Path):
         self.path = Path(directory) / MANIFEST
         new = not self.path.exists() or self.path.stat().st_size == 0
+        fields = COLUMN_NAMES
+        if not new:
+            with open(self.path, newline="") as fh:
+                fields = tuple(next(csv.reader(fh)))
         self._fh = open(self.path, "a", newline="")
-        self._writer = csv.DictWriter(self._fh, fieldnames=COLUMN_NAMES)
+        self._writer = csv.DictWriter(self._fh, fieldnames=fields,
+                                      extrasaction="raise" if fields == COLUMN_NAMES else "ignore")
         if new:
             self._writer.writeheader()
 
@@ -58,7 +67,8 @@ def _typed(column: str, text: str) -> Any:
 
 def read_manifest(directory: Path) -> list[dict[str, Any]]:
     """All rows with their types restored; ValueError naming the file if it is not a manifest."""
-    rows = read_rows(Path(directory) / MANIFEST, COLUMN_NAMES, _typed, what="dataset")
+    required = [c for c in COLUMN_NAMES if c not in OPTIONAL_COLUMNS]
+    rows = read_rows(Path(directory) / MANIFEST, required, _typed, what="dataset")
     return [{k: v for k, v in row.items() if k in _TYPES} for row in rows]
 
 

@@ -32,6 +32,8 @@ class BuiltDrone:
     mass: float  # all-up mass (kg), payload included
     inertia: tuple[float, float, float]  # base principal moments (kg m^2)
     extent_points: tuple[tuple[float, float, float], ...]  # body-frame points bounding the visuals
+    # the payload box: (link, centre in that link's frame, size); link -1 is the base; None: no payload
+    payload_box: tuple[int, tuple[float, float, float], tuple[float, float, float]] | None = None
 
     @property
     def extent_array(self) -> np.ndarray:
@@ -116,6 +118,9 @@ def build_drone(client: int, spec: DroneSpec, payload: Payload = NO_PAYLOAD,
 
     link_kwargs = {}
     payload_link = -1
+    payload_box = None
+    if payload.kind == "attached":
+        payload_box = (-1, (0.0, 0.0, z_box), tuple(payload.size))
     if payload.kind == "hanging":
         length = payload.tether_length
         sz = payload.size[2]
@@ -135,6 +140,7 @@ def build_drone(client: int, spec: DroneSpec, payload: Payload = NO_PAYLOAD,
             linkJointTypes=[p.JOINT_SPHERICAL], linkJointAxis=[[0, 0, 1]],
         )
         payload_link = 0
+        payload_box = (payload_link, (0.0, 0.0, box_centre), tuple(payload.size))
         extent_parts.append(box(payload.size, (0.0, 0.0, z_bottom + box_centre), color))
         mass += payload.mass
 
@@ -157,4 +163,4 @@ def build_drone(client: int, spec: DroneSpec, payload: Payload = NO_PAYLOAD,
                                        targetVelocity=[0, 0, 0], force=[0, 0, 0], physicsClientId=client)
         p.setCollisionFilterPair(body, body, -1, payload_link, 0, physicsClientId=client)
     return BuiltDrone(body_id=body, payload_link=payload_link, mass=mass, inertia=(ixx, iyy, izz),
-                      extent_points=_bounding_points(extent_parts))
+                      extent_points=_bounding_points(extent_parts), payload_box=payload_box)

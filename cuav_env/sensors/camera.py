@@ -276,6 +276,14 @@ class Camera:
         k = self.intrinsics
         return self.render_roi(pose, (0, 0, k.width, k.height), size, effects)
 
+    def ids_and_depth(self, pose: CameraPose, roi: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Body ids (-1: nothing) and z-depth (m, along the optical axis) at each pixel centre of
+        the full-resolution region ``roi`` (no sky, ground shading or anti-aliasing: one sample
+        per pixel)."""
+        x0, y0, x1, y1 = roi
+        _, seg, depth = self._raw(pose, roi, (x1 - x0, y1 - y0))
+        return seg, depth
+
     def exact_box(self, pose: CameraPose, approx: Box, body_id: int, min_depth: float, margin: int = 2
                   ) -> ExactBox | None:
         """The target's exact box and visible pixel count from the segmentation mask of a

@@ -322,3 +322,23 @@ def test_payload_accuracy_is_reported_by_the_payloads_own_size_in_pixels():
     data.rows[0]["payload_size_m"] = 0.01  # a row's own payload size wins
     assert payload_metrics(np.where(near, y, 1 - y).astype(float), data)["accuracy_by_payload_px"]["0-2 px"]["n"] \
         == int((~near).sum()) + 1
+
+
+def test_payload_accuracy_is_reported_against_the_payload_pixels_actually_visible():
+    data = _synthetic(n_seq=12)
+    assert "accuracy_ge12px_payload_visible" not in payload_metrics(np.full(len(data), 0.5), data)  # old datasets
+    y = np.array([r["loaded"] for r in data.rows])
+    for r in data.rows:  # loaded sequences 1, 5, 9 show their payload; 3, 7, 11 have it hidden
+        r["payload_visible_pixels"] = (40 if r["sequence"] % 4 == 1 else 0) if r["loaded"] else 0
+    hidden = np.array([r["loaded"] == 1 and r["payload_visible_pixels"] == 0 for r in data.rows])
+    pm = payload_metrics(np.where(hidden, 0.0, y).astype(float), data)  # wrong exactly where the payload is hidden
+    width = data.box_width()
+    big = width >= 12
+    assert pm["accuracy_ge12px"] == pytest.approx(1 - (hidden & big).sum() / big.sum())
+    assert pm["accuracy_ge12px_payload_visible"] == 1.0
+    assert pm["share_loaded_ge12px_payload_hidden"] == pytest.approx((hidden & big).sum() / (big & (y == 1)).sum())
+    bins = pm["accuracy_loaded_by_payload_visible_px"]
+    assert bins["0-1 px"] == {"accuracy": 0.0, "n": int(hidden.sum())}
+    assert bins["16-64 px"] == {"accuracy": 1.0, "n": int(((y == 1) & ~hidden).sum())}
+    near_bins = pm["accuracy_loaded_ge12px_by_payload_visible_px"].values()
+    assert sum(b["n"] for b in near_bins) == int((big & (y == 1)).sum())

@@ -296,7 +296,7 @@ class Camera:
         y1 = min(k.height, int(math.ceil(approx[3])) + margin)
         if x1 <= x0 or y1 <= y0:
             return None
-        _, seg, depth = self._raw(pose, (x0, y0, x1, y1), (x1 - x0, y1 - y0))
+        seg, depth = self.ids_and_depth(pose, (x0, y0, x1, y1))
         mask = seg == body_id
         count = int(mask.sum())
         if count == 0:

@@ -103,6 +103,7 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
         prob_loaded_from_classes,
         three_way_metrics,
     )
+    from perception.evaluate_sequences import sequence_payload_metrics
 
     out_dir.mkdir(parents=True, exist_ok=True)
     crops = load_crops(data)
@@ -114,6 +115,7 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
     dist, sigma = predict_distance(distance_model, crops)
     classical = predict_classical(crops)
     pm = payload_metrics(prob, crops)
+    pm["track_belief"] = sequence_payload_metrics(prob, crops)
     dm = distance_metrics(dist, crops, sigma)
     cm = distance_metrics(classical, crops)
     result: dict[str, Any] = {

@@ -216,7 +216,13 @@ def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_
     report = tmp_path / "eval.json"
     assert main(["evaluate", "perception", "--data", str(first), "--weights-distance", str(out), "--json", str(report),
                  "--out", str(tmp_path / "figs")]) == 0
-    aim = json.loads(report.read_text())["distance"]["aim"]
+    result = json.loads(report.read_text())
+    aim = result["distance"]["aim"]
+    belief = result["payload"]["track_belief"]  # the shipped classifier's belief over each sequence's frames
+    assert belief["all"]["sequences"] == len({r["sequence"] for r in read_manifest(first)})
+    assert 0.0 <= belief["all"]["by_frames"]["1"]["accuracy"] <= 1.0
+    assert "payload_visible_pixels" in read_manifest(first)[0]
+    assert "accuracy_loaded_by_payload_visible_px" in result["payload"]  # new datasets have the column
     for key in ("exact_boxes", "detector_boxes"):
         assert aim[key]["n"] == len(read_manifest(first)) and aim[key]["centre_rmse_px_v"] > 0
         assert aim[key]["aim_rmse_deg_u"] >= 0 and "by_width" in aim[key]

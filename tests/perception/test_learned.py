@@ -342,3 +342,25 @@ def test_payload_accuracy_is_reported_against_the_payload_pixels_actually_visibl
     assert bins["16-64 px"] == {"accuracy": 1.0, "n": int(((y == 1) & ~hidden).sum())}
     near_bins = pm["accuracy_loaded_ge12px_by_payload_visible_px"].values()
     assert sum(b["n"] for b in near_bins) == int((big & (y == 1)).sum())
+
+
+def test_track_belief_fuses_a_sequences_frames_as_the_pipeline_does():
+    from perception.evaluate_sequences import sequence_payload_metrics
+    from perception.pipeline.payload_belief import fuse_payload, payload_probability
+
+    data = _synthetic(n_seq=6, per_seq=4)  # sequences 1, 3, 5 loaded
+    y = np.array([r["loaded"] for r in data.rows], dtype=float)
+    seq = np.array([r["sequence"] for r in data.rows])
+    first = np.array([r["sample_id"].endswith("_0") for r in data.rows])
+    # sequences 0-3: only the first frame is wrong (0.3 off the truth); sequences 4, 5: every frame is wrong
+    prob = np.where(seq >= 4, 1 - y, np.where(first, np.abs(y - 0.8), np.abs(y - 0.1)))
+    m = sequence_payload_metrics(prob, data, forgetting=0.9)
+    by = m["all"]["by_frames"]
+    assert by["1"] == {"accuracy": 0.0, "sequences": 6}
+    assert by["4"]["accuracy"] == pytest.approx(4 / 6) and by["4"]["sequences"] == 6
+    assert m["all"]["per_frame"] == pytest.approx(12 / 24)
+    # the same recursion as the pipeline: a loaded sequence 0.2, 0.9 -> belief after two frames
+    belief = fuse_payload(fuse_payload(0.0, 0.2, 0.9), 0.9, 0.9)
+    assert (payload_probability(belief) >= 0.5) == (by["2"]["accuracy"] > 0)
+    with pytest.raises(ValueError, match="prob: 3 values for 24 samples"):
+        sequence_payload_metrics(prob[:3], data)

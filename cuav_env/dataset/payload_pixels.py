@@ -13,8 +13,6 @@ change to the rendered images.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pybullet as p
 
@@ -48,17 +46,15 @@ def visible_payload_pixels(camera: Camera, pose: CameraPose, box: tuple[float, f
     geometry = payload_box_in_world(camera.client, built)
     if geometry is None:
         return 0
-    k = camera.intrinsics
-    x0, y0 = max(0, math.floor(box[0]) - margin), max(0, math.floor(box[1]) - margin)
-    x1, y1 = min(k.width, math.ceil(box[2]) + margin), min(k.height, math.ceil(box[3]) + margin)
-    if x1 <= x0 or y1 <= y0:
+    region = camera.region_around(box, margin)
+    if region is None:
         return 0
-    seg, depth = camera.ids_and_depth(pose, (x0, y0, x1, y1))
+    seg, depth = camera.ids_and_depth(pose, region)
     rows, cols = np.nonzero(seg == built.body_id)
     if rows.size == 0:
         return 0
-    d = depth[rows, cols].astype(float)
-    in_camera = np.stack([(x0 + cols + 0.5 - k.cx) / k.fx * d, (y0 + rows + 0.5 - k.cy) / k.fy * d, d], axis=1)
+    x0, y0 = region[:2]  # the pixel centres' 3D points: rays scaled by the z-depth
+    in_camera = camera.intrinsics.ray(x0 + cols + 0.5, y0 + rows + 0.5) * depth[rows, cols, None].astype(float)
     centre, rot, size = geometry
     in_box = (pose.position + in_camera @ pose.rotation.T - centre) @ rot  # world -> the box's own axes
     return int(np.all(np.abs(in_box) <= 0.5 * size + tolerance_m, axis=1).sum())

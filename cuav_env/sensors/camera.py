@@ -276,6 +276,14 @@ class Camera:
         k = self.intrinsics
         return self.render_roi(pose, (0, 0, k.width, k.height), size, effects)
 
+    def region_around(self, box: Box, margin: int) -> tuple[int, int, int, int] | None:
+        """The whole-pixel region (x0, y0, x1, y1) covering ``box`` plus ``margin`` px, clipped to the
+        image; ``None`` when nothing of it is inside."""
+        k = self.intrinsics
+        x0, y0 = max(0, int(math.floor(box[0])) - margin), max(0, int(math.floor(box[1])) - margin)
+        x1, y1 = min(k.width, int(math.ceil(box[2])) + margin), min(k.height, int(math.ceil(box[3])) + margin)
+        return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
+
     def ids_and_depth(self, pose: CameraPose, roi: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray]:
         """Body ids (-1: nothing) and z-depth (m, along the optical axis) at each pixel centre of
         the full-resolution region ``roi`` (no sky, ground shading or anti-aliasing: one sample
@@ -289,14 +297,11 @@ class Camera:
         """The target's exact box and visible pixel count from the segmentation mask of a
         small render around its projected box ``approx``; ``None`` when no pixel of
         ``body_id`` is visible (fully occluded or sub-pixel)."""
-        k = self.intrinsics
-        x0 = max(0, int(math.floor(approx[0])) - margin)
-        y0 = max(0, int(math.floor(approx[1])) - margin)
-        x1 = min(k.width, int(math.ceil(approx[2])) + margin)
-        y1 = min(k.height, int(math.ceil(approx[3])) + margin)
-        if x1 <= x0 or y1 <= y0:
+        region = self.region_around(approx, margin)
+        if region is None:
             return None
-        seg, depth = self.ids_and_depth(pose, (x0, y0, x1, y1))
+        x0, y0, _, _ = region
+        seg, depth = self.ids_and_depth(pose, region)
         mask = seg == body_id
         count = int(mask.sum())
         if count == 0:

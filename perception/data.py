@@ -195,7 +195,8 @@ def to_tensor_layout(batch: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class Augment:
     """Training-time perturbations that matter here: detector-like box jitter, blur, JPEG,
-    noise, colour and contrast (haze) changes, horizontal flips. All draws from ``rng``."""
+    noise, colour and contrast (haze) changes, horizontal flips, and optionally a hue rotation
+    (``hue_p``). All draws from ``rng``."""
 
     box_shift: float = 0.03  # std of the box centre shift, in box sizes (the detector model: 0.03)
     box_scale: float = 0.05  # std of log box scale (the detector model: 0.05)
@@ -204,6 +205,8 @@ class Augment:
     noise_p: float = 0.3
     haze_p: float = 0.2
     flip: bool = True
+    hue_p: float = 0.0  # chance of rotating the crop's hue by a uniform angle: payload colours the
+    # generator never paints become seen ones (greys, black and white keep theirs: no saturation)
 
     def jitter_box(self, box: Sequence[float], rng: np.random.Generator) -> tuple[float, float, float, float]:
         x0, y0, x1, y1 = box
@@ -215,6 +218,8 @@ class Augment:
 
     def image(self, img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         out = img
+        if self.hue_p > 0 and rng.random() < self.hue_p:  # no draw at hue_p 0: older recipes replay exactly
+            out = rotate_hue(out, float(rng.uniform(0.0, 360.0)))
         if rng.random() < self.blur_p:
             out = cv2.GaussianBlur(out, (0, 0), float(rng.uniform(0.3, 1.2)))
         f = out.astype(np.float32)
@@ -232,3 +237,11 @@ class Augment:
             ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(40, 96))])
             out = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if ok else out
         return out
+
+
+def rotate_hue(img: np.ndarray, degrees: float) -> np.ndarray:
+    """``img`` (H, W, 3 uint8) with every pixel's hue turned by ``degrees``; saturation and value
+    are kept, so grey, black and white pixels do not change."""
+    hsv = cv2.cvtColor(img, cv2.COLOR_RGB2HSV)  # OpenCV's 8-bit hue runs 0..179 (2 degrees a step)
+    hsv[..., 0] = ((hsv[..., 0].astype(np.int32) + int(round(degrees / 2.0))) % 180).astype(np.uint8)
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)

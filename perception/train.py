@@ -48,6 +48,8 @@ class TrainConfig(Config):
     box_shift: float = option(Augment.box_shift, ge=0.0, le=0.5, doc="training box-centre jitter (std, in box "
                               "sizes); the default matches the env's detector model")
     box_scale: float = option(Augment.box_scale, ge=0.0, le=0.5, doc="training box-size jitter (std of the log size)")
+    hue_p: float = option(0.0, ge=0.0, le=1.0, doc="chance of a random hue rotation of a training crop "
+                          "(colour invariance: payload colours never rendered)")
     threads: int = option(2, ge=1, le=64, doc="torch CPU threads")
 
 
@@ -280,7 +282,7 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
         opt = torch.optim.SGD(params, lr=cfg.lr, momentum=0.9, weight_decay=cfg.weight_decay)
     steps = cfg.epochs * math.ceil(len(tr) / cfg.batch_size)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=steps, pct_start=0.15)
-    augment = Augment(box_shift=cfg.box_shift, box_scale=cfg.box_scale) if cfg.augment else None
+    augment = Augment(box_shift=cfg.box_shift, box_scale=cfg.box_scale, hue_p=cfg.hue_p) if cfg.augment else None
     best, best_state, stale, history = math.inf, None, 0, []
     t0 = time.perf_counter()
     if log_csv:  # like the checkpoint, the log may go to a folder that does not exist yet

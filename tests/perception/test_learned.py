@@ -10,7 +10,16 @@ import pytest
 import torch
 
 from perception.checkpoints import load_distance, load_payload, read_checkpoint, save_checkpoint
-from perception.data import SEQUENCE_STRIDE, CropSet, cut, join_crops, split_by_sequence, square_region
+from perception.data import (
+    SEQUENCE_STRIDE,
+    Augment,
+    CropSet,
+    cut,
+    join_crops,
+    rotate_hue,
+    split_by_sequence,
+    square_region,
+)
 from perception.distance.models import (
     N_GEOMETRY,
     DistanceConfig,
@@ -140,6 +149,30 @@ def test_cut_is_identity_on_the_whole_image_and_replicates_outside():
     assert np.array_equal(outside, np.broadcast_to(img[0, 0], (5, 5, 3)))
     x0, y0, x1, y1 = square_region((10, 10, 14, 12), 1.6, min_side=4)
     assert x1 - x0 == pytest.approx(6.4) and y1 - y0 == pytest.approx(6.4)
+
+
+def test_hue_rotation_recolours_a_payload_and_leaves_greys_alone():
+    import cv2
+
+    orange = np.zeros((8, 8, 3), np.uint8)
+    orange[:] = (255, 128, 0)  # RGB
+    greys = np.stack([np.full((8, 8), v, np.uint8) for v in (0, 128, 255)], axis=0).reshape(24, 8, 1).repeat(3, 2)
+    turned = rotate_hue(orange, 180.0)
+    hue = lambda im: int(cv2.cvtColor(im, cv2.COLOR_RGB2HSV)[0, 0, 0]) * 2  # noqa: E731
+    assert abs((hue(turned) - hue(orange)) % 360 - 180) <= 2  # the opposite hue: a blue box
+    assert turned[0, 0, 2] > 200 and turned[0, 0, 0] < 30
+    assert np.array_equal(rotate_hue(greys, 123.0), greys)  # black, grey and white keep their colour
+    assert np.abs(rotate_hue(orange, 360.0).astype(int) - orange).max() <= 2
+    # off by default, and then no draw at all: a recipe without it replays exactly as before
+    rng_a, rng_b = np.random.default_rng(4), np.random.default_rng(4)
+    assert np.array_equal(Augment().image(orange, rng_a), Augment(hue_p=0.0).image(orange, rng_b))
+    assert rng_a.random() == rng_b.random()
+    always = Augment(hue_p=1.0, blur_p=0, jpeg_p=0, noise_p=0, haze_p=0)
+    recoloured = [always.image(orange, np.random.default_rng(k))[0, 0] for k in range(6)]
+    assert len({tuple(int(c) // 32 for c in px) for px in recoloured}) >= 3  # several different colours
+    assert TrainConfig(hue_p=0.5).hue_p == 0.5
+    with pytest.raises(ValueError, match="hue_p"):
+        TrainConfig(hue_p=1.5)
 
 
 def test_split_keeps_sequences_together():

@@ -36,12 +36,14 @@ MODELS = {"distance": ("distance", "ours", "distance.pt"),
           "payload": ("payload", "ours", "payload.pt")}
 
 
-def _generate(out: Path, frames: int, seed: int, sequence_length: int | None = None) -> str:
-    """Run ``cuav dataset generate`` (it resumes a finished or partial folder); returns its command."""
+def _generate(out: Path, frames: int, seed: int, sequence_length: int | None = None, run: bool = True) -> str:
+    """Run ``cuav dataset generate`` (it resumes a finished or partial folder) unless ``run`` is
+    false; returns its command."""
     args = ["--out", str(out), "--frames", str(frames), "--seed", str(seed)]
     if sequence_length is not None:
         args += ["--sequence-length", str(sequence_length)]
-    subprocess.run([sys.executable, "-m", "cuav_cli.main", "dataset", "generate", *args], check=True)
+    if run:
+        subprocess.run([sys.executable, "-m", "cuav_cli.main", "dataset", "generate", *args], check=True)
     return "cuav dataset generate " + " ".join(args)
 
 
@@ -93,7 +95,8 @@ def main() -> int:
     ap.add_argument("--out", default="runs/perception")
     ap.add_argument("--install", action="store_true", help="copy weights + cards into perception/weights/")
     ap.add_argument("--only", nargs="*", choices=MODELS, default=list(MODELS),
-                    help="train only these models (none: evaluate and write the cards only); the others must "
+                    help="train only these models (none: evaluate and write the cards only, without "
+                         "generating the training sets); the others must "
                          "already be in --out (their recorded training command is kept)")
     ap.add_argument("--payload-note", action="append", default=[], help="a line for the payload card (repeatable)")
     ap.add_argument("--distance-note", action="append", default=[], help="a line for the distance card (repeatable)")
@@ -104,11 +107,12 @@ def main() -> int:
     train_dir, test_dir = out / "data_train", out / "data_test"
     if args.test_seed in (args.train_seed, *args.extra_seeds):
         ap.error(f"--test-seed: {args.test_seed} is also a training seed; the test set needs a seed of its own")
-    data_cmd = _generate(train_dir, args.train_frames, args.train_seed)
+    training = bool(args.only)  # with nothing to train, the training sets are only named, not generated
+    data_cmd = _generate(train_dir, args.train_frames, args.train_seed, run=training)
     train_dirs = [train_dir]
     for seed in args.extra_seeds:
         train_dirs.append(out / f"data_train_s{seed}")
-        data_cmd += "; " + _generate(train_dirs[-1], args.extra_frames, seed, args.extra_sequence_length)
+        data_cmd += "; " + _generate(train_dirs[-1], args.extra_frames, seed, args.extra_sequence_length, run=training)
     test_cmd = _generate(test_dir, args.test_frames, args.test_seed)
     from perception.checkpoints import checkpoint_meta
 

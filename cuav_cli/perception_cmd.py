@@ -126,7 +126,7 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
         "distance": {**dm, "classical_rmse_m": cm["rmse_m"], "classical": cm},
     }
     preds = {"ours": dist, "classical (0.5 m)": classical}
-    if baseline_weights is not None and Path(baseline_weights).is_file():
+    if baseline_weights is not None:
         base = predict_published(load_published_distance(baseline_weights), crops)
         bm = distance_metrics(base, crops)
         result["distance"]["baseline_rmse_m"] = bm["rmse_m"]
@@ -141,9 +141,12 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
             boxes = eval_boxes(crops, seed)
             result["distance"]["aim"][key] = aim_metrics(predict_aim(distance_model, crops, boxes), boxes, crops)
     result["seconds"] = time.perf_counter() - t0
-    for name, path in (("payload", payload_weights), ("distance", distance_weights)):
-        result.setdefault("training", {})[name] = {k: v for k, v in checkpoint_meta(path, name).items()
-                                                   if k in ("command", "seed", "train_seconds", "epochs_run")}
+    kinds = [("payload", "payload", payload_weights), ("distance", "distance", distance_weights)]
+    if baseline_weights is not None:
+        kinds.append(("baseline", "published_distance", baseline_weights))
+    for name, kind, path in kinds:
+        result.setdefault("training", {})[name] = {k: v for k, v in checkpoint_meta(path, kind).items()
+                                                   if k in ("command", "data", "seed", "train_seconds", "epochs_run")}
     plot_confusion(pm["confusion"]["matrix"], pm["confusion"]["labels"], out_dir / "confusion.png",
                    f"payload, accuracy {pm['accuracy']:.3f}")
     if class_probs.shape[1] == 3:  # the head's own classes, beside the loaded/unloaded decision
@@ -200,7 +203,7 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from perception.learned import DEFAULT_DISTANCE, DEFAULT_PAYLOAD
+    from perception.learned import DEFAULT_BASELINE, DEFAULT_DISTANCE, DEFAULT_PAYLOAD
 
     out = Path(args.out)
     if args.data:
@@ -213,7 +216,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
         data = out / f"data_seed{args.seed}"
         generate(DatasetConfig.from_dict({"frames": args.generate, "seed": args.seed}), data)
-    baseline = Path(args.baseline) if args.baseline else None
+    baseline = None if (args.baseline or "").lower() == "none" else Path(args.baseline or DEFAULT_BASELINE)
+    if baseline is not None and not baseline.is_file():
+        raise ValueError(f"--baseline: {str(baseline)!r} does not exist; give a published-CNN checkpoint "
+                         f"(cuav train distance --arch published) or 'none'")
     result = evaluate_perception(data, out, Path(args.weights_payload or DEFAULT_PAYLOAD),
                                  Path(args.weights_distance or DEFAULT_DISTANCE), baseline)
     result["command"] = _command(args)
@@ -247,5 +253,7 @@ def add_evaluate_perception(evaluations: argparse._SubParsersAction) -> None:
     ev.add_argument("--generate", type=int, help="or generate a fresh test set of N frames ...")
     ev.add_argument("--seed", type=int, default=2, help="... with this seed (never one used for training)")
     add_weights_arguments(ev)
-    ev.add_argument("--baseline", help="published-CNN checkpoint trained on the same data (optional)")
+    ev.add_argument("--baseline", help="published-CNN checkpoint to compare with, or 'none' (default: the shipped "
+                                       "one, perception/weights/published_distance.pt, trained on the 24k-frame "
+                                       "seed-1 set; its card is published_distance.md)")
     ev.set_defaults(func=_cmd_evaluate)

@@ -20,6 +20,7 @@ from perception.types import Detection, ImagePatch
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 DEFAULT_PAYLOAD = WEIGHTS_DIR / "payload.pt"
 DEFAULT_DISTANCE = WEIGHTS_DIR / "distance.pt"
+DEFAULT_BASELINE = WEIGHTS_DIR / "published_distance.pt"  # the published CNN, for evaluations only
 
 
 def _check_patch(name: str, patch: object) -> ImagePatch:

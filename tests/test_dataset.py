@@ -203,7 +203,7 @@ def test_cuav_train_init_fine_tunes_a_matching_checkpoint_and_names_a_mismatch(d
     assert not (tmp_path / "x.pt").exists()
 
 
-def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_path):
+def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_path, capsys):
     import json
 
     from cuav_cli.main import main
@@ -229,3 +229,12 @@ def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_
     for key in ("exact_boxes", "detector_boxes"):
         assert aim[key]["n"] == len(read_manifest(first)) and aim[key]["centre_rmse_px_v"] > 0
         assert aim[key]["aim_rmse_deg_u"] >= 0 and "by_width" in aim[key]
+    # the published CNN is compared by default (the shipped baseline, with its training command)
+    assert result["distance"]["baseline_rmse_m"] > 0 and result["distance"]["baseline"]["n"] == aim["exact_boxes"]["n"]
+    assert "--arch published" in result["training"]["baseline"]["command"]
+    args = ["evaluate", "perception", "--data", str(first), "--json", str(report), "--out", str(tmp_path / "figs")]
+    assert main([*args, "--baseline", "none"]) == 0
+    assert "baseline_rmse_m" not in json.loads(report.read_text())["distance"]
+    missing = tmp_path / "published.pt"
+    assert main([*args, "--baseline", str(missing)]) != 0
+    assert f"--baseline: '{missing}' does not exist" in capsys.readouterr().err

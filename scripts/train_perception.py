@@ -60,7 +60,8 @@ BASELINE_LIMITS = ("The published architecture exactly (SPEC §3: 80 x 150 crop,
 
 
 def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_cmd: str, test_cmd: str,
-          metrics: dict, speed: dict, eval_cmd: str, notes: list[str] | None = None, limits: str = LIMITS) -> str:
+          metrics: dict, speed: dict, eval_cmd: str, card_cmd: str, notes: list[str] | None = None,
+          limits: str = LIMITS) -> str:
     size_mb = weights.stat().st_size / 1e6
     lines = [f"# {name}", "", f"- file: `perception/weights/{weights.name}` ({size_mb:.2f} MB, {kind})",
              f"- trained by: `{train_cmd}`",
@@ -72,7 +73,7 @@ def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_
              f"- evaluation: `{eval_cmd}`",
              f"- split: by sequence, 70/15/15 (seed {meta.get('seed')}); epochs run {meta.get('epochs_run')}, "
              f"training time {meta.get('train_seconds', 0) / 60:.1f} min on a 2-core CPU",
-             f"- this card: `{shlex.join(['python', 'scripts/train_perception.py', *sys.argv[1:]])}`",
+             f"- this card: `{card_cmd}`",
              *[f"- note: {n}" for n in notes or []], "",
              "## Metrics on the test set", "", "```json", json.dumps(metrics, indent=2), "```", "",
              *(["## Speed (one CPU core)", "", "```json", json.dumps(speed, indent=2), "```", ""] if speed else []),
@@ -80,7 +81,7 @@ def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_
     return "\n".join(lines)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--train-frames", type=int, default=24000)
     ap.add_argument("--test-frames", type=int, default=6000)
@@ -109,7 +110,8 @@ def main() -> int:
     ap.add_argument("--distance-note", action="append", default=[], help="a line for the distance card (repeatable)")
     ap.add_argument("--published-note", action="append", default=[],
                     help="a line for the published-CNN baseline's card (repeatable)")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    card_cmd = shlex.join(["python", "scripts/train_perception.py", *(sys.argv[1:] if argv is None else argv)])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -175,19 +177,19 @@ def main() -> int:
                             if three_way else "Payload classifier (loaded / unloaded)", "payload", out / "payload.pt",
                             checkpoint_meta(out / "payload.pt", "payload"), cmds["payload.pt"], data_cmds["payload.pt"],
                             test_cmd, pm, {k: v for k, v in speed.items() if "payload" in k or k == "threads"},
-                            eval_cmd, args.payload_note),
+                            eval_cmd, card_cmd, args.payload_note),
         "distance.md": _card("Distance regressor (focal-normalised, with uncertainty)", "distance",
                              out / "distance.pt", checkpoint_meta(out / "distance.pt", "distance"),
                              cmds["distance.pt"], data_cmds["distance.pt"], test_cmd, dm,
                              {k: v for k, v in speed.items() if "distance" in k or k == "threads"}, eval_cmd,
-                             args.distance_note),
+                             card_cmd, args.distance_note),
     }
     bm = {k: result["distance"]["baseline"][k] for k in ("rmse_m", "rmse_20_100m", "rel_rmse_ge12px",
                                                          "rel_rmse_lt12px", "rmse_by_bin")}
     cards["published_distance.md"] = _card(
         "Published distance CNN (+ box size): the comparison baseline", "published_distance",
         out / "published_distance.pt", checkpoint_meta(out / "published_distance.pt", "published_distance"),
-        cmds["published_distance.pt"], data_cmds["published_distance.pt"], test_cmd, bm, {}, eval_cmd,
+        cmds["published_distance.pt"], data_cmds["published_distance.pt"], test_cmd, bm, {}, eval_cmd, card_cmd,
         args.published_note, limits=BASELINE_LIMITS)
     for name, text in cards.items():
         (out / name).write_text(text)

@@ -2,19 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
 from perception.checkpoints import load_payload
 from perception.data import load_crops
+from tests.script_module import load_script
 
-_PATH = Path(__file__).resolve().parents[1] / "scripts" / "generalisation.py"
-_spec = importlib.util.spec_from_file_location("generalisation", _PATH)
-generalisation = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(generalisation)
+generalisation = load_script("generalisation")
 
 
 def test_leave_one_type_out_trains_without_it_and_tests_on_it_only(tmp_path):

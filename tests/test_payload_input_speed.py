@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-_PATH = Path(__file__).resolve().parents[1] / "scripts" / "payload_input_speed.py"
-_spec = importlib.util.spec_from_file_location("payload_input_speed", _PATH)
-payload_input_speed = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(payload_input_speed)
+from tests.script_module import load_script
+
+payload_input_speed = load_script("payload_input_speed")
 
 
 def test_writes_latency_and_ratio_per_size(tmp_path, capsys):

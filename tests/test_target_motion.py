@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 
-_PATH = Path(__file__).resolve().parents[1] / "scripts" / "target_motion.py"
-_spec = importlib.util.spec_from_file_location("target_motion", _PATH)
-target_motion = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(target_motion)
+from tests.script_module import load_script
+
+target_motion = load_script("target_motion")
 
 
 def test_a_hovering_target_barely_accelerates_and_a_chased_one_turns_hard():

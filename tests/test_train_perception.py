@@ -4,18 +4,14 @@ not generate the training sets it names."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 from cuav_cli.perception_cmd import train_model
 from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
+from tests.script_module import load_script
 
-_PATH = Path(__file__).resolve().parents[1] / "scripts" / "train_perception.py"
-_spec = importlib.util.spec_from_file_location("train_perception", _PATH)
-train_perception = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(train_perception)
+train_perception = load_script("train_perception")
 
 
 def test_rewriting_the_cards_evaluates_the_kept_models_and_generates_no_training_set(tmp_path):

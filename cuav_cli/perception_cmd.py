@@ -27,14 +27,15 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
                 input_size: int = 64, classes: int = 2, arch: str = "ours", loss: str | None = None,
                 aim_weight: float | None = None, epochs: int = 20, batch_size: int = 128, lr: float = 2e-3,
                 seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None,
-                init: Path | None = None, hue_p: float = 0.0) -> dict[str, Any]:
+                init: Path | None = None, hue_p: float = 0.0, threads: int = 2) -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
     :func:`~perception.data.join_crops`); returns the training summary.
 
     ``init``: a checkpoint of the same architecture to start from (fine-tuning); its own
     training command is kept in the new checkpoint's metadata. A payload checkpoint may have
     another input size than ``input_size``: the run fine-tunes it at the new resolution.
-    ``hue_p``: the chance of a random hue rotation of a training crop (``TrainConfig.hue_p``)."""
+    ``hue_p``: the chance of a random hue rotation of a training crop (``TrainConfig.hue_p``).
+    ``threads``: torch CPU threads (``TrainConfig.threads``)."""
     from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
     from perception.data import join_crops, load_crops
     from perception.distance.models import DistanceConfig
@@ -44,7 +45,7 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
 
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
     crops = join_crops([load_crops(d) for d in folders])
-    cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, hue_p=hue_p)
+    cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, hue_p=hue_p, threads=threads)
     if task == "payload":
         arch_cfg = ClassifierConfig(backbone=backbone, input_size=input_size, num_classes=classes)
         job, arch_dict = PayloadTask(crops, arch_cfg), arch_cfg.to_dict()
@@ -167,6 +168,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                           aim_weight=args.aim_weight, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                           seed=args.seed, log=Path(args.log) if args.log else None,
                           init=Path(args.init) if args.init else None, hue_p=args.hue_p,
+                          threads=args.threads,
                           command=_command(args))
     print(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=2))
     print(f"wrote {args.out}")
@@ -195,6 +197,8 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--hue-p", type=float, default=0.0,
                     help="chance of rotating a training crop's hue by a random angle (colour invariance; default 0)")
+    tr.add_argument("--threads", type=int, default=2,
+                    help="torch CPU threads (default 2; 1 lets two runs share two cores without contention)")
     tr.add_argument("--log", help="CSV file of per-epoch losses")
     tr.add_argument("--init", help="start from this checkpoint's weights (fine-tuning); its architecture must be "
                                    "the one requested, except that a payload checkpoint's input size may differ "

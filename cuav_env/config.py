@@ -30,6 +30,8 @@ NAMED_COLORS: dict[str, tuple[float, float, float]] = {
     "blue": (0.1, 0.25, 0.8),
     "yellow": (0.95, 0.85, 0.1),
     "brown": (0.45, 0.3, 0.15),
+    "purple": (0.45, 0.15, 0.6),
+    "teal": (0.05, 0.5, 0.5),
 }
 PAYLOAD_KINDS = ("none", "attached", "hanging")
 WEATHERS = ("clear", "sunny", "rainy", "snowy", "foggy")

@@ -332,6 +332,19 @@ def test_metrics_on_known_predictions():
     wide = data.box_width() >= 12
     assert dm["rel_rmse_ge12px_whole_box"] == (0.0 if (wide & ~cut).any() else None)
     assert dm["rel_rmse_lt12px_whole_box"] == (0.0 if (~wide & ~cut).any() else None)
+    saved = [(r["model"], r["truncated"]) for r in data.rows]
+    for i, r in enumerate(data.rows):
+        r["model"], r["truncated"] = ("phantom", "fpv")[i % 2], 0
+    fpv = np.array([r["model"] == "fpv" for r in data.rows])
+    per_type = distance_metrics(np.where(fpv, true * 1.2, true), data)["rel_rmse_by_model"]
+    assert set(per_type) == {"phantom", "fpv"} and per_type["fpv"]["n"] + per_type["phantom"]["n"] == len(true)
+    assert per_type["fpv"]["ge12px"] is not None or per_type["fpv"]["lt12px"] is not None
+    for name, err in (("fpv", 0.2), ("phantom", 0.0)):
+        for key, m in (("ge12px", wide), ("lt12px", ~wide)):
+            on = m & (fpv if name == "fpv" else ~fpv)
+            assert per_type[name][key] == (pytest.approx(err) if on.any() else None)
+    for r, (model, truncated) in zip(data.rows, saved, strict=True):
+        r["model"], r["truncated"] = model, truncated
     colours = wrong["accuracy_ge12px_by_payload_color"]
     assert colours["attached/None"]["accuracy"] == 0.0 and sum(v["n"] for v in colours.values()) == int(wide.sum())
     by_model = wrong["accuracy_ge12px_by_model_payload"]

@@ -14,7 +14,7 @@ BAD_KWARGS = [
     ({"scenario": "dogfight"}, r"scenario: 'dogfight' is not allowed; choose one of \['chase'"),
     ({"target": {"model": "phantom5"}}, r"target\.model: 'phantom5' is not allowed.*did you mean 'phantom'"),
     ({"target": {"payload": "dangling"}}, r"target\.payload: 'dangling' is not allowed; choose one of \['none', "),
-    ({"target": {"payload_color": "purple"}}, r"target\.payload_color: 'purple' is not a known colour"),
+    ({"target": {"payload_color": "mauve"}}, r"target\.payload_color: 'mauve' is not a known colour"),
     ({"target": {"payload_color": [1.2, 0, 0]}}, r"target\.payload_color: .* each in \[0, 1\]"),
     ({"target": {"payload": "attached", "payload_mass": 2.0, "model": "fpv"}},
      r"target\.payload_mass: 2\.0 kg is too heavy for a fpv"),

@@ -271,6 +271,12 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
     def rel_rmse(m: np.ndarray) -> float | None:
         return summary(m)["rel_rmse"] if m.any() else None
 
+    by_model = {}  # the relative error per drone type: the smallest airframes carry most of the tail
+    models = np.array([str(r["model"]) for r in data.rows])
+    for name in sorted(set(models)):
+        is_type = models == name
+        by_model[name] = {"ge12px": rel_rmse(is_type & (width >= 12)), "lt12px": rel_rmse(is_type & (width < 12)),
+                          "n_ge12px": int((is_type & (width >= 12)).sum()), "n": int(is_type.sum())}
     ss_res, ss_tot = float(np.sum(err**2)), float(np.sum((true - true.mean()) ** 2))
     out: dict[str, Any] = {
         **summary(np.ones_like(true, dtype=bool)),
@@ -288,12 +294,7 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         "rmse_by_bin": {row["distance_m"]: row["rmse_m"] for row in table},
         "error_table": table,
         "by_width": by_width,
-        # the relative error per drone type: the smallest airframes carry most of the tail
-        "rel_rmse_by_model": {name: {"ge12px": rel_rmse(is_type & (width >= 12)),
-                                     "lt12px": rel_rmse(is_type & (width < 12)),
-                                     "n_ge12px": int((is_type & (width >= 12)).sum()), "n": int(is_type.sum())}
-                              for name in sorted({str(r["model"]) for r in data.rows})
-                              for is_type in [np.array([r["model"] == name for r in data.rows])]},
+        "rel_rmse_by_model": by_model,
     }
     if sigma is not None:  # calibration of the predicted uncertainty: fraction within 1 sigma (ideal 0.68)
         out["within_1sigma"] = float(np.mean(np.abs(err) <= sigma))

@@ -1,7 +1,8 @@
 """Where the distance regressor's error tail lives, and whether the payload classifier knows it.
 
-On each test set: the relative RMSE per drone type and what the predicted sigma says about the
-boxes cut by the image border and about the frames more than 20 % off. Then two checks of whether
+On each test set: the relative RMSE per drone type (with each type's share of the squared error
+at >= 12 px, the figure without it, and without its boxes cut by the image border) and what the
+predicted sigma says about the cut boxes and about the frames more than 20 % off. Then two checks of whether
 the payload network's pooled features (the trunk the pipeline runs anyway) hold the missing cue:
 
 * a linear probe of the drone type on those features;
@@ -66,6 +67,22 @@ def sigma_report(z: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
             out[name] = {"n": int(m.sum()), "within_1sigma": float(np.mean(zscore[m] <= 1)),
                          "median_sigma_rel": float(np.median(z["sigma"][m] / z["d"][m])),
                          "median_abs_z": float(np.median(zscore[m]))}
+    return out
+
+
+def type_breakdown(z: dict[str, np.ndarray]) -> dict[str, dict[str, float | int | None]]:
+    """Per drone type at >= 12 px: its share of the squared relative error, the set's relative RMSE
+    without it, its own without the boxes cut by the border, and its cut boxes' count and error."""
+    wide = z["w"] >= 12
+    sq = ((z["d"] - z["true"]) / z["true"]) ** 2
+    out = {}
+    for name in sorted(set(z["model"])):
+        is_type = wide & (z["model"] == name)
+        out[name] = {"share_of_sq_error": float(sq[is_type].sum() / sq[wide].sum()) if wide.any() else None,
+                     "rel_rmse_without_it": _rel_rmse(z["d"], z["true"], wide & (z["model"] != name)),
+                     "rel_rmse_whole_box": _rel_rmse(z["d"], z["true"], is_type & ~z["cut"]),
+                     "n_cut": int((is_type & z["cut"]).sum()),
+                     "rel_rmse_cut": _rel_rmse(z["d"], z["true"], is_type & z["cut"])}
     return out
 
 
@@ -159,7 +176,8 @@ def main(argv: list[str] | None = None) -> int:
         data = load_crops(Path(folder))
         z = tests[folder] = extract(payload, distance, data, Path(folder).name)
         metrics = distance_metrics(z["d"], data)
-        per_type[folder] = {"rel_rmse_ge12px": metrics["rel_rmse_ge12px"], "by_model": metrics["rel_rmse_by_model"]}
+        per_type[folder] = {"rel_rmse_ge12px": metrics["rel_rmse_ge12px"], "by_model": metrics["rel_rmse_by_model"],
+                            "ge12px_breakdown": type_breakdown(z)}
         sigma[folder] = sigma_report(z)
     result = {"command": "python scripts/distance_tail.py " + " ".join(argv if argv is not None else sys.argv[1:]),
               "weights": {"payload": args.weights_payload, "distance": args.weights_distance},

@@ -36,6 +36,10 @@ def test_sigma_report_counts_the_cut_boxes_and_the_tail():
     assert report["all"]["n"] == 200 and report["cut_by_border"]["n"] == 20 == report["tail"]["n"]
     assert report["cut_by_border"]["median_sigma_rel"] == pytest.approx(0.25)
     assert report["tail"]["within_1sigma"] == 0.0 and report["all"]["within_1sigma"] == pytest.approx(0.9)
+    breakdown = tail.type_breakdown(z)
+    assert sum(v["share_of_sq_error"] for v in breakdown.values()) == pytest.approx(1.0)
+    assert all(v["rel_rmse_whole_box"] == 0.0 and v["rel_rmse_cut"] == pytest.approx(0.5) for v in breakdown.values())
+    assert sum(v["n_cut"] for v in breakdown.values()) == 20
 
 
 def test_the_probe_reads_a_planted_type_and_the_stacker_removes_a_planted_error():

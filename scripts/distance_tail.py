@@ -6,9 +6,9 @@ predicted sigma says about the cut boxes and about the frames more than 20 % off
 the payload network's pooled features (the trunk the pipeline runs anyway) hold the missing cue:
 
 * a linear probe of the drone type on those features;
-* a stacking test: a small MLP on the features, the regressor's log-range and sigma and the box
-  geometry, fitted to the regressor's log error on ``--fit`` sets (sets neither model was trained
-  on), then applied to the test sets.
+* a stacking test: a small MLP on the features, the regressor's log-range and sigma and its own box
+  geometry inputs (``perception.inputs.geometry_tensor``), fitted to the regressor's log error on
+  ``--fit`` sets (sets neither model was trained on), then applied to the test sets.
 
     python scripts/distance_tail.py --fit runs/perception_v10/data_train_s19 runs/perception_v10/data_train_s20 \\
         runs/perception_v10/data_train_s21 --test runs/perception_v10/data_test_s2 runs/perception_v10/data_test_s6 \\
@@ -29,7 +29,7 @@ from tqdm import tqdm
 from perception.checkpoints import load_distance, load_payload
 from perception.data import CropSet, load_crops
 from perception.evaluate import _batches, distance_metrics, predict_distance
-from perception.inputs import images_to_tensor, payload_patch
+from perception.inputs import geometry_tensor, images_to_tensor, payload_patch
 from perception.learned import DEFAULT_DISTANCE, DEFAULT_PAYLOAD
 
 TAIL = 0.2  # a frame "in the tail" is more than 20 % off
@@ -48,10 +48,11 @@ def extract(payload, distance, data: CropSet, label: str) -> dict[str, np.ndarra
     hook.remove()
     d, sigma = predict_distance(distance, data)
     rows = data.rows
-    return {"f": np.concatenate(feats), "d": d, "sigma": sigma, "w": data.box_width(),
+    geometry = geometry_tensor([(r["box_x0"], r["box_y0"], r["box_x1"], r["box_y1"]) for r in rows],
+                               [r["fx"] for r in rows], [r["image_width"] for r in rows],
+                               [r["image_height"] for r in rows]).numpy()
+    return {"f": np.concatenate(feats), "d": d, "sigma": sigma, "w": data.box_width(), "geometry": geometry,
             "true": np.array([r["distance_m"] for r in rows], float),
-            "fx": np.array([r["fx"] for r in rows], float),
-            "h": np.array([r["box_y1"] - r["box_y0"] for r in rows], float),
             "cut": np.array([bool(r.get("truncated", 0)) for r in rows]),
             "model": np.array([str(r["model"]) for r in rows])}
 
@@ -91,9 +92,8 @@ def _rel_rmse(pred: np.ndarray, true: np.ndarray, mask: np.ndarray) -> float | N
 
 
 def _inputs(z: dict[str, np.ndarray]) -> np.ndarray:
-    geometry = np.stack([np.log(z["d"]), np.log(z["sigma"] / z["d"]), np.log(z["fx"] / np.maximum(z["w"], 1)),
-                         np.log(z["fx"] / np.maximum(z["h"], 1))], 1)
-    return np.concatenate([z["f"], geometry], 1).astype(np.float32)
+    own = np.stack([np.log(z["d"]), np.log(z["sigma"] / z["d"])], 1)  # the regressor's output
+    return np.concatenate([z["f"], own, z["geometry"]], 1).astype(np.float32)
 
 
 def type_probe(fit: dict[str, np.ndarray], tests: dict[str, dict[str, np.ndarray]], epochs: int, seed: int

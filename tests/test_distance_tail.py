@@ -24,8 +24,8 @@ def _synthetic(n: int, seed: int, planted: float) -> dict[str, np.ndarray]:
     f[:, 1] = np.where(model == "fpv", 3.0, -3.0)
     true = rng.uniform(10, 100, n)
     d = true / np.exp(planted * f[:, 0])
-    return {"f": f, "d": d, "sigma": 0.05 * d, "true": true, "w": np.full(n, 20.0), "fx": np.full(n, 1100.0),
-            "h": np.full(n, 15.0), "cut": np.arange(n) % 10 == 0, "model": model}
+    return {"f": f, "d": d, "sigma": 0.05 * d, "true": true, "w": np.full(n, 20.0),
+            "geometry": rng.normal(size=(n, 7)).astype(np.float32), "cut": np.arange(n) % 10 == 0, "model": model}
 
 
 def test_sigma_report_counts_the_cut_boxes_and_the_tail():

@@ -24,8 +24,9 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: str = "mobilenet_v3_small",
-                input_size: int = 64, classes: int = 2, arch: str = "ours", loss: str | None = None,
-                aim_weight: float | None = None, epochs: int = 20, batch_size: int = 128, lr: float = 2e-3,
+                input_size: int | None = None, classes: int = 2, arch: str = "ours", loss: str | None = None,
+                aim_weight: float | None = None, width: int | None = None, blocks: int | None = None,
+                epochs: int = 20, batch_size: int = 128, lr: float = 2e-3,
                 seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None,
                 init: Path | None = None, hue_p: float = 0.0, threads: int = 2) -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
@@ -34,6 +35,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     ``init``: a checkpoint of the same architecture to start from (fine-tuning); its own
     training command is kept in the new checkpoint's metadata. A payload checkpoint may have
     another input size than ``input_size``: the run fine-tunes it at the new resolution.
+    ``input_size`` (both tasks), ``width`` and ``blocks`` (our distance regressor) default to the configs'
+    defaults (:class:`ClassifierConfig`, :class:`DistanceConfig`) when None.
     ``hue_p``: the chance of a random hue rotation of a training crop (``TrainConfig.hue_p``).
     ``threads``: torch CPU threads (``TrainConfig.threads``)."""
     from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
@@ -47,10 +50,12 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     crops = join_crops([load_crops(d) for d in folders])
     cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, hue_p=hue_p, threads=threads)
     if task == "payload":
-        arch_cfg = ClassifierConfig(backbone=backbone, input_size=input_size, num_classes=classes)
+        sized = {} if input_size is None else {"input_size": input_size}
+        arch_cfg = ClassifierConfig.from_dict({"backbone": backbone, "num_classes": classes, **sized})
         job, arch_dict = PayloadTask(crops, arch_cfg), arch_cfg.to_dict()
     elif task == "distance" and arch == "ours":
-        options = {k: v for k, v in (("loss", loss), ("aim_weight", aim_weight)) if v is not None}
+        options = {k: v for k, v in (("loss", loss), ("aim_weight", aim_weight), ("input_size", input_size),
+                                     ("width", width), ("blocks", blocks)) if v is not None}
         arch_cfg = DistanceConfig.from_dict(options)
         job, arch_dict = DistanceTask(crops, arch_cfg), arch_cfg.to_dict()
     elif task == "distance" and arch == "published":
@@ -165,7 +170,8 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
 def _cmd_train(args: argparse.Namespace) -> int:
     summary = train_model(args.task, [Path(d) for d in args.data], Path(args.out), backbone=args.backbone,
                           input_size=args.input_size, classes=args.classes, arch=args.arch, loss=args.loss,
-                          aim_weight=args.aim_weight, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                          aim_weight=args.aim_weight, width=args.width, blocks=args.blocks,
+                          epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                           seed=args.seed, log=Path(args.log) if args.log else None,
                           init=Path(args.init) if args.init else None, hue_p=args.hue_p,
                           threads=args.threads,
@@ -182,7 +188,8 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
                                                                "several are joined, each sequence kept whole")
     tr.add_argument("--out", required=True, help="checkpoint file to write")
     tr.add_argument("--backbone", default="mobilenet_v3_small", help="payload: torchvision backbone")
-    tr.add_argument("--input-size", type=int, default=64, help="payload: square input side (px)")
+    tr.add_argument("--input-size", type=int, default=None,
+                    help="square input side (px); default: payload 64, distance (ours) 48")
     tr.add_argument("--classes", type=int, default=2, choices=(2, 3), help="payload: 2 or 3 (none/attached/hanging)")
     tr.add_argument("--arch", default="ours", choices=("ours", "published"), help="distance: our model or the "
                                                                                   "published CNN")
@@ -191,6 +198,10 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--aim-weight", type=float, default=None,
                     help="distance (ours): weight of the aim-point head's loss (0: no aim head; default: the "
                          "DistanceConfig default)")
+    tr.add_argument("--width", type=int, default=None,
+                    help="distance (ours): channels of the last conv block (default: the DistanceConfig default, 32)")
+    tr.add_argument("--blocks", type=int, default=None,
+                    help="distance (ours): conv blocks, each halving the map (default: the DistanceConfig default, 3)")
     tr.add_argument("--epochs", type=int, default=20)
     tr.add_argument("--batch-size", type=int, default=128)
     tr.add_argument("--lr", type=float, default=2e-3)

@@ -217,8 +217,12 @@ def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_
     generate(DatasetConfig.from_dict({**SMALL, "frames": 40, "sequence_length": 2, "seed": 14}), second, progress=False)
     out = tmp_path / "distance.pt"
     assert main(["train", "distance", "--data", str(first), str(second), "--out", str(out), "--epochs", "1",
-                 "--batch-size", "16", "--aim-weight", "20"]) == 0
-    assert load_distance(out).has_aim
+                 "--batch-size", "16", "--aim-weight", "20", "--input-size", "32", "--width", "16",
+                 "--blocks", "4"]) == 0
+    net = load_distance(out)  # the size options reach the checkpoint; evaluation below runs it at its own size
+    assert net.has_aim and (net.cfg.input_size, net.cfg.width, net.cfg.blocks) == (32, 16, 4)
+    assert main(["train", "distance", "--data", str(first), "--out", str(tmp_path / "bad.pt"), "--width", "4"]) != 0
+    assert "width: 4" in capsys.readouterr().err and not (tmp_path / "bad.pt").exists()
     report = tmp_path / "eval.json"
     assert main(["evaluate", "perception", "--data", str(first), "--weights-distance", str(out), "--json", str(report),
                  "--out", str(tmp_path / "figs")]) == 0

@@ -26,7 +26,7 @@ def _command(args: argparse.Namespace) -> str:
 def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: str = "mobilenet_v3_small",
                 input_size: int | None = None, classes: int = 2, arch: str = "ours", loss: str | None = None,
                 aim_weight: float | None = None, width: int | None = None, blocks: int | None = None,
-                epochs: int = 20, batch_size: int = 128, lr: float = 2e-3,
+                epochs: int = 20, batch_size: int = 128, lr: float = 2e-3, weight_decay: float | None = None,
                 seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None,
                 init: Path | None = None, hue_p: float = 0.0, threads: int = 2) -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
@@ -38,7 +38,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     ``input_size`` (both tasks), ``width`` and ``blocks`` (our distance regressor) default to the configs'
     defaults (:class:`ClassifierConfig`, :class:`DistanceConfig`) when None.
     ``hue_p``: the chance of a random hue rotation of a training crop (``TrainConfig.hue_p``).
-    ``threads``: torch CPU threads (``TrainConfig.threads``)."""
+    ``threads``: torch CPU threads (``TrainConfig.threads``); ``weight_decay``: AdamW's decoupled
+    weight decay (``TrainConfig.weight_decay`` when None)."""
     from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
     from perception.data import join_crops, load_crops
     from perception.distance.models import DistanceConfig
@@ -48,7 +49,9 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
 
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
     crops = join_crops([load_crops(d) for d in folders])
-    cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, hue_p=hue_p, threads=threads)
+    decay = {} if weight_decay is None else {"weight_decay": weight_decay}
+    cfg = TrainConfig.from_dict({"epochs": epochs, "batch_size": batch_size, "lr": lr, "seed": seed, "hue_p": hue_p,
+                                 "threads": threads, **decay})
     if task == "payload":
         sized = {} if input_size is None else {"input_size": input_size}
         arch_cfg = ClassifierConfig.from_dict({"backbone": backbone, "num_classes": classes, **sized})
@@ -172,7 +175,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                           input_size=args.input_size, classes=args.classes, arch=args.arch, loss=args.loss,
                           aim_weight=args.aim_weight, width=args.width, blocks=args.blocks,
                           epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                          seed=args.seed, log=Path(args.log) if args.log else None,
+                          weight_decay=args.weight_decay, seed=args.seed, log=Path(args.log) if args.log else None,
                           init=Path(args.init) if args.init else None, hue_p=args.hue_p,
                           threads=args.threads,
                           command=_command(args))
@@ -205,6 +208,8 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--epochs", type=int, default=20)
     tr.add_argument("--batch-size", type=int, default=128)
     tr.add_argument("--lr", type=float, default=2e-3)
+    tr.add_argument("--weight-decay", type=float, default=None,
+                    help="AdamW's decoupled weight decay (default: the TrainConfig default, 1e-4)")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--hue-p", type=float, default=0.0,
                     help="chance of rotating a training crop's hue by a random angle (colour invariance; default 0)")

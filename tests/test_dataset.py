@@ -160,10 +160,11 @@ def test_cuav_train_joins_several_datasets_into_one_run(dataset, tmp_path, capsy
     generate(DatasetConfig.from_dict({**SMALL, "frames": 40, "sequence_length": 2, "seed": 13}), second, progress=False)
     out = tmp_path / "payload.pt"
     assert main(["train", "payload", "--data", str(first), str(second), "--out", str(out), "--epochs", "1",
-                 "--input-size", "32", "--batch-size", "16", "--hue-p", "0.5", "--threads", "1"]) == 0
+                 "--input-size", "32", "--batch-size", "16", "--hue-p", "0.5", "--threads", "1",
+                 "--weight-decay", "0.05"]) == 0
     meta = checkpoint_meta(out, "payload")
     assert meta["train_config"]["hue_p"] == 0.5 and "--hue-p 0.5" in meta["command"]
-    assert meta["train_config"]["threads"] == 1
+    assert meta["train_config"]["threads"] == 1 and meta["train_config"]["weight_decay"] == 0.05
     assert meta["data"] == f"{first} {second}"
     assert meta["data_info_all"][str(second)]["seed"] == 13 and meta["data_info"]["seed"] == SMALL["seed"]
     assert load_payload(out).cfg.input_size == 32
@@ -171,6 +172,9 @@ def test_cuav_train_joins_several_datasets_into_one_run(dataset, tmp_path, capsy
     assert "hue_p: 2.0" in capsys.readouterr().err and not (tmp_path / "bad.pt").exists()
     assert main(["train", "payload", "--data", str(first), "--out", str(tmp_path / "bad.pt"), "--threads", "0"]) != 0
     assert "threads: 0" in capsys.readouterr().err and not (tmp_path / "bad.pt").exists()
+    assert main(["train", "payload", "--data", str(first), "--out", str(tmp_path / "bad.pt"), "--weight-decay",
+                 "-1"]) != 0
+    assert "weight_decay: -1.0" in capsys.readouterr().err and not (tmp_path / "bad.pt").exists()
 
 
 def test_cuav_train_init_fine_tunes_a_matching_checkpoint_and_names_a_mismatch(dataset, tmp_path, capsys):

@@ -10,7 +10,10 @@ training scenes rather than generalising (README, "what limits them").
     python scripts/fit_gap.py --data runs/perception_v10/data_train --json runs/perception_v12/fit_gap.json
 
 The folder is found among the checkpoint's training folders by path, or else by its generator
-configuration (a set regenerated elsewhere with the same command is the same set).
+configuration: a set regenerated elsewhere with the same command is taken for the same set, which
+holds only where the generator has not changed since (the seed-1 set generated again reproduced
+its rows exactly; the seed-11 set generated again, ``--frames 18000 --sequence-length 2``, has
+17,725 frames where the one trained on had 17,731, so it is not the same set).
 """
 
 from __future__ import annotations

@@ -49,6 +49,11 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
 
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
     crops = join_crops([load_crops(d) for d in folders])
+    ours_only = {"width": width, "blocks": blocks, **({"input_size": input_size} if arch == "published" else {})}
+    misplaced = [k for k, v in ours_only.items() if v is not None and not (task == "distance" and arch == "ours")]
+    if misplaced:
+        raise ValueError(f"{', '.join(misplaced)}: options of our distance regressor (cuav train distance --arch "
+                         f"ours), not of {task if task == 'payload' else 'the published CNN (fixed 80 x 150 input)'}")
     decay = {} if weight_decay is None else {"weight_decay": weight_decay}
     cfg = TrainConfig.from_dict({"epochs": epochs, "batch_size": batch_size, "lr": lr, "seed": seed, "hue_p": hue_p,
                                  "threads": threads, **decay})

@@ -227,6 +227,10 @@ def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_
     assert net.has_aim and (net.cfg.input_size, net.cfg.width, net.cfg.blocks) == (32, 16, 4)
     assert main(["train", "distance", "--data", str(first), "--out", str(tmp_path / "bad.pt"), "--width", "4"]) != 0
     assert "width: 4" in capsys.readouterr().err and not (tmp_path / "bad.pt").exists()
+    for misplaced in (["payload", "--blocks", "4"], ["distance", "--arch", "published", "--input-size", "64"]):
+        assert main(["train", *misplaced[:1], "--data", str(first), "--out", str(tmp_path / "bad.pt"),
+                     *misplaced[1:]]) != 0
+        assert "options of our distance regressor" in capsys.readouterr().err and not (tmp_path / "bad.pt").exists()
     report = tmp_path / "eval.json"
     assert main(["evaluate", "perception", "--data", str(first), "--weights-distance", str(out), "--json", str(report),
                  "--out", str(tmp_path / "figs")]) == 0

@@ -21,7 +21,8 @@ def test_rewriting_the_cards_evaluates_the_kept_models_and_generates_no_training
     out = tmp_path / "run"
     for task, arch, file in (("payload", "ours", "payload.pt"), ("distance", "ours", "distance.pt"),
                              ("distance", "published", "published_distance.pt")):
-        train_model(task, data, out / file, arch=arch, classes=3, input_size=32, epochs=1, batch_size=16,
+        train_model(task, data, out / file, arch=arch, classes=3, input_size=None if arch == "published" else 32,
+                    epochs=1, batch_size=16,
                     progress=False, command=f"cuav train {task} --arch {arch} (test)")
     argv = ["--out", str(out), "--train-frames", "40", "--test-frames", "24", "--test-seed", "32",
             "--extra-seeds", "33", "--only", "--published-note", "a note for the baseline"]

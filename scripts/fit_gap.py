@@ -11,9 +11,8 @@ training scenes rather than generalising (README, "what limits them").
 
 The folder is found among the checkpoint's training folders by path, or else by its generator
 configuration: a set regenerated elsewhere with the same command is taken for the same set, which
-holds only where the generator has not changed since (the seed-1 set generated again reproduced
-its rows exactly; the seed-11 set generated again, ``--frames 18000 --sequence-length 2``, has
-17,725 frames where the one trained on had 17,731, so it is not the same set).
+holds where the generator has not changed since (the seed-1 set generated again reproduced its
+rows exactly; check a regenerated set's frame count against the one recorded for the training).
 """
 
 from __future__ import annotations

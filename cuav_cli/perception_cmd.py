@@ -49,17 +49,17 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
 
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
     crops = join_crops([load_crops(d) for d in folders])
-    ours_only = {"width": width, "blocks": blocks, **({"input_size": input_size} if arch == "published" else {})}
-    misplaced = [k for k, v in ours_only.items() if v is not None and not (task == "distance" and arch == "ours")]
+    published = task == "distance" and arch == "published"
+    misplaced = [k for k, v in (("width", width), ("blocks", blocks), ("input_size", input_size if published else None))
+                 if v is not None and not (task == "distance" and arch == "ours")]
     if misplaced:
         raise ValueError(f"{', '.join(misplaced)}: options of our distance regressor (cuav train distance --arch "
-                         f"ours), not of {task if task == 'payload' else 'the published CNN (fixed 80 x 150 input)'}")
+                         f"ours), not of {'the published CNN (fixed 80 x 150 input)' if published else task}")
     decay = {} if weight_decay is None else {"weight_decay": weight_decay}
-    cfg = TrainConfig.from_dict({"epochs": epochs, "batch_size": batch_size, "lr": lr, "seed": seed, "hue_p": hue_p,
-                                 "threads": threads, **decay})
+    cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, hue_p=hue_p, threads=threads, **decay)
     if task == "payload":
         sized = {} if input_size is None else {"input_size": input_size}
-        arch_cfg = ClassifierConfig.from_dict({"backbone": backbone, "num_classes": classes, **sized})
+        arch_cfg = ClassifierConfig(backbone=backbone, num_classes=classes, **sized)
         job, arch_dict = PayloadTask(crops, arch_cfg), arch_cfg.to_dict()
     elif task == "distance" and arch == "ours":
         options = {k: v for k, v in (("loss", loss), ("aim_weight", aim_weight), ("input_size", input_size),

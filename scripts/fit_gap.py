@@ -28,7 +28,7 @@ import torch
 
 from perception.checkpoints import checkpoint_meta, load_distance, load_payload
 from perception.data import SEQUENCE_STRIDE, CropSet, load_crops, split_by_sequence
-from perception.evaluate import distance_metrics, predict_distance, predict_payload
+from perception.evaluate import distance_metrics, payload_metrics, predict_distance, predict_payload
 from perception.learned import DEFAULT_DISTANCE, DEFAULT_PAYLOAD
 
 SPLITS = ("train", "val", "test")
@@ -59,17 +59,16 @@ def split_of(data: CropSet, meta: dict[str, Any], index: int) -> dict[str, np.nd
 
 
 def payload_fit(prob: np.ndarray, data: CropSet, splits: dict[str, np.ndarray]) -> dict[str, Any]:
-    """Loaded/unloaded accuracy per split: all, >= 12 px, and per drone type at >= 12 px."""
-    loaded = np.array([r["payload"] != "none" for r in data.rows])
-    correct = (prob >= 0.5) == loaded
-    width, models = data.box_width(), np.array([r["model"] for r in data.rows])
+    """Loaded/unloaded accuracy per split (:func:`payload_metrics`): all, >= 12 px, and per drone type at >= 12 px."""
+    width = data.box_width()
     out = {}
     for name, idx in splits.items():
         big = idx[width[idx] >= 12]
-        out[name] = {"n": int(len(idx)), "accuracy": float(correct[idx].mean()) if len(idx) else None,
-                     "n_ge12px": int(len(big)), "accuracy_ge12px": float(correct[big].mean()) if len(big) else None,
-                     "accuracy_ge12px_by_model": {m: float(correct[big][models[big] == m].mean())
-                                                  for m in sorted(set(models[big]))}}
+        m = payload_metrics(prob[idx], data.subset(idx)) if len(idx) else {}
+        out[name] = {"n": int(len(idx)), "accuracy": m.get("accuracy"), "n_ge12px": int(len(big)),
+                     "accuracy_ge12px": m.get("accuracy_ge12px"),
+                     "accuracy_ge12px_by_model": payload_metrics(prob[big], data.subset(big))["accuracy_by_model"]
+                     if len(big) else {}}
     return out
 
 

@@ -28,7 +28,7 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
                 aim_weight: float | None = None, width: int | None = None, blocks: int | None = None,
                 epochs: int = 20, batch_size: int = 128, lr: float = 2e-3, weight_decay: float | None = None,
                 seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None,
-                init: Path | None = None, hue_p: float = 0.0, threads: int = 2) -> dict[str, Any]:
+                init: Path | None = None, hue_p: float = 0.0, mixup: float = 0.0, threads: int = 2) -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
     :func:`~perception.data.join_crops`); returns the training summary.
 
@@ -37,7 +37,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     another input size than ``input_size``: the run fine-tunes it at the new resolution.
     ``input_size`` (both tasks), ``width`` and ``blocks`` (our distance regressor) default to the configs'
     defaults (:class:`ClassifierConfig`, :class:`DistanceConfig`) when None.
-    ``hue_p``: the chance of a random hue rotation of a training crop (``TrainConfig.hue_p``).
+    ``hue_p``: the chance of a random hue rotation of a training crop (``TrainConfig.hue_p``);
+    ``mixup``: mixup's Beta parameter, payload only (``TrainConfig.mixup``, 0 = off).
     ``threads``: torch CPU threads (``TrainConfig.threads``); ``weight_decay``: AdamW's decoupled
     weight decay (``TrainConfig.weight_decay`` when None)."""
     from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
@@ -56,7 +57,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
         raise ValueError(f"{', '.join(misplaced)}: options of our distance regressor (cuav train distance --arch "
                          f"ours), not of {'the published CNN (fixed 80 x 150 input)' if published else task}")
     decay = {} if weight_decay is None else {"weight_decay": weight_decay}
-    cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, hue_p=hue_p, threads=threads, **decay)
+    cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, hue_p=hue_p, mixup=mixup, threads=threads,
+                      **decay)
     if task == "payload":
         sized = {} if input_size is None else {"input_size": input_size}
         arch_cfg = ClassifierConfig(backbone=backbone, num_classes=classes, **sized)
@@ -182,7 +184,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                           epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                           weight_decay=args.weight_decay, seed=args.seed, log=Path(args.log) if args.log else None,
                           init=Path(args.init) if args.init else None, hue_p=args.hue_p,
-                          threads=args.threads,
+                          mixup=args.mixup, threads=args.threads,
                           command=_command(args))
     print(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=2))
     print(f"wrote {args.out}")
@@ -218,6 +220,9 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--hue-p", type=float, default=0.0,
                     help="chance of rotating a training crop's hue by a random angle (colour invariance; default 0)")
+    tr.add_argument("--mixup", type=float, default=0.0,
+                    help="payload: mixup's Beta(a, a) parameter a, blending each training batch with a shuffled "
+                         "copy of itself (default 0: off)")
     tr.add_argument("--threads", type=int, default=2,
                     help="torch CPU threads (default 2; 1 lets two runs share two cores without contention)")
     tr.add_argument("--log", help="CSV file of per-epoch losses")

@@ -50,6 +50,8 @@ class TrainConfig(Config):
     box_scale: float = option(Augment.box_scale, ge=0.0, le=0.5, doc="training box-size jitter (std of the log size)")
     hue_p: float = option(0.0, ge=0.0, le=1.0, doc="chance of a random hue rotation of a training crop "
                           "(colour invariance: payload colours never rendered)")
+    mixup: float = option(0.0, ge=0.0, le=10.0, doc="payload only: mixup's Beta(a, a) parameter a (0: off); "
+                          "each training batch is blended with a shuffled copy of itself, labels likewise")
     threads: int = option(2, ge=1, le=64, doc="torch CPU threads")
 
 
@@ -120,8 +122,16 @@ class PayloadTask(Task):
     def model(self):
         return PayloadNet(self.cfg)
 
+    def mix(self, b: Batch, rng: np.random.Generator, alpha: float) -> Batch:
+        """Mixup (Zhang et al., ICLR 2018): the batch blended with a shuffled copy of itself by
+        one lambda ~ Beta(alpha, alpha), the one-hot labels likewise (soft targets)."""
+        lam = float(rng.beta(alpha, alpha))
+        perm = torch.from_numpy(rng.permutation(len(b["y"])))
+        onehot = nn.functional.one_hot(b["y"], self.cfg.num_classes).float()
+        return {"x": lam * b["x"] + (1.0 - lam) * b["x"][perm], "y": lam * onehot + (1.0 - lam) * onehot[perm]}
+
     def loss(self, model, b):
-        return nn.functional.cross_entropy(model(b["x"]), b["y"])
+        return nn.functional.cross_entropy(model(b["x"]), b["y"])  # y: class indices, or soft targets (mixup)
 
     def predict(self, model, b):
         logits = model(b["x"])
@@ -264,6 +274,9 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
     """Train ``task`` and write the best checkpoint to ``out``; returns (model, summary).
 
     ``init_state``: start from these weights (fine-tuning) instead of a fresh initialisation."""
+    if cfg.mixup > 0 and not isinstance(task, PayloadTask):
+        raise ValueError(f"mixup: {cfg.mixup} given for the {task.kind} task; mixup applies to the payload "
+                         "classifier only (0 turns it off)")
     torch.manual_seed(cfg.seed)
     torch.use_deterministic_algorithms(True)
     torch.set_num_threads(cfg.threads)
@@ -298,6 +311,8 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
         total = 0.0
         for k in range(0, len(order), cfg.batch_size):
             b = task.batch(order[k:k + cfg.batch_size], rng, augment)
+            if cfg.mixup > 0:  # no draw when off: older recipes replay exactly
+                b = task.mix(b, rng, cfg.mixup)  # type: ignore[attr-defined]
             opt.zero_grad()
             loss = task.loss(model, b)
             loss.backward()

@@ -161,10 +161,11 @@ def test_cuav_train_joins_several_datasets_into_one_run(dataset, tmp_path, capsy
     out = tmp_path / "payload.pt"
     assert main(["train", "payload", "--data", str(first), str(second), "--out", str(out), "--epochs", "1",
                  "--input-size", "32", "--batch-size", "16", "--hue-p", "0.5", "--threads", "1",
-                 "--weight-decay", "0.05"]) == 0
+                 "--weight-decay", "0.05", "--mixup", "0.4"]) == 0
     meta = checkpoint_meta(out, "payload")
     assert meta["train_config"]["hue_p"] == 0.5 and "--hue-p 0.5" in meta["command"]
     assert meta["train_config"]["threads"] == 1 and meta["train_config"]["weight_decay"] == 0.05
+    assert meta["train_config"]["mixup"] == 0.4
     assert meta["data"] == f"{first} {second}"
     assert meta["data_info_all"][str(second)]["seed"] == 13 and meta["data_info"]["seed"] == SMALL["seed"]
     assert load_payload(out).cfg.input_size == 32
@@ -175,6 +176,8 @@ def test_cuav_train_joins_several_datasets_into_one_run(dataset, tmp_path, capsy
     assert main(["train", "payload", "--data", str(first), "--out", str(tmp_path / "bad.pt"), "--weight-decay",
                  "-1"]) != 0
     assert "weight_decay: -1.0" in capsys.readouterr().err and not (tmp_path / "bad.pt").exists()
+    assert main(["train", "distance", "--data", str(first), "--out", str(tmp_path / "bad.pt"), "--mixup", "0.4"]) != 0
+    assert "mixup: 0.4 given for the distance task" in capsys.readouterr().err and not (tmp_path / "bad.pt").exists()
 
 
 def test_cuav_train_init_fine_tunes_a_matching_checkpoint_and_names_a_mismatch(dataset, tmp_path, capsys):

@@ -167,7 +167,8 @@ def main(argv: list[str] | None = None) -> int:
         if key in result["payload"]:  # test sets generated since the manifest has payload_visible_pixels
             pm[key] = result["payload"][key]
     dm = {k: result["distance"][k] for k in ("rmse_m", "rmse_20_100m", "rel_rmse_ge12px", "rel_rmse_lt12px",
-                                             "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "rmse_by_bin")}
+                                             "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "rmse_by_bin",
+                                             "rel_rmse_by_model")}
     if "aim" in result["distance"]:  # angles at the aim point vs the box centre, detector-like boxes
         dm["aim_detector_boxes"] = {k: v for k, v in result["distance"]["aim"]["detector_boxes"].items()
                                     if k not in ("by_width", "by_payload", "note")}

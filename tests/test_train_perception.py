@@ -40,3 +40,5 @@ def test_rewriting_the_cards_evaluates_the_kept_models_and_generates_no_training
     for name in ("payload.md", "distance.md"):
         text = (out / name).read_text()
         assert "## Speed (one CPU core)" in text and "--only --published-note" in text
+    distance_card = json.loads((out / "distance.md").read_text().split("```json")[1].split("```")[0])
+    assert distance_card["rel_rmse_by_model"] == result["distance"]["rel_rmse_by_model"]  # per type, as in the JSON

@@ -5,7 +5,8 @@
 
 Each variant is a set of :class:`~perception.payload.models.ClassifierConfig` and
 :class:`~perception.train.TrainConfig` overrides (options and ``--json`` resuming:
-``variant_study.py``; the default set is input 32, 64 and 96 px and the three-way head).
+``variant_study.py``; the default set is input 32, 64 and 96 px and the three-way head;
+``--variants backbones`` compares backbones of the factory at the shipped input and head).
 Prints one line per variant and writes all of them to ``--json``: accuracy overall, at >= 12 px,
 per box-width bin, payload kind and drone type, per-crop speed on one core (meaningful only when
 the script runs alone), epochs run and minutes. The far targets are only a few pixels wide, so a bigger input can only
@@ -33,6 +34,13 @@ DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {
     "64 px (default)": {"arch": {"input_size": 64}},
     "96 px": {"arch": {"input_size": 96}},
     "64 px, three-way head": {"arch": {"input_size": 64, "num_classes": 3}},
+}
+# which backbone of the factory, at the shipped 64 px three-way head (``--variants backbones``)
+BACKBONE_VARIANTS: dict[str, dict[str, Any]] = {
+    "mobilenet_v3_small (shipped)": {"arch": {"num_classes": 3}},
+    "mobilenet_v3_small x1.5": {"arch": {"num_classes": 3, "width_mult": 1.5}},
+    "mobilenet_v3_large": {"arch": {"num_classes": 3, "backbone": "mobilenet_v3_large"}},
+    "resnet18": {"arch": {"num_classes": 3, "backbone": "resnet18"}},
 }
 
 
@@ -62,7 +70,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(ap, train="runs/perception_v2/data_train", test="runs/perception_v2/data_test", epochs=6,
                   json_path="runs/payload_variants.json")
-    return run_study(ap, ap.parse_args(), {"first": DEFAULT_VARIANTS}, evaluate_variant, _describe)
+    return run_study(ap, ap.parse_args(), {"first": DEFAULT_VARIANTS, "backbones": BACKBONE_VARIANTS},
+                     evaluate_variant, _describe)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,8 @@ def add_arguments(ap: argparse.ArgumentParser, *, train: str, test: str, epochs:
                                                     "object of variants (default: the script's first set)")
     ap.add_argument("--only", nargs="+", default=None, help="run only these variant names")
     ap.add_argument("--json", default=json_path)
+    ap.add_argument("--threads", type=int, default=None, help="torch CPU threads per training run "
+                                                             "(TrainConfig.threads; default 2)")
 
 
 def run_study(ap: argparse.ArgumentParser, args: argparse.Namespace, variant_sets: dict[str, dict[str, Any]],
@@ -62,6 +64,8 @@ def run_study(ap: argparse.ArgumentParser, args: argparse.Namespace, variant_set
     for name, spec in variants.items():
         if args.only and name not in args.only:
             continue
+        if args.threads is not None:  # recorded in the variant's spec beside its other training options
+            spec = {**spec, "train": {**spec.get("train", {}), "threads": args.threads}}
         r = evaluate(train_set, test_set, spec, args.epochs, args.seed, out.with_suffix(".pt"))
         results["variants"][name] = r
         print(describe(name, r), flush=True)

@@ -24,7 +24,12 @@ def test_short_evaluation_has_the_keys_and_writes_figures(tmp_path):
     assert {"raw", "tracked", "camera_only", "radar_only", "fused"} <= set(result["position_rmse_m"])
     assert set(result["by_navigation"]) == {"consumer", "ideal"}
     assert all(math.isfinite(result[k]) for k in ("azimuth_rmse_deg", "elevation_rmse_deg"))
-    assert result["range_rmse_m"]["tracked"] < result["range_rmse_m"]["raw"]
+    assert result["position_rmse_m"]["tracked"] < result["position_rmse_m"]["raw"]
+    # the range alone: with exact own navigation the track smooths the camera's range; under consumer
+    # navigation a 4 s track (fused with the ground radar in world coordinates) also carries the
+    # observer's GNSS error, which a single camera range, measured in the camera frame, does not
+    ideal = result["by_navigation"]["ideal"]
+    assert ideal["range_rmse_m"]["tracked"] < ideal["range_rmse_m"]["raw"]
     first = result["by_hover_distance"][0]
     assert first["distance_m"] == 20.0 and first["range_raw"]["n"] > 30
     assert set(first["range_raw"]) == {"mean_error", "std", "rmse", "n"}

@@ -59,6 +59,7 @@ class Task(ABC):
     """What differs between the three models: inputs, forward, loss, predictions."""
 
     kind = ""
+    mixable = False  # whether :meth:`mix` (``TrainConfig.mixup``) applies to this task's labels
 
     def __init__(self, data: CropSet):
         self.data = data
@@ -78,6 +79,10 @@ class Task(ABC):
     @abstractmethod
     def predict(self, model: nn.Module, b: Batch) -> dict[str, torch.Tensor]:
         """Predictions and targets of a batch."""
+
+    def mix(self, b: Batch, rng: np.random.Generator, alpha: float) -> Batch:
+        """Mixup of a training batch; only tasks with ``mixable`` have one."""
+        raise NotImplementedError(f"mixup is not defined for the {self.kind} task")
 
     def _boxes(self, idx: np.ndarray, rng: np.random.Generator | None, augment: Augment | None
                ) -> tuple[list[np.ndarray], list[tuple[float, ...]], list[tuple[float, ...]]]:
@@ -103,6 +108,7 @@ class Task(ABC):
 
 class PayloadTask(Task):
     kind = "payload"
+    mixable = True
 
     def __init__(self, data: CropSet, cfg: ClassifierConfig):
         super().__init__(data)
@@ -274,7 +280,7 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
     """Train ``task`` and write the best checkpoint to ``out``; returns (model, summary).
 
     ``init_state``: start from these weights (fine-tuning) instead of a fresh initialisation."""
-    if cfg.mixup > 0 and not isinstance(task, PayloadTask):
+    if cfg.mixup > 0 and not task.mixable:
         raise ValueError(f"mixup: {cfg.mixup} given for the {task.kind} task; mixup applies to the payload "
                          "classifier only (0 turns it off)")
     torch.manual_seed(cfg.seed)
@@ -312,7 +318,7 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
         for k in range(0, len(order), cfg.batch_size):
             b = task.batch(order[k:k + cfg.batch_size], rng, augment)
             if cfg.mixup > 0:  # no draw when off: older recipes replay exactly
-                b = task.mix(b, rng, cfg.mixup)  # type: ignore[attr-defined]
+                b = task.mix(b, rng, cfg.mixup)
             opt.zero_grad()
             loss = task.loss(model, b)
             loss.backward()

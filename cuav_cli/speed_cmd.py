@@ -2,7 +2,8 @@
 
 One CPU thread, the median of ``--rounds`` repeated measurements (each itself the median over
 ``--repeats`` calls), so that a shared machine stalling some of them moves the figure less; the
-spread across rounds is reported beside it.
+spread across rounds is reported beside it. The plain keys time the frozen graphs the env runs,
+the ``_eager`` keys the eager modules, in the same run.
 """
 
 from __future__ import annotations
@@ -48,6 +49,9 @@ def _cmd_speed(args: argparse.Namespace) -> int:
           f"distance {result['distance_ms_per_crop']:.2f} ms = {result['both_ms_per_crop']:.2f} ms per crop "
           f"(rounds {min(spread):.2f}-{max(spread):.2f} ms; target <= 5 ms); batched by 32: "
           f"{result['payload_ms_per_crop_batch32']:.2f} + {result['distance_ms_per_crop_batch32']:.2f} ms per crop")
+    print(f"frozen graphs (what the env runs) against the eager modules in the same run: "
+          f"{result['both_ms_per_crop']:.2f} against {result['both_ms_per_crop_eager']:.2f} ms per crop "
+          f"({result['both_ms_per_crop_eager'] / result['both_ms_per_crop']:.2f}x)")
     print(f"wrote {args.json}")
     return 0
 

@@ -2,7 +2,9 @@
 
 ``LearnedPayload.prob_loaded(patch)`` and ``LearnedDistance.estimate(det, patch, intr)``
 take an :class:`~perception.types.ImagePatch` (a full-resolution region of the frame around
-the detection) and run the same preprocessing the models were trained with.
+the detection) and run the same preprocessing the models were trained with. By default each
+model runs as a frozen graph (:mod:`perception.frozen`: the same outputs, less time per crop);
+``frozen=False`` runs the eager module.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import torch
 from perception.camera_model import Intrinsics
 from perception.checkpoints import load_distance, load_payload
 from perception.data import patch_region  # noqa: F401  (re-exported: part of this module's API)
+from perception.frozen import freeze_distance, freeze_payload
 from perception.inputs import aim_from_offsets, distance_patch, geometry_tensor, images_to_tensor, payload_patch
 from perception.types import Detection, ImagePatch
 
@@ -37,26 +40,34 @@ def _single_thread(threads: int) -> None:
 
 
 class LearnedPayload:
-    """Calibrated P(loaded) from the payload classifier (``threads``: torch CPU threads, process-wide)."""
+    """Calibrated P(loaded) from the payload classifier (``threads``: torch CPU threads, process-wide;
+    ``frozen``: run the frozen graph rather than the eager module)."""
 
-    def __init__(self, weights: Path | str = DEFAULT_PAYLOAD, threads: int = 1):
+    def __init__(self, weights: Path | str = DEFAULT_PAYLOAD, threads: int = 1, frozen: bool = True):
         _single_thread(threads)
         self.model = load_payload(Path(weights))
+        self._prob_loaded = freeze_payload(self.model) if frozen else self.model.prob_loaded
 
     def prob_loaded(self, crop: ImagePatch) -> float:
         patch = _check_patch("crop", crop)
         x = images_to_tensor([payload_patch(patch.pixels, patch.box_in_patch, self.model.cfg)])
         with torch.no_grad():
-            return float(self.model.prob_loaded(x)[0])
+            return float(self._prob_loaded(x)[0])
 
 
 class LearnedDistance:
     """Range and its 1-sigma (m) from our distance regressor; falls back to nothing: a
-    detection without a patch raises (the pipeline always renders one in learned mode)."""
+    detection without a patch raises (the pipeline always renders one in learned mode).
+    ``frozen``: run the frozen graph rather than the eager module."""
 
-    def __init__(self, weights: Path | str = DEFAULT_DISTANCE, threads: int = 1):
+    def __init__(self, weights: Path | str = DEFAULT_DISTANCE, threads: int = 1, frozen: bool = True):
         _single_thread(threads)
         self.model = load_distance(Path(weights))
+        self._heads = freeze_distance(self.model) if frozen else self._eager_heads
+
+    def _eager_heads(self, x: torch.Tensor, g: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        out = self.model.forward_all(x, g)
+        return out.mu, out.log_var, out.aim
 
     def estimate(self, det: Detection, crop: ImagePatch | None, intr: Intrinsics) -> tuple[float, float]:
         rng_m, sigma_m, _ = self.estimate_aimed(det, crop, intr)
@@ -70,7 +81,7 @@ class LearnedDistance:
         x = images_to_tensor([distance_patch(patch.pixels, patch.box_in_patch, self.model.cfg)])
         g = geometry_tensor([det.box], [intr.fx], [2 * intr.cx], [2 * intr.cy])
         with torch.no_grad():
-            out = self.model.forward_all(x, g)
-            d, sigma = self.model.to_metres(out.mu, out.log_var)
-        aim = det.center if out.aim is None else tuple(aim_from_offsets([det.box], out.aim.numpy())[0].tolist())
+            mu, log_var, offsets = self._heads(x, g)
+            d, sigma = self.model.to_metres(mu, log_var)
+        aim = det.center if offsets is None else tuple(aim_from_offsets([det.box], offsets.numpy())[0].tolist())
         return float(d[0]), float(sigma[0]), (float(aim[0]), float(aim[1]))

@@ -56,6 +56,9 @@ def test_evaluate_speed_writes_the_per_crop_times(tmp_path, capsys):
     assert data["both_ms_per_crop"] == pytest.approx(data["payload_ms_per_crop"] + data["distance_ms_per_crop"],
                                                     rel=0.5)  # medians of sums vs sums of medians
     assert data["parameters"]["payload"] > data["parameters"]["distance"] > 0
-    assert "ms per crop" in capsys.readouterr().out
+    for key in ("payload_ms_per_crop", "distance_ms_per_crop", "both_ms_per_crop", "payload_ms_per_crop_batch32"):
+        assert data[f"{key}_eager"] > 0  # the eager modules, timed in the same run as the frozen graphs
+    printed = capsys.readouterr().out
+    assert "ms per crop" in printed and "against the eager modules" in printed
     assert main(["evaluate", "speed", "--json", str(out), "--rounds", "0"]) == 2
     assert "rounds: 0 is not allowed" in capsys.readouterr().err

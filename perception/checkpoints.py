@@ -4,6 +4,8 @@ A checkpoint is a plain dict of tensors and primitives saved with ``torch.save``
 with ``torch.load(..., weights_only=True)``: ``{"format", "kind", "config", "state_dict",
 "meta"}``. Loading checks the kind and rebuilds the architecture from ``config`` before
 loading the weights, so a mismatch is reported as such, not as a shape error deep in torch.
+Weights may be stored as float16 (:func:`store_float16`, to halve a shipped file); they load
+into the float32 network, which computes in float32 as before.
 """
 
 from __future__ import annotations
@@ -29,6 +31,19 @@ def save_checkpoint(path: Path, kind: str, model: nn.Module, config: dict[str, A
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
     torch.save({"format": FORMAT, "kind": kind, "config": config, "state_dict": state, "meta": meta}, str(path))
+
+
+def store_float16(src: Path, dst: Path, kind: str) -> dict[str, Any]:
+    """Rewrite the ``kind`` checkpoint ``src`` as ``dst`` with its float32 tensors stored as float16
+    (integer buffers unchanged); ``meta["storage"]`` records it. Returns the new checkpoint's meta."""
+    ckpt = read_checkpoint(src, kind)
+    if ckpt.get("meta", {}).get("storage", "").startswith("float16"):
+        raise ValueError(f"weights: {str(src)!r} is already stored as float16")
+    state = {k: v.half() if v.dtype == torch.float32 else v for k, v in ckpt["state_dict"].items()}
+    meta = {**ckpt.get("meta", {}), "storage": f"float16, converted from float32 {Path(src).name}"}
+    Path(dst).parent.mkdir(parents=True, exist_ok=True)
+    torch.save({**ckpt, "state_dict": state, "meta": meta}, str(dst))
+    return meta
 
 
 def read_checkpoint(path: Path, kind: str) -> dict[str, Any]:

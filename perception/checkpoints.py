@@ -17,6 +17,7 @@ from typing import Any
 import torch
 from torch import nn
 
+from perception.distance.ensemble import DistanceEnsemble
 from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN
 from perception.payload.models import ClassifierConfig, PayloadNet
 
@@ -88,14 +89,40 @@ def load_payload(path: Path, expect: ClassifierConfig | None = None, *,
     return _load_state(PayloadNet(cfg), ckpt, path)  # type: ignore[return-value]
 
 
-def load_distance(path: Path, expect: DistanceConfig | None = None) -> DistanceNet:
-    """A trained :class:`DistanceNet` (see :func:`load_payload` for ``expect``)."""
+def load_distance(path: Path, expect: DistanceConfig | None = None) -> DistanceNet | DistanceEnsemble:
+    """A trained :class:`DistanceNet`, or a :class:`DistanceEnsemble` for a checkpoint written by
+    :func:`save_distance_ensemble` (see :func:`load_payload` for ``expect``; an ensemble never
+    matches an ``expect``: fine-tuning starts from one network)."""
     ckpt = read_checkpoint(path, "distance")
+    raw = dict(ckpt["config"])
+    members = raw.pop("members", 1)
     # checkpoints written before the ``spatial`` / ``border`` options existed hold networks without them
-    cfg = DistanceConfig.from_dict({"spatial": False, "border": False, **ckpt["config"]})
+    cfg = DistanceConfig.from_dict({"spatial": False, "border": False, **raw})
+    if expect is not None and members != 1:
+        raise ValueError(f"weights: {str(path)!r} is an ensemble of {members} regressors; the requested "
+                         "architecture is one regressor (fine-tune from one of its members' checkpoints)")
     if expect is not None and cfg != expect:
         raise ValueError(f"weights: {str(path)!r} has architecture {cfg.to_dict()}; requested {expect.to_dict()}")
-    return _load_state(DistanceNet(cfg), ckpt, path)  # type: ignore[return-value]
+    model = DistanceNet(cfg) if members == 1 else DistanceEnsemble(cfg, members)
+    return _load_state(model, ckpt, path)  # type: ignore[return-value]
+
+
+def save_distance_ensemble(members: list[Path], out: Path, command: str) -> dict[str, Any]:
+    """Write the distance checkpoints ``members`` (one architecture, e.g. different seeds) as one
+    ensemble checkpoint; its meta keeps each member's meta, and sums their training time."""
+    if len(members) < 2:
+        raise ValueError(f"members: {len(members)} given; an ensemble needs at least 2 checkpoints")
+    nets = [load_distance(Path(p)) for p in members]
+    if any(isinstance(n, DistanceEnsemble) for n in nets):
+        raise ValueError("members: an ensemble checkpoint was given; combine single regressors")
+    ens = DistanceEnsemble.of(nets)  # type: ignore[arg-type]
+    metas = [checkpoint_meta(Path(p), "distance") for p in members]
+    meta = {**metas[0], "command": command, "seed": ", ".join(str(m.get("seed")) for m in metas),
+            "train_seconds": sum(float(m.get("train_seconds", 0.0)) for m in metas),
+            "epochs_run": ", ".join(str(m.get("epochs_run")) for m in metas),
+            "members": [{"weights": str(p), **m} for p, m in zip(members, metas, strict=True)]}
+    save_checkpoint(out, "distance", ens, {**ens.cfg.to_dict(), "members": len(nets)}, meta)
+    return meta
 
 
 def load_published_distance(path: Path) -> PublishedDistanceCNN:

@@ -98,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
         if path.lower() == "none":
             continue
         meta = checkpoint_meta(Path(path), kind)
+        if meta.get("members"):
+            raise ValueError(f"weights: {path!r} is an ensemble; its members were trained on different splits "
+                             f"(seeds {meta.get('seed')}), so measure each member's checkpoint instead")
         index = folder_index(meta, folder)
         splits = split_of(data, meta, index)
         if kind == "payload":

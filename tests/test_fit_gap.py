@@ -10,7 +10,7 @@ import pytest
 from cuav_cli.perception_cmd import train_model
 from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
-from perception.checkpoints import checkpoint_meta
+from perception.checkpoints import checkpoint_meta, save_distance_ensemble
 from tests.script_module import load_script
 
 gap = load_script("fit_gap")
@@ -47,3 +47,8 @@ def test_splits_match_training_and_the_folder_is_found_by_path_or_config(tmp_pat
     assert json.loads(out.read_text())["payload"]["folder_index"] == 1 and "distance" not in json.loads(out.read_text())
     with pytest.raises(ValueError, match=f"--data: '{other}' is not among the folders"):
         gap.main(["--data", str(other), "--weights-payload", str(weights["payload"]), "--json", str(out)])
+    # an ensemble's members were trained on different splits: measuring it on one split is refused
+    save_distance_ensemble([weights["distance"], weights["distance"]], tmp_path / "ens.pt", "combine")
+    with pytest.raises(ValueError, match="is an ensemble; its members were trained on different splits"):
+        gap.main(["--data", str(first), "--weights-payload", "none", "--weights-distance", str(tmp_path / "ens.pt"),
+                  "--json", str(out)])

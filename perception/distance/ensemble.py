@@ -1,0 +1,60 @@
+"""An ensemble of distance regressors of one architecture, trained with different seeds.
+
+Members disagree most where a single net is least reliable (small, foggy, cut boxes), so their
+mean log-range has a lower error than any one of them, and their spread belongs in the sigma:
+the ensemble's log-variance is the members' mean variance plus the variance of their means
+(the law of total variance for an equal mixture, in log-range). It has the interface of
+:class:`~perception.distance.models.DistanceNet`, so everything that runs one runs the other.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from perception.distance.models import DistanceConfig, DistanceNet, DistanceOutputs
+
+
+class DistanceEnsemble(nn.Module):
+    """``members`` copies of :class:`DistanceNet` (``cfg``) whose outputs are combined."""
+
+    def __init__(self, cfg: DistanceConfig, members: int):
+        super().__init__()
+        if isinstance(members, bool) or not isinstance(members, int) or members < 2:
+            raise ValueError(f"members: {members!r} is not allowed; an ensemble has an integer >= 2 members")
+        self.cfg = cfg
+        self.members = nn.ModuleList(DistanceNet(cfg) for _ in range(members))
+        self.n_geometry = self.members[0].n_geometry
+
+    @property
+    def has_aim(self) -> bool:
+        """Whether the members predict the aim point."""
+        return self.cfg.aim_weight > 0
+
+    def forward(self, x: torch.Tensor, geom: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(log-distance mean, log-variance of log-distance), each (N,)."""
+        out = self.forward_all(x, geom)
+        return out.mu, out.log_var
+
+    def forward_all(self, x: torch.Tensor, geom: torch.Tensor) -> DistanceOutputs:
+        """The members' mean of every head; the log-variance from the law of total variance."""
+        outs = [m.forward_all(x, geom) for m in self.members]
+        mus = torch.stack([o.mu for o in outs])
+        var = torch.stack([o.log_var.exp() for o in outs]).mean(0) + mus.var(0, unbiased=False)
+        types = torch.stack([o.types for o in outs]).mean(0) if outs[0].types is not None else None  # type: ignore[misc]
+        aim = torch.stack([o.aim for o in outs]).mean(0) if outs[0].aim is not None else None  # type: ignore[misc]
+        return DistanceOutputs(mus.mean(0), var.log().clamp(-12.0, 4.0), types, aim)
+
+    to_metres = staticmethod(DistanceNet.to_metres)
+
+    @classmethod
+    def of(cls, nets: list[DistanceNet]) -> DistanceEnsemble:
+        """An ensemble holding copies of ``nets`` (all of one architecture)."""
+        cfgs = {n.cfg for n in nets}
+        if len(cfgs) != 1:
+            raise ValueError(f"members: {len(cfgs)} different architectures given; an ensemble's members share one "
+                             f"({[c.to_dict() for c in cfgs]})")
+        ens = cls(nets[0].cfg, len(nets))
+        for dst, src in zip(ens.members, nets, strict=True):
+            dst.load_state_dict(src.state_dict())
+        return ens.eval()

@@ -17,7 +17,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from perception.distance.ensemble import DistanceEnsemble
+from perception.distance.ensemble import DistanceEnsemble, RangeNet
 from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN
 from perception.payload.models import ClassifierConfig, PayloadNet
 
@@ -89,7 +89,7 @@ def load_payload(path: Path, expect: ClassifierConfig | None = None, *,
     return _load_state(PayloadNet(cfg), ckpt, path)  # type: ignore[return-value]
 
 
-def load_distance(path: Path, expect: DistanceConfig | None = None) -> DistanceNet | DistanceEnsemble:
+def load_distance(path: Path, expect: DistanceConfig | None = None) -> RangeNet:
     """A trained :class:`DistanceNet`, or a :class:`DistanceEnsemble` for a checkpoint written by
     :func:`save_distance_ensemble` (see :func:`load_payload` for ``expect``; an ensemble never
     matches an ``expect``: fine-tuning starts from one network)."""

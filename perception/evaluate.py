@@ -17,6 +17,7 @@ import torch
 
 from perception.data import CropSet
 from perception.distance.classical import ClassicalDistance, ClassicalDistanceConfig
+from perception.distance.ensemble import RangeNet
 from perception.distance.models import DistanceNet, PublishedDistanceCNN
 from perception.inputs import (
     aim_from_offsets,
@@ -79,7 +80,7 @@ def three_way_metrics(probs: np.ndarray, data: CropSet) -> dict[str, Any]:
 Boxes = Sequence[tuple[float, float, float, float]]
 
 
-def forward_distance(model: DistanceNet, data: CropSet, boxes: Boxes | None = None, batch: int = 256
+def forward_distance(model: RangeNet, data: CropSet, boxes: Boxes | None = None, batch: int = 256
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Distance and sigma (m) per sample, and the aim pixels (N, 2) when the net has an aim head
     (else None), for full-frame ``boxes`` (default: each row's exact box)."""
@@ -103,7 +104,7 @@ def forward_distance(model: DistanceNet, data: CropSet, boxes: Boxes | None = No
     return np.concatenate(ds), np.concatenate(ss), np.concatenate(aims) if aims else None
 
 
-def predict_distance(model: DistanceNet, data: CropSet, batch: int = 256) -> tuple[np.ndarray, np.ndarray]:
+def predict_distance(model: RangeNet, data: CropSet, batch: int = 256) -> tuple[np.ndarray, np.ndarray]:
     """Distance and sigma (m) per sample."""
     d, sigma, _ = forward_distance(model, data, batch=batch)
     return d, sigma

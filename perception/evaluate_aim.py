@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from perception.data import Augment, CropSet, aim_pixels
-from perception.distance.models import DistanceNet
+from perception.distance.ensemble import RangeNet
 from perception.evaluate import WIDTH_BINS, _bin_label, forward_distance
 
 
@@ -28,7 +28,7 @@ def eval_boxes(data: CropSet, jitter_seed: int | None) -> list[tuple[float, floa
     return out
 
 
-def predict_aim(model: DistanceNet, data: CropSet, boxes: list[tuple[float, float, float, float]],
+def predict_aim(model: RangeNet, data: CropSet, boxes: list[tuple[float, float, float, float]],
                 batch: int = 256) -> np.ndarray:
     """(N, 2) predicted aim pixels for full-frame ``boxes`` (one per row of ``data``)."""
     if not model.has_aim:

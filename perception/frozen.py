@@ -20,8 +20,7 @@ from collections.abc import Callable
 import torch
 from torch import nn
 
-from perception.distance.ensemble import DistanceEnsemble
-from perception.distance.models import DistanceNet
+from perception.distance.ensemble import RangeNet
 from perception.inputs import geometry_tensor
 from perception.payload.models import PayloadNet
 
@@ -40,7 +39,7 @@ class _ProbLoaded(nn.Module):
 
 class _DistanceHeads(nn.Module):
     # a traced graph cannot return None: a net without an aim head returns an (N, 0) tensor
-    def __init__(self, net: DistanceNet | DistanceEnsemble):
+    def __init__(self, net: RangeNet):
         super().__init__()
         self.net = net
 
@@ -71,7 +70,7 @@ def freeze_payload(net: PayloadNet) -> FrozenPayload:
     return prob_loaded
 
 
-def freeze_distance(net: DistanceNet | DistanceEnsemble) -> FrozenDistance:
+def freeze_distance(net: RangeNet) -> FrozenDistance:
     """``(x, geom) -> (mu, log_var, aim or None)``, equal to ``net.forward_all`` up to rounding."""
     s = net.cfg.input_size
     geom = geometry_tensor([(950.0, 535.0, 970.0, 545.0), (900.0, 500.0, 960.0, 540.0)], [1104.0] * 2,

@@ -17,8 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from perception.distance.ensemble import DistanceEnsemble
-from perception.distance.models import DistanceNet
+from perception.distance.ensemble import RangeNet
 from perception.frozen import freeze_distance, freeze_payload
 from perception.inputs import geometry_tensor
 from perception.payload.models import PayloadNet
@@ -56,7 +55,7 @@ def payload_ms_per_crop(payload: PayloadNet, repeats: int = 200, threads: int = 
         return 1e3 * _time(lambda: fn(x), repeats)
 
 
-def inference_speed(payload: PayloadNet, distance: DistanceNet | DistanceEnsemble, repeats: int = 200, batch: int = 32,
+def inference_speed(payload: PayloadNet, distance: RangeNet, repeats: int = 200, batch: int = 32,
                     threads: int = 1) -> dict[str, Any]:
     """Milliseconds per crop for each model alone, both together, and in batches of ``batch``:
     the frozen graphs the env runs (plain keys) and the eager modules (``_eager`` keys)."""

@@ -58,3 +58,7 @@ class DistanceEnsemble(nn.Module):
         for dst, src in zip(ens.members, nets, strict=True):
             dst.load_state_dict(src.state_dict())
         return ens.eval()
+
+
+RangeNet = DistanceNet | DistanceEnsemble
+"""Either kind of trained range network: everything that takes one takes the other."""

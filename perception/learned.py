@@ -4,7 +4,8 @@
 take an :class:`~perception.types.ImagePatch` (a full-resolution region of the frame around
 the detection) and run the same preprocessing the models were trained with. By default each
 model runs as a frozen graph (:mod:`perception.frozen`: the same outputs, less time per crop);
-``frozen=False`` runs the eager module.
+``frozen=False`` runs the eager module. The frozen graph is a copy made at construction: later
+changes to ``.model`` do not reach it.
 """
 
 from __future__ import annotations

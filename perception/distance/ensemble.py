@@ -1,7 +1,8 @@
 """An ensemble of distance regressors of one architecture, trained with different seeds.
 
-Members disagree most where a single net is least reliable (small, foggy, cut boxes), so their
-mean log-range has a lower error than any one of them, and their spread belongs in the sigma:
+Members trained with different seeds make partly different errors, so their mean log-range
+has a lower error than either alone (errors they share, such as the FPV's, stay), and their
+spread belongs in the sigma:
 the ensemble's log-variance is the members' mean variance plus the variance of their means
 (the law of total variance for an equal mixture, in log-range). It has the interface of
 :class:`~perception.distance.models.DistanceNet`, so everything that runs one runs the other.

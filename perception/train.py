@@ -81,8 +81,13 @@ class Task(ABC):
         """Predictions and targets of a batch."""
 
     def mix(self, b: Batch, rng: np.random.Generator, alpha: float) -> Batch:
-        """Mixup of a training batch; only tasks with ``mixable`` have one."""
-        raise NotImplementedError(f"mixup is not defined for the {self.kind} task")
+        """Mixup of a training batch; only tasks with ``mixable`` have one (the others refuse it)."""
+        raise self.mixup_refused(alpha)
+
+    def mixup_refused(self, alpha: float) -> ValueError:
+        """The error for mixup asked of a task without it (raised by :func:`train` before it starts)."""
+        return ValueError(f"mixup: {alpha} given for the {self.kind} task; mixup applies to the payload "
+                          "classifier only (0 turns it off)")
 
     def _boxes(self, idx: np.ndarray, rng: np.random.Generator | None, augment: Augment | None
                ) -> tuple[list[np.ndarray], list[tuple[float, ...]], list[tuple[float, ...]]]:
@@ -281,8 +286,7 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
 
     ``init_state``: start from these weights (fine-tuning) instead of a fresh initialisation."""
     if cfg.mixup > 0 and not task.mixable:
-        raise ValueError(f"mixup: {cfg.mixup} given for the {task.kind} task; mixup applies to the payload "
-                         "classifier only (0 turns it off)")
+        raise task.mixup_refused(cfg.mixup)
     torch.manual_seed(cfg.seed)
     torch.use_deterministic_algorithms(True)
     torch.set_num_threads(cfg.threads)

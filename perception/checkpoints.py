@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from perception.distance.ensemble import DistanceEnsemble, RangeNet
-from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN
+from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN, check_sigma_scale
 from perception.payload.models import ClassifierConfig, PayloadNet
 
 FORMAT = "cuav-perception/1"
@@ -96,6 +96,7 @@ def load_distance(path: Path, expect: DistanceConfig | None = None) -> RangeNet:
     ckpt = read_checkpoint(path, "distance")
     raw = dict(ckpt["config"])
     members = raw.pop("members", 1)
+    sigma_scale = raw.pop("sigma_scale", 1.0)  # written by save_calibrated_distance
     # checkpoints written before the ``spatial`` / ``border`` options existed hold networks without them
     cfg = DistanceConfig.from_dict({"spatial": False, "border": False, **raw})
     if expect is not None and members != 1:
@@ -103,8 +104,24 @@ def load_distance(path: Path, expect: DistanceConfig | None = None) -> RangeNet:
                          "architecture is one regressor (fine-tune from one of its members' checkpoints)")
     if expect is not None and cfg != expect:
         raise ValueError(f"weights: {str(path)!r} has architecture {cfg.to_dict()}; requested {expect.to_dict()}")
-    model = DistanceNet(cfg) if members == 1 else DistanceEnsemble(cfg, members)
+    model = DistanceNet(cfg, sigma_scale) if members == 1 else DistanceEnsemble(cfg, members, sigma_scale)
     return _load_state(model, ckpt, path)  # type: ignore[return-value]
+
+
+def save_calibrated_distance(src: Path, dst: Path, sigma_scale: float, calibration: dict[str, Any]) -> dict[str, Any]:
+    """Write the distance checkpoint ``src`` as ``dst`` with its sigma multiplied by ``sigma_scale``
+    (``config["sigma_scale"]``; the weights are unchanged) and ``calibration`` (how the scale was
+    fitted: command, data, coverage before and after) in ``meta["calibration"]``. ``src`` must be
+    uncalibrated: a scale is fitted to the sigma as trained. Returns the new meta."""
+    ckpt = read_checkpoint(src, "distance")
+    if "sigma_scale" in ckpt["config"]:
+        raise ValueError(f"weights: {str(src)!r} is already calibrated (sigma_scale "
+                         f"{ckpt['config']['sigma_scale']:g}); calibrate the uncalibrated checkpoint")
+    scale = check_sigma_scale(sigma_scale)
+    meta = {**ckpt.get("meta", {}), "calibration": {"sigma_scale": scale, **calibration}}
+    Path(dst).parent.mkdir(parents=True, exist_ok=True)
+    torch.save({**ckpt, "config": {**ckpt["config"], "sigma_scale": scale}, "meta": meta}, str(dst))
+    return meta
 
 
 def save_distance_ensemble(members: list[Path], out: Path, command: str) -> dict[str, Any]:

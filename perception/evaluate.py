@@ -299,6 +299,7 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
     }
     if sigma is not None:  # calibration of the predicted uncertainty: fraction within 1 sigma (ideal 0.68)
         out["within_1sigma"] = float(np.mean(np.abs(err) <= sigma))
+        out["within_2sigma"] = float(np.mean(np.abs(err) <= 2 * sigma))  # ideal 0.95: the tails a gate sees
         out["mean_sigma_m"] = float(np.mean(sigma))
     return out
 

@@ -10,20 +10,24 @@ the ensemble's log-variance is the members' mean variance plus the variance of t
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
-from perception.distance.models import DistanceConfig, DistanceNet, DistanceOutputs
+from perception.distance.models import DistanceConfig, DistanceNet, DistanceOutputs, check_sigma_scale
 
 
 class DistanceEnsemble(nn.Module):
-    """``members`` copies of :class:`DistanceNet` (``cfg``) whose outputs are combined."""
+    """``members`` copies of :class:`DistanceNet` (``cfg``) whose outputs are combined;
+    ``sigma_scale`` multiplies the combined sigma of log-range (see :class:`DistanceNet`)."""
 
-    def __init__(self, cfg: DistanceConfig, members: int):
+    def __init__(self, cfg: DistanceConfig, members: int, sigma_scale: float = 1.0):
         super().__init__()
         if isinstance(members, bool) or not isinstance(members, int) or members < 2:
             raise ValueError(f"members: {members!r} is not allowed; an ensemble has an integer >= 2 members")
         self.cfg = cfg
+        self.sigma_scale = check_sigma_scale(sigma_scale)
         self.members = nn.ModuleList(DistanceNet(cfg) for _ in range(members))
         self.n_geometry = self.members[0].n_geometry
 
@@ -44,7 +48,8 @@ class DistanceEnsemble(nn.Module):
         var = torch.stack([o.log_var.exp() for o in outs]).mean(0) + mus.var(0, unbiased=False)
         types = torch.stack([o.types for o in outs]).mean(0) if outs[0].types is not None else None  # type: ignore[misc]
         aim = torch.stack([o.aim for o in outs]).mean(0) if outs[0].aim is not None else None  # type: ignore[misc]
-        return DistanceOutputs(mus.mean(0), var.log().clamp(-12.0, 4.0), types, aim)
+        log_var = var.log() + 2.0 * math.log(self.sigma_scale)
+        return DistanceOutputs(mus.mean(0), log_var.clamp(-12.0, 4.0), types, aim)
 
     to_metres = staticmethod(DistanceNet.to_metres)
 
@@ -55,6 +60,10 @@ class DistanceEnsemble(nn.Module):
         if len(cfgs) != 1:
             raise ValueError(f"members: {len(cfgs)} different architectures given; an ensemble's members share one "
                              f"({[c.to_dict() for c in cfgs]})")
+        scaled = [n.sigma_scale for n in nets if n.sigma_scale != 1.0]
+        if scaled:
+            raise ValueError(f"members: {len(scaled)} calibrated regressor(s) given (sigma_scale {scaled[0]:g}); "
+                             "combine uncalibrated regressors, then calibrate the ensemble")
         ens = cls(nets[0].cfg, len(nets))
         for dst, src in zip(ens.members, nets, strict=True):
             dst.load_state_dict(src.state_dict())

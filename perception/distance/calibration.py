@@ -1,0 +1,57 @@
+"""Calibrating a distance regressor's sigma on held-out data: one scale for the sigma of log-range.
+
+A net trained with a (beta-)NLL loss learns its own sigma; an ensemble adds its members' spread
+(:mod:`perception.distance.ensemble`), and where the members share their errors that spread
+double-counts: the shipped two-member ensemble held 76-77 % of its errors within 1 sigma, not
+68 %. The tracker takes sigma as the range measurement's noise, so a too-wide sigma makes it
+trust the camera less than it should.
+
+The fix is the simplest that keeps each prediction's relative confidence: multiply every
+sigma of log-range by one scale ``s``, chosen on data no member was trained on so that the
+fraction of errors within 1 sigma (in metres, as ``cuav evaluate perception`` counts
+``within_1sigma``) equals the Gaussian 68.27 %. Matching that quantile, not the likelihood,
+keeps the few gross errors (a drone ranged as another type) from inflating the scale.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+ONE_SIGMA = math.erf(1.0 / math.sqrt(2.0))
+"""Fraction of a Gaussian within one standard deviation of its mean (0.6827)."""
+TWO_SIGMA = math.erf(2.0 / math.sqrt(2.0))
+
+
+def log_variance(pred: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """The variance of log-range behind the metric (pred, sigma) of ``DistanceNet.to_metres``."""
+    return np.log1p((np.asarray(sigma, float) / np.asarray(pred, float)) ** 2)
+
+
+def scaled_sigma(pred: np.ndarray, sigma: np.ndarray, scale: float) -> np.ndarray:
+    """The metric sigma after multiplying the sigma of log-range by ``scale``."""
+    pred = np.asarray(pred, float)
+    return pred * np.sqrt(np.expm1(scale**2 * log_variance(pred, sigma)))
+
+
+def coverage(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, k: float = 1.0) -> float:
+    """Fraction of samples whose error is within ``k`` sigma (metres)."""
+    return float(np.mean(np.abs(np.asarray(pred, float) - np.asarray(true, float)) <= k * np.asarray(sigma, float)))
+
+
+def fit_sigma_scale(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, target: float = ONE_SIGMA) -> float:
+    """The scale ``s`` of the sigma of log-range for which a fraction ``target`` of the errors
+    lies within 1 (scaled) sigma. Each sample is within 1 sigma for every ``s`` above
+    ``sqrt(log1p((err / pred)**2) / var)``; ``s`` is the ``target`` quantile of those."""
+    true, pred, sigma = (np.asarray(a, float).ravel() for a in (true, pred, sigma))
+    if not (len(true) == len(pred) == len(sigma)) or len(true) < 20:
+        raise ValueError(f"data: {len(true)} samples given ({len(pred)} predictions, {len(sigma)} sigmas); "
+                         "fitting a sigma scale needs at least 20 samples with one prediction and sigma each")
+    if not 0.0 < target < 1.0:
+        raise ValueError(f"target: {target!r} is not allowed; a coverage is a fraction between 0 and 1")
+    var = log_variance(pred, sigma)
+    if np.any(~np.isfinite(var)) or np.any(var <= 0) or np.any(true <= 0):
+        raise ValueError("data: the distances and sigmas must be finite and positive")
+    needed = np.sqrt(np.log1p(((pred - true) / pred) ** 2) / var)
+    return float(np.quantile(needed, target))

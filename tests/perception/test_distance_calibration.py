@@ -1,0 +1,108 @@
+"""Sigma calibration: the fitted scale, the scaled networks, the calibrated checkpoint and its errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from perception.checkpoints import load_distance, save_calibrated_distance, save_checkpoint
+from perception.distance.calibration import ONE_SIGMA, TWO_SIGMA, coverage, fit_sigma_scale, scaled_sigma
+from perception.distance.ensemble import DistanceEnsemble
+from perception.distance.models import DistanceConfig, DistanceNet
+from perception.frozen import freeze_distance
+from perception.inputs import geometry_tensor
+
+CFG = DistanceConfig(input_size=32, aim_weight=5.0)
+
+
+def _lognormal_sample(n: int, true_sigma: float, claimed_sigma: float, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    true = rng.uniform(20.0, 100.0, n)
+    pred = true * np.exp(rng.normal(0.0, true_sigma, n))
+    sigma = pred * np.sqrt(np.expm1(np.full(n, claimed_sigma**2)))  # DistanceNet.to_metres of that log-sigma
+    return true, pred, sigma
+
+
+def test_scale_undoes_a_sigma_claimed_too_wide_and_reaches_the_gaussian_coverages():
+    true, pred, sigma = _lognormal_sample(20000, 0.10, 0.14)
+    assert coverage(true, pred, sigma) > 0.8  # over-covering, as the two-member ensemble did
+    scale = fit_sigma_scale(true, pred, sigma)
+    assert scale == pytest.approx(0.10 / 0.14, rel=0.03)
+    calibrated = scaled_sigma(pred, sigma, scale)
+    assert coverage(true, pred, calibrated) == pytest.approx(ONE_SIGMA, abs=0.002)
+    assert coverage(true, pred, calibrated, 2.0) == pytest.approx(TWO_SIGMA, abs=0.01)
+    # too narrow is widened; the scale of an already calibrated sigma is 1
+    assert fit_sigma_scale(*_lognormal_sample(20000, 0.10, 0.05)) == pytest.approx(2.0, rel=0.03)
+    assert fit_sigma_scale(*_lognormal_sample(20000, 0.10, 0.10)) == pytest.approx(1.0, rel=0.03)
+
+
+def test_gross_errors_barely_move_the_scale():
+    true, pred, sigma = _lognormal_sample(5000, 0.10, 0.10, seed=1)
+    clean = fit_sigma_scale(true, pred, sigma)
+    wild = pred.copy()
+    wild[:150] *= 2.5  # 3 % ranged as another type
+    assert fit_sigma_scale(true, wild, sigma) == pytest.approx(clean, rel=0.06)
+    z = np.log(wild / true) / np.sqrt(np.log1p((sigma / wild) ** 2))
+    assert math.sqrt(np.mean(z**2)) > 1.5 * clean  # what a likelihood (RMS) fit would have done
+
+
+def test_bad_input_is_named():
+    true, pred, sigma = _lognormal_sample(100, 0.1, 0.1)
+    with pytest.raises(ValueError, match="at least 20 samples"):
+        fit_sigma_scale(true[:10], pred[:10], sigma[:10])
+    with pytest.raises(ValueError, match="at least 20 samples"):
+        fit_sigma_scale(true, pred[:50], sigma)
+    with pytest.raises(ValueError, match="target: 1.5 is not allowed"):
+        fit_sigma_scale(true, pred, sigma, target=1.5)
+    with pytest.raises(ValueError, match="finite and positive"):
+        fit_sigma_scale(true, pred, np.zeros_like(sigma))
+
+
+def _inputs(n: int = 5):
+    boxes = [(900.0 + 10 * k, 500.0, 930.0 + 14 * k, 520.0 + 3 * k) for k in range(n)]
+    return torch.rand(n, 3, CFG.input_size, CFG.input_size), geometry_tensor(boxes, [1104.0] * n, [1920.0] * n,
+                                                                              [1080.0] * n)
+
+
+@pytest.mark.parametrize("ensemble", [False, True])
+def test_scaled_network_shifts_only_the_log_variance(ensemble):
+    torch.manual_seed(0)
+    nets = [DistanceNet(CFG).eval() for _ in range(2)]
+    for n in nets:
+        for p in n.head.parameters():
+            p.data.normal_(0.0, 0.3)
+    plain = DistanceEnsemble.of(nets) if ensemble else nets[0]
+    scaled = DistanceEnsemble(CFG, 2, sigma_scale=0.8) if ensemble else DistanceNet(CFG, sigma_scale=0.8)
+    scaled.load_state_dict(plain.state_dict())
+    scaled.eval()
+    x, g = _inputs()
+    with torch.no_grad():
+        a, b = plain.forward_all(x, g), scaled.forward_all(x, g)
+    assert torch.equal(a.mu, b.mu) and torch.equal(a.aim, b.aim)
+    assert torch.allclose(b.log_var - a.log_var, torch.full_like(a.log_var, 2 * math.log(0.8)), atol=1e-5)
+    mu, log_var, aim = freeze_distance(scaled)(x, g)
+    assert torch.allclose(log_var, b.log_var, atol=1e-5) and torch.allclose(mu, b.mu, atol=1e-5)
+
+
+def test_calibrated_checkpoint_round_trip_and_errors(tmp_path):
+    torch.manual_seed(1)
+    net = DistanceNet(CFG).eval()
+    src, dst = tmp_path / "d.pt", tmp_path / "d_cal.pt"
+    save_checkpoint(src, "distance", net, CFG.to_dict(), {"command": "train", "seed": 0})
+    meta = save_calibrated_distance(src, dst, 0.75, {"data": "calib", "n": 100})
+    assert meta["calibration"] == {"sigma_scale": 0.75, "data": "calib", "n": 100} and meta["command"] == "train"
+    loaded = load_distance(dst)
+    assert isinstance(loaded, DistanceNet) and loaded.sigma_scale == 0.75 and load_distance(src).sigma_scale == 1.0
+    assert all(torch.equal(v, net.state_dict()[k]) for k, v in loaded.state_dict().items())
+    with pytest.raises(ValueError, match="is already calibrated"):
+        save_calibrated_distance(dst, tmp_path / "again.pt", 1.1, {})
+    with pytest.raises(ValueError, match="sigma_scale: 0.0 is not allowed; a sigma scale is a number from 0.1 to 10"):
+        save_calibrated_distance(src, tmp_path / "zero.pt", 0.0, {})
+    with pytest.raises(ValueError, match="sigma_scale: True is not allowed"):
+        DistanceNet(CFG, sigma_scale=True)
+    # an ensemble is combined from the sigmas as trained, then calibrated as a whole
+    with pytest.raises(ValueError, match="calibrated regressor.* combine uncalibrated regressors"):
+        DistanceEnsemble.of([loaded, net])

@@ -1,0 +1,46 @@
+"""scripts/calibrate_distance.py fits the scale on a held-out set and writes a checkpoint that uses it."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from cuav_cli.perception_cmd import train_model
+from cuav_env.dataset.config import DatasetConfig
+from cuav_env.dataset.generator import generate
+from perception.checkpoints import checkpoint_meta, load_distance, save_distance_ensemble
+from perception.distance.calibration import ONE_SIGMA
+from tests.script_module import load_script
+
+calibrate = load_script("calibrate_distance")
+SMALL = {"frames": 48, "sequence_length": 2, "weathers": ["sunny"], "worlds": ["flat"]}
+
+
+def test_calibration_reaches_the_target_on_its_data_and_refuses_training_seeds(tmp_path, capsys):
+    train, held_out = tmp_path / "train", tmp_path / "held_out"
+    for folder, seed in ((train, 61), (held_out, 62)):
+        generate(DatasetConfig.from_dict({**SMALL, "seed": seed}), folder, progress=False)
+    single = tmp_path / "d.pt"
+    train_model("distance", [train], single, input_size=32, epochs=1, batch_size=16, progress=False)
+    ens = tmp_path / "ens.pt"
+    save_distance_ensemble([single, single], ens, "combine")
+    out, report = tmp_path / "ens_cal.pt", tmp_path / "cal.json"
+    assert calibrate.main([str(ens), "--data", str(held_out), "--out", str(out), "--json", str(report)]) == 0
+    result = json.loads(report.read_text())
+    n = result["n"]
+    assert n >= 20 and result["after"]["all"]["n"] == n
+    assert result["after"]["all"]["within_1sigma"] == pytest.approx(ONE_SIGMA, abs=1.5 / n)
+    net = load_distance(out)
+    assert net.sigma_scale == pytest.approx(result["sigma_scale"])
+    meta = checkpoint_meta(out, "distance")
+    assert meta["calibration"]["command"].startswith("python scripts/calibrate_distance.py")
+    assert meta["calibration"]["data"] == str(held_out) and len(meta["members"]) == 2
+    assert "sigma scale" in capsys.readouterr().out
+    # fitting on a training set, or calibrating twice, is refused with the reason
+    for argv, message in (([str(ens), "--data", str(train)], "has generator seed 61; a calibration set needs"),
+                          ([str(out), "--data", str(held_out)], "is already calibrated")):
+        with pytest.raises(SystemExit):
+            calibrate.main([*argv, "--out", str(tmp_path / "x.pt")])
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "x.pt").exists()

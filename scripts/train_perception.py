@@ -68,6 +68,9 @@ def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_
              *([f"- fine-tuned from: `{meta['init'].get('weights')}`"
                 + (f" (a {meta['init']['input_size']} px input)" if "input_size" in meta["init"] else "")
                 + f", itself trained by `{meta['init'].get('command')}`"] if meta.get("init") else []),
+             *([f"- sigma calibrated by: `{meta['calibration'].get('command')}` (scale "
+                f"{meta['calibration']['sigma_scale']:.3f}, on {meta['calibration'].get('n')} crops of "
+                f"`{meta['calibration'].get('data')}`; the weights are unchanged)"] if meta.get("calibration") else []),
              f"- training data: `{data_cmd}`",
              f"- test data (seed never used for training): `{test_cmd}`",
              f"- evaluation: `{eval_cmd}`",
@@ -167,7 +170,8 @@ def main(argv: list[str] | None = None) -> int:
         if key in result["payload"]:  # test sets generated since the manifest has payload_visible_pixels
             pm[key] = result["payload"][key]
     dm = {k: result["distance"][k] for k in ("rmse_m", "rmse_20_100m", "rel_rmse_ge12px", "rel_rmse_lt12px",
-                                             "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "rmse_by_bin",
+                                             "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "within_2sigma",
+                                             "rmse_by_bin",
                                              "rel_rmse_by_model")}
     if "aim" in result["distance"]:  # angles at the aim point vs the box centre, detector-like boxes
         dm["aim_detector_boxes"] = {k: v for k, v in result["distance"]["aim"]["detector_boxes"].items()

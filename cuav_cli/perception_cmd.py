@@ -107,6 +107,7 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
     """All perception metrics on the dataset ``data``: JSON-ready dict, and PNGs in ``out_dir``."""
     from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
     from perception.data import load_crops
+    from perception.distance.calibration import plot_coverage
     from perception.evaluate import (
         distance_metrics,
         payload_metrics,
@@ -174,6 +175,7 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
         plot_confusion_grid(pm["confusion_by_slice"], out_dir / f"confusion_by_{key}.png", f"{key}=")
     true = np.array([r["distance_m"] for r in crops.rows])
     plot_distance(true, preds, crops.box_width(), out_dir / "distance.png")
+    plot_coverage(true, dist, sigma, crops.box_width(), out_dir / "distance_sigma.png")
     return result
 
 

@@ -267,6 +267,8 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         m = (width >= WIDTH_BINS[k]) & (width < WIDTH_BINS[k + 1])
         if m.any():
             by_width[_bin_label(WIDTH_BINS, k, " px")] = summary(m)
+            if sigma is not None:  # the sigma's calibration differs by width (README, distance)
+                by_width[_bin_label(WIDTH_BINS, k, " px")]["within_1sigma"] = float(np.mean(np.abs(err[m]) <= sigma[m]))
     in_range = (true >= 20) & (true <= 100)
 
     def rel_rmse(m: np.ndarray) -> float | None:

@@ -239,6 +239,10 @@ def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_
                  "--out", str(tmp_path / "figs")]) == 0
     result = json.loads(report.read_text())
     aim = result["distance"]["aim"]
+    # the sigma's calibration: per width bin, and as a coverage curve beside the scatter
+    assert all(0.0 <= row["within_1sigma"] <= 1.0 for row in result["distance"]["by_width"].values())
+    assert result["distance"]["within_1sigma"] <= result["distance"]["within_2sigma"]
+    assert {"distance.png", "distance_sigma.png"} <= {f.name for f in (tmp_path / "figs").iterdir()}
     belief = result["payload"]["track_belief"]  # the shipped classifier's belief over each sequence's frames
     assert belief["all"]["sequences"] == len({r["sequence"] for r in read_manifest(first)})
     assert 0.0 <= belief["all"]["by_frames"]["1"]["accuracy"] <= 1.0

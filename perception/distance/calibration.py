@@ -55,3 +55,38 @@ def fit_sigma_scale(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, targe
         raise ValueError("data: the distances and sigmas must be finite and positive")
     needed = np.sqrt(np.log1p(((pred - true) / pred) ** 2) / var)
     return float(np.quantile(needed, target))
+
+
+def coverage_curve(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray,
+                   ks: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(k, observed fraction within k sigma, the Gaussian's) for k from 0 to 3 sigma: a reliability
+    curve for a regressor (observed above the Gaussian: sigma too wide; below: too narrow)."""
+    ks = np.linspace(0.0, 3.0, 31) if ks is None else np.asarray(ks, float)
+    observed = np.array([coverage(true, pred, sigma, float(k)) for k in ks])
+    return ks, observed, np.array([math.erf(k / math.sqrt(2.0)) for k in ks])
+
+
+def plot_coverage(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, width: np.ndarray, path) -> None:
+    """PNG of :func:`coverage_curve` over all samples and at >= / < 12 px box width."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    true, pred, sigma, width = (np.asarray(a, float) for a in (true, pred, sigma, width))
+    fig, ax = plt.subplots(figsize=(6, 5), constrained_layout=True)
+    ks, _, ideal = coverage_curve(true[:1], pred[:1], sigma[:1])
+    ax.plot(ks, ideal, "k--", lw=1, label="Gaussian (ideal)")
+    for name, m in (("all", np.ones_like(true, bool)), (">= 12 px", width >= 12), ("< 12 px", width < 12)):
+        if m.any():
+            _, observed, _ = coverage_curve(true[m], pred[m], sigma[m], ks)
+            ax.plot(ks, observed, "-", label=f"{name} (n={int(m.sum())}; {observed[10]:.0%} within 1σ)")
+    ax.set_xlabel("k (error within k predicted sigma)")
+    ax.set_ylabel("fraction of samples")
+    ax.set_title("distance sigma: observed against Gaussian coverage")
+    ax.set_xlim(0, 3)
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -9,7 +9,15 @@ import pytest
 import torch
 
 from perception.checkpoints import load_distance, save_calibrated_distance, save_checkpoint
-from perception.distance.calibration import ONE_SIGMA, TWO_SIGMA, coverage, fit_sigma_scale, scaled_sigma
+from perception.distance.calibration import (
+    ONE_SIGMA,
+    TWO_SIGMA,
+    coverage,
+    coverage_curve,
+    fit_sigma_scale,
+    plot_coverage,
+    scaled_sigma,
+)
 from perception.distance.ensemble import DistanceEnsemble
 from perception.distance.models import DistanceConfig, DistanceNet
 from perception.frozen import freeze_distance
@@ -106,3 +114,15 @@ def test_calibrated_checkpoint_round_trip_and_errors(tmp_path):
     # an ensemble is combined from the sigmas as trained, then calibrated as a whole
     with pytest.raises(ValueError, match="calibrated regressor.* combine uncalibrated regressors"):
         DistanceEnsemble.of([loaded, net])
+
+
+def test_coverage_curve_follows_the_gaussian_for_a_calibrated_sigma_and_is_plotted(tmp_path):
+    true, pred, sigma = _lognormal_sample(20000, 0.10, 0.10, seed=2)
+    ks, observed, ideal = coverage_curve(true, pred, sigma)
+    assert ks[0] == 0.0 and ks[-1] == 3.0 and observed[0] == 0.0
+    assert np.all(np.diff(observed) >= 0) and np.max(np.abs(observed - ideal)) < 0.02
+    _, wide, _ = coverage_curve(true, pred, 1.5 * sigma)
+    assert wide[10] > ideal[10] + 0.1  # a too-wide sigma covers more than the Gaussian at 1 sigma
+    width = np.where(np.arange(len(true)) % 2 == 0, 8.0, 30.0)
+    plot_coverage(true, pred, sigma, width, tmp_path / "cov.png")
+    assert (tmp_path / "cov.png").stat().st_size > 10_000

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from perception.data import CropSet
+from perception.distance.calibration import coverage
 from perception.distance.classical import ClassicalDistance, ClassicalDistanceConfig
 from perception.distance.ensemble import RangeNet
 from perception.distance.models import DistanceNet, PublishedDistanceCNN
@@ -266,9 +267,9 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
     for k in range(len(WIDTH_BINS) - 1):
         m = (width >= WIDTH_BINS[k]) & (width < WIDTH_BINS[k + 1])
         if m.any():
-            by_width[_bin_label(WIDTH_BINS, k, " px")] = summary(m)
+            row = by_width[_bin_label(WIDTH_BINS, k, " px")] = summary(m)
             if sigma is not None:  # the sigma's calibration differs by width (README, distance)
-                by_width[_bin_label(WIDTH_BINS, k, " px")]["within_1sigma"] = float(np.mean(np.abs(err[m]) <= sigma[m]))
+                row["within_1sigma"] = coverage(true[m], pred[m], sigma[m])
     in_range = (true >= 20) & (true <= 100)
 
     def rel_rmse(m: np.ndarray) -> float | None:
@@ -300,8 +301,8 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         "rel_rmse_by_model": by_model,
     }
     if sigma is not None:  # calibration of the predicted uncertainty: fraction within 1 sigma (ideal 0.68)
-        out["within_1sigma"] = float(np.mean(np.abs(err) <= sigma))
-        out["within_2sigma"] = float(np.mean(np.abs(err) <= 2 * sigma))  # ideal 0.95: the tails a gate sees
+        out["within_1sigma"] = coverage(true, pred, sigma)
+        out["within_2sigma"] = coverage(true, pred, sigma, 2.0)  # ideal 0.95: the tails a gate sees
         out["mean_sigma_m"] = float(np.mean(sigma))
     return out
 

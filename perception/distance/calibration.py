@@ -63,7 +63,11 @@ def coverage_curve(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray,
     curve for a regressor (observed above the Gaussian: sigma too wide; below: too narrow)."""
     ks = np.linspace(0.0, 3.0, 31) if ks is None else np.asarray(ks, float)
     observed = np.array([coverage(true, pred, sigma, float(k)) for k in ks])
-    return ks, observed, np.array([math.erf(k / math.sqrt(2.0)) for k in ks])
+    return ks, observed, _gaussian_coverage(ks)
+
+
+def _gaussian_coverage(ks: np.ndarray) -> np.ndarray:
+    return np.array([math.erf(k / math.sqrt(2.0)) for k in ks])
 
 
 def plot_coverage(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, width: np.ndarray, path) -> None:
@@ -75,8 +79,8 @@ def plot_coverage(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, width: 
 
     true, pred, sigma, width = (np.asarray(a, float) for a in (true, pred, sigma, width))
     fig, ax = plt.subplots(figsize=(6, 5), constrained_layout=True)
-    ks, _, ideal = coverage_curve(true[:1], pred[:1], sigma[:1])
-    ax.plot(ks, ideal, "k--", lw=1, label="Gaussian (ideal)")
+    ks = np.linspace(0.0, 3.0, 31)
+    ax.plot(ks, _gaussian_coverage(ks), "k--", lw=1, label="Gaussian (ideal)")
     for name, m in (("all", np.ones_like(true, bool)), (">= 12 px", width >= 12), ("< 12 px", width < 12)):
         if m.any():
             _, observed, _ = coverage_curve(true[m], pred[m], sigma[m], ks)

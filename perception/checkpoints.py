@@ -18,7 +18,8 @@ import torch
 from torch import nn
 
 from perception.distance.ensemble import DistanceEnsemble, RangeNet
-from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN, check_sigma_scale
+from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN
+from perception.distance.sigma_scale import SigmaScale
 from perception.payload.models import ClassifierConfig, PayloadNet
 
 FORMAT = "cuav-perception/1"
@@ -108,16 +109,19 @@ def load_distance(path: Path, expect: DistanceConfig | None = None) -> RangeNet:
     return _load_state(model, ckpt, path)  # type: ignore[return-value]
 
 
-def save_calibrated_distance(src: Path, dst: Path, sigma_scale: float, calibration: dict[str, Any]) -> dict[str, Any]:
+def save_calibrated_distance(src: Path, dst: Path, sigma_scale: float | SigmaScale,
+                             calibration: dict[str, Any]) -> dict[str, Any]:
     """Write the distance checkpoint ``src`` as ``dst`` with its sigma multiplied by ``sigma_scale``
-    (``config["sigma_scale"]``; the weights are unchanged) and ``calibration`` (how the scale was
-    fitted: command, data, coverage before and after) in ``meta["calibration"]``. ``src`` must be
-    uncalibrated: a scale is fitted to the sigma as trained. Returns the new meta."""
+    (one number or per box-width bin; ``config["sigma_scale"]``; the weights are unchanged) and
+    ``calibration`` (how the scale was fitted: command, data, coverage before and after) in
+    ``meta["calibration"]``. ``src`` must be uncalibrated: a scale is fitted to the sigma as
+    trained. Returns the new meta."""
     ckpt = read_checkpoint(src, "distance")
     if "sigma_scale" in ckpt["config"]:
         raise ValueError(f"weights: {str(src)!r} is already calibrated (sigma_scale "
-                         f"{ckpt['config']['sigma_scale']:g}); calibrate the uncalibrated checkpoint")
-    scale = check_sigma_scale(sigma_scale)
+                         f"{SigmaScale.parse(ckpt['config']['sigma_scale']).describe()}); calibrate the "
+                         "uncalibrated checkpoint")
+    scale = SigmaScale.parse(sigma_scale).to_config()
     meta = {**ckpt.get("meta", {}), "calibration": {"sigma_scale": scale, **calibration}}
     Path(dst).parent.mkdir(parents=True, exist_ok=True)
     torch.save({**ckpt, "config": {**ckpt["config"], "sigma_scale": scale}, "meta": meta}, str(dst))

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from cuav_cli.perception_cmd import evaluate_perception, train_model
 from perception.checkpoints import load_distance, load_payload
+from perception.distance.sigma_scale import SigmaScale
 from perception.speed import inference_speed
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,6 +60,10 @@ BASELINE_LIMITS = ("The published architecture exactly (SPEC §3: 80 x 150 crop,
                    "reports it as `distance.baseline_*`.")
 
 
+def _scale_text(calibration: dict) -> str:
+    return SigmaScale.parse(calibration["sigma_scale"]).describe(calibration.get("fx_px"))
+
+
 def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_cmd: str, test_cmd: str,
           metrics: dict, speed: dict, eval_cmd: str, card_cmd: str, notes: list[str] | None = None,
           limits: str = LIMITS) -> str:
@@ -69,7 +74,7 @@ def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_
                 + (f" (a {meta['init']['input_size']} px input)" if "input_size" in meta["init"] else "")
                 + f", itself trained by `{meta['init'].get('command')}`"] if meta.get("init") else []),
              *([f"- sigma calibrated by: `{meta['calibration'].get('command')}` (scale "
-                f"{meta['calibration']['sigma_scale']:.3f}, on {meta['calibration'].get('n')} crops of "
+                f"{_scale_text(meta['calibration'])}, on {meta['calibration'].get('n')} crops of "
                 f"`{meta['calibration'].get('data')}`; the weights are unchanged)"] if meta.get("calibration") else []),
              f"- training data: `{data_cmd}`",
              f"- test data (seed never used for training): `{test_cmd}`",

@@ -11,6 +11,7 @@ from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
 from perception.checkpoints import checkpoint_meta, load_distance, save_distance_ensemble
 from perception.distance.calibration import ONE_SIGMA
+from perception.distance.sigma_scale import SigmaScale
 from tests.script_module import load_script
 
 calibrate = load_script("calibrate_distance")
@@ -26,13 +27,19 @@ def test_calibration_reaches_the_target_on_its_data_and_refuses_training_seeds(t
     ens = tmp_path / "ens.pt"
     save_distance_ensemble([single, single], ens, "combine")
     out, report = tmp_path / "ens_cal.pt", tmp_path / "cal.json"
-    assert calibrate.main([str(ens), "--data", str(held_out), "--out", str(out), "--json", str(report)]) == 0
+    argv = [str(ens), "--data", str(held_out), "--out", str(out), "--json", str(report), "--bins", "2"]
+    assert calibrate.main(argv) == 0
     result = json.loads(report.read_text())
     n = result["n"]
-    assert n >= 20 and result["after"]["all"]["n"] == n
-    assert result["after"]["all"]["within_1sigma"] == pytest.approx(ONE_SIGMA, abs=1.5 / n)
+    assert n >= 40 and result["after"]["all"]["n"] == n
+    bins = result["bins"]
+    assert sum(b["before"]["n"] for b in bins) == n and bins[0]["from_px"] == 0.0  # boxes of equal width share a bin
+    assert bins[0]["to_px"] == pytest.approx(bins[1]["from_px"]) and bins[1]["to_px"] is None
+    for b in bins:  # each bin of widths is calibrated on its own
+        assert b["after"]["within_1sigma"] == pytest.approx(ONE_SIGMA, abs=1.5 / b["after"]["n"])
     net = load_distance(out)
-    assert net.sigma_scale == pytest.approx(result["sigma_scale"])
+    assert net.sigma_scale == SigmaScale.parse(result["sigma_scale"])
+    assert list(net.sigma_scale.scales) == [b["sigma_scale"] for b in bins]
     meta = checkpoint_meta(out, "distance")
     assert meta["calibration"]["command"].startswith("python scripts/calibrate_distance.py")
     assert meta["calibration"]["data"] == str(held_out) and len(meta["members"]) == 2

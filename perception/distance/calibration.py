@@ -1,4 +1,4 @@
-"""Calibrating a distance regressor's sigma on held-out data: one scale for the sigma of log-range.
+"""Calibrating a distance regressor's sigma on held-out data: scales for the sigma of log-range.
 
 A net trained with a (beta-)NLL loss learns its own sigma; an ensemble adds its members' spread
 (:mod:`perception.distance.ensemble`), and where the members share their errors that spread
@@ -6,11 +6,13 @@ double-counts: the shipped two-member ensemble held 76-77 % of its errors within
 68 %. The tracker takes sigma as the range measurement's noise, so a too-wide sigma makes it
 trust the camera less than it should.
 
-The fix is the simplest that keeps each prediction's relative confidence: multiply every
-sigma of log-range by one scale ``s``, chosen on data no member was trained on so that the
-fraction of errors within 1 sigma (in metres, as ``cuav evaluate perception`` counts
-``within_1sigma``) equals the Gaussian 68.27 %. Matching that quantile, not the likelihood,
-keeps the few gross errors (a drone ranged as another type) from inflating the scale.
+The fix keeps each prediction's relative confidence within a bin of box widths: multiply
+every sigma of log-range by a scale ``s`` (:class:`~perception.distance.sigma_scale.SigmaScale`),
+chosen on data no member was trained on so that the fraction of errors within 1 sigma (in
+metres, as ``cuav evaluate perception`` counts ``within_1sigma``) equals the Gaussian 68.27 %,
+in each of a few equal-count bins of the angular box width (:func:`fit_width_sigma_scale`) or
+over all (:func:`fit_sigma_scale`). Matching that quantile, not the likelihood, keeps the few
+gross errors (a drone ranged as another type) from inflating the scale.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from perception.distance.sigma_scale import SigmaScale
 
 ONE_SIGMA = math.erf(1.0 / math.sqrt(2.0))
 """Fraction of a Gaussian within one standard deviation of its mean (0.6827)."""
@@ -29,8 +33,8 @@ def log_variance(pred: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     return np.log1p((np.asarray(sigma, float) / np.asarray(pred, float)) ** 2)
 
 
-def scaled_sigma(pred: np.ndarray, sigma: np.ndarray, scale: float) -> np.ndarray:
-    """The metric sigma after multiplying the sigma of log-range by ``scale``."""
+def scaled_sigma(pred: np.ndarray, sigma: np.ndarray, scale: float | np.ndarray) -> np.ndarray:
+    """The metric sigma after multiplying the sigma of log-range by ``scale`` (one, or one per sample)."""
     pred = np.asarray(pred, float)
     return pred * np.sqrt(np.expm1(scale**2 * log_variance(pred, sigma)))
 
@@ -55,6 +59,29 @@ def fit_sigma_scale(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, targe
         raise ValueError("data: the distances and sigmas must be finite and positive")
     needed = np.sqrt(np.log1p(((pred - true) / pred) ** 2) / var)
     return float(np.quantile(needed, target))
+
+
+def fit_width_sigma_scale(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, angular_width: np.ndarray,
+                          bins: int = 5, target: float = ONE_SIGMA) -> SigmaScale:
+    """A :class:`SigmaScale` with one :func:`fit_sigma_scale` per bin of the angular box width
+    (w / fx), the bins split at its quantiles so that each holds about as many samples (boxes
+    of a width equal to an edge go below it; ``bins=1``: one scale for all)."""
+    true, pred, sigma, angular = (np.asarray(a, float).ravel() for a in (true, pred, sigma, angular_width))
+    if isinstance(bins, bool) or not isinstance(bins, int) or not 1 <= bins <= 20:
+        raise ValueError(f"bins: {bins!r} is not allowed; the number of width bins is an integer from 1 to 20")
+    if len(angular) != len(true) or np.any(~np.isfinite(angular)) or np.any(angular <= 0):
+        raise ValueError(f"angular_width: {len(angular)} values for {len(true)} samples; one finite, positive "
+                         "box width / fx per sample is needed")
+    if len(true) < 20 * bins:
+        raise ValueError(f"bins: {bins} bins of {len(true)} samples leave fewer than 20 per bin; use fewer bins "
+                         "or more data")
+    edges = tuple(float(e) for e in np.quantile(angular, np.arange(1, bins) / bins))
+    if any(b <= a for a, b in zip(edges, edges[1:], strict=False)):
+        raise ValueError(f"bins: {bins} equal-count bins need distinct box widths; these data repeat widths "
+                         f"(edges {list(edges)})")
+    index = SigmaScale((1.0,) * bins, edges).bin_of(angular)
+    return SigmaScale(tuple(fit_sigma_scale(true[index == k], pred[index == k], sigma[index == k], target)
+                            for k in range(bins)), edges)
 
 
 def coverage_curve(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray,

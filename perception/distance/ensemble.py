@@ -10,24 +10,23 @@ the ensemble's log-variance is the members' mean variance plus the variance of t
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import nn
 
-from perception.distance.models import DistanceConfig, DistanceNet, DistanceOutputs, check_sigma_scale
+from perception.distance.models import DistanceConfig, DistanceNet, DistanceOutputs
+from perception.distance.sigma_scale import SigmaScale
 
 
 class DistanceEnsemble(nn.Module):
     """``members`` copies of :class:`DistanceNet` (``cfg``) whose outputs are combined;
     ``sigma_scale`` multiplies the combined sigma of log-range (see :class:`DistanceNet`)."""
 
-    def __init__(self, cfg: DistanceConfig, members: int, sigma_scale: float = 1.0):
+    def __init__(self, cfg: DistanceConfig, members: int, sigma_scale: float | SigmaScale = 1.0):
         super().__init__()
         if isinstance(members, bool) or not isinstance(members, int) or members < 2:
             raise ValueError(f"members: {members!r} is not allowed; an ensemble has an integer >= 2 members")
         self.cfg = cfg
-        self.sigma_scale = check_sigma_scale(sigma_scale)
+        self.sigma_scale = SigmaScale.parse(sigma_scale)
         self.members = nn.ModuleList(DistanceNet(cfg) for _ in range(members))
         self.n_geometry = self.members[0].n_geometry
 
@@ -48,7 +47,7 @@ class DistanceEnsemble(nn.Module):
         var = torch.stack([o.log_var.exp() for o in outs]).mean(0) + mus.var(0, unbiased=False)
         types = torch.stack([o.types for o in outs]).mean(0) if outs[0].types is not None else None  # type: ignore[misc]
         aim = torch.stack([o.aim for o in outs]).mean(0) if outs[0].aim is not None else None  # type: ignore[misc]
-        log_var = var.log() + 2.0 * math.log(self.sigma_scale)
+        log_var = var.log() + 2.0 * self.sigma_scale.log_scale(geom[:, 0])
         return DistanceOutputs(mus.mean(0), log_var.clamp(-12.0, 4.0), types, aim)
 
     to_metres = staticmethod(DistanceNet.to_metres)
@@ -60,9 +59,10 @@ class DistanceEnsemble(nn.Module):
         if len(cfgs) != 1:
             raise ValueError(f"members: {len(cfgs)} different architectures given; an ensemble's members share one "
                              f"({[c.to_dict() for c in cfgs]})")
-        scaled = [n.sigma_scale for n in nets if n.sigma_scale != 1.0]
+        scaled = [n.sigma_scale for n in nets if not n.sigma_scale.is_identity]
         if scaled:
-            raise ValueError(f"members: {len(scaled)} calibrated regressor(s) given (sigma_scale {scaled[0]:g}); "
+            raise ValueError(f"members: {len(scaled)} calibrated regressor(s) given (sigma_scale "
+                             f"{scaled[0].describe()}); "
                              "combine uncalibrated regressors, then calibrate the ensemble")
         ens = cls(nets[0].cfg, len(nets))
         for dst, src in zip(ens.members, nets, strict=True):

@@ -31,6 +31,7 @@ from typing import NamedTuple
 import torch
 from torch import nn
 
+from perception.distance.sigma_scale import SigmaScale
 from perception.validation import Config, option
 
 PUBLISHED_INPUT = (80, 150)  # rows x cols
@@ -105,14 +106,6 @@ def geometry_features(box: torch.Tensor, fx: torch.Tensor, cx: torch.Tensor, cy:
                        dim=1)
 
 
-def check_sigma_scale(value: float) -> float:
-    """``value`` as a float if it is an allowed sigma scale (finite, 0.1 to 10), else ValueError."""
-    if isinstance(value, bool) or not isinstance(value, int | float) or not 0.1 <= float(value) <= 10.0:
-        raise ValueError(f"sigma_scale: {value!r} is not allowed; a sigma scale is a number from 0.1 to 10 "
-                         "(1: the sigma as trained)")
-    return float(value)
-
-
 class DistanceOutputs(NamedTuple):
     """Everything :class:`DistanceNet` predicts for a batch of N crops."""
 
@@ -124,13 +117,13 @@ class DistanceOutputs(NamedTuple):
 
 class DistanceNet(nn.Module):
     """Our regressor: crop + focal-normalised geometry -> (distance m, sigma m). ``sigma_scale``
-    multiplies the predicted sigma of log-range (a calibration fitted on held-out data,
-    :mod:`perception.distance.calibration`; 1: as trained)."""
+    multiplies the predicted sigma of log-range, by one number or per box-width bin (a
+    :class:`SigmaScale` fitted on held-out data, :mod:`perception.distance.calibration`; 1: as trained)."""
 
-    def __init__(self, cfg: DistanceConfig, sigma_scale: float = 1.0):
+    def __init__(self, cfg: DistanceConfig, sigma_scale: float | SigmaScale = 1.0):
         super().__init__()
         self.cfg = cfg
-        self.sigma_scale = check_sigma_scale(sigma_scale)
+        self.sigma_scale = SigmaScale.parse(sigma_scale)
         c = cfg.width
 
         def block(cin: int, cout: int) -> list[nn.Module]:
@@ -161,7 +154,7 @@ class DistanceNet(nn.Module):
         k = 2 + self.n_types
         types = out[:, 2:k] if self.n_types else None
         aim = out[:, k:k + 2] if out.shape[1] > k else None
-        log_var = out[:, 1] + 2.0 * math.log(self.sigma_scale)
+        log_var = out[:, 1] + 2.0 * self.sigma_scale.log_scale(geom[:, 0])
         return DistanceOutputs(prior + out[:, 0], log_var.clamp(-12.0, 4.0), types, aim)
 
     @property

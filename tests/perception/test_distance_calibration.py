@@ -8,18 +8,20 @@ import numpy as np
 import pytest
 import torch
 
-from perception.checkpoints import load_distance, save_calibrated_distance, save_checkpoint
+from perception.checkpoints import checkpoint_meta, load_distance, save_calibrated_distance, save_checkpoint
 from perception.distance.calibration import (
     ONE_SIGMA,
     TWO_SIGMA,
     coverage,
     coverage_curve,
     fit_sigma_scale,
+    fit_width_sigma_scale,
     plot_coverage,
     scaled_sigma,
 )
 from perception.distance.ensemble import DistanceEnsemble
 from perception.distance.models import DistanceConfig, DistanceNet
+from perception.distance.sigma_scale import SigmaScale
 from perception.frozen import freeze_distance
 from perception.inputs import geometry_tensor
 
@@ -103,10 +105,18 @@ def test_calibrated_checkpoint_round_trip_and_errors(tmp_path):
     meta = save_calibrated_distance(src, dst, 0.75, {"data": "calib", "n": 100})
     assert meta["calibration"] == {"sigma_scale": 0.75, "data": "calib", "n": 100} and meta["command"] == "train"
     loaded = load_distance(dst)
-    assert isinstance(loaded, DistanceNet) and loaded.sigma_scale == 0.75 and load_distance(src).sigma_scale == 1.0
+    assert isinstance(loaded, DistanceNet) and loaded.sigma_scale == SigmaScale((0.75,))
+    assert load_distance(src).sigma_scale.is_identity
     assert all(torch.equal(v, net.state_dict()[k]) for k, v in loaded.state_dict().items())
     with pytest.raises(ValueError, match="is already calibrated"):
         save_calibrated_distance(dst, tmp_path / "again.pt", 1.1, {})
+    binned = SigmaScale((0.9, 0.7), (0.012,))
+    save_calibrated_distance(src, tmp_path / "binned.pt", binned, {"data": "calib"})
+    assert load_distance(tmp_path / "binned.pt").sigma_scale == binned
+    assert binned.describe(1104.0) == "0.900 / 0.700 by box width, bins split at 13.2 px (fx 1104 px)"
+    assert SigmaScale((0.75,)).describe() == "0.750" and SigmaScale.parse(binned.to_config()) == binned
+    assert checkpoint_meta(tmp_path / "binned.pt", "distance")["calibration"]["sigma_scale"] == {
+        "scales": [0.9, 0.7], "edges": [0.012]}
     with pytest.raises(ValueError, match="sigma_scale: 0.0 is not allowed; a sigma scale is a number from 0.1 to 10"):
         save_calibrated_distance(src, tmp_path / "zero.pt", 0.0, {})
     with pytest.raises(ValueError, match="sigma_scale: True is not allowed"):
@@ -126,3 +136,73 @@ def test_coverage_curve_follows_the_gaussian_for_a_calibrated_sigma_and_is_plott
     width = np.where(np.arange(len(true)) % 2 == 0, 8.0, 30.0)
     plot_coverage(true, pred, sigma, width, tmp_path / "cov.png")
     assert (tmp_path / "cov.png").stat().st_size > 10_000
+
+
+def _width_dependent_sample(n: int = 30000, seed: int = 3):
+    """Log-normal errors of 0.10 whose claimed sigma is right for small boxes and 1.5x too wide
+    for large ones (as the shipped ensemble's was, more mildly)."""
+    rng = np.random.default_rng(seed)
+    angular = np.exp(rng.uniform(np.log(0.002), np.log(0.05), n))  # 2 to 55 px at fx 1104
+    true = rng.uniform(20.0, 100.0, n)
+    pred = true * np.exp(rng.normal(0.0, 0.10, n))
+    claimed = np.where(angular > 0.01, 0.15, 0.10)
+    return true, pred, pred * np.sqrt(np.expm1(claimed**2)), angular
+
+
+def test_width_bins_calibrate_each_width_where_one_scale_cannot():
+    true, pred, sigma, angular = _width_dependent_sample()
+    large = angular > 0.01
+    one = fit_sigma_scale(true, pred, sigma)
+    single = scaled_sigma(pred, sigma, one)
+    assert coverage(true[~large], pred[~large], single[~large]) < ONE_SIGMA - 0.05  # small boxes: too narrow
+    assert coverage(true[large], pred[large], single[large]) > ONE_SIGMA + 0.05  # large ones: too wide
+    scale = fit_width_sigma_scale(true, pred, sigma, angular, bins=4)
+    assert len(scale.scales) == 4 and len(scale.edges) == 3
+    assert np.all(np.bincount(scale.bin_of(angular)) == len(true) // 4)  # equal-count bins
+    assert scale.scales[0] == pytest.approx(1.0, rel=0.04) and scale.scales[-1] == pytest.approx(0.10 / 0.15, rel=0.04)
+    binned = scaled_sigma(pred, sigma, scale.for_widths(angular))
+    for m in (~large, large):
+        assert coverage(true[m], pred[m], binned[m]) == pytest.approx(ONE_SIGMA, abs=0.02)
+    # one bin is the single scale
+    assert fit_width_sigma_scale(true, pred, sigma, angular, bins=1) == SigmaScale((one,))
+
+
+def test_width_bins_bad_input_is_named():
+    true, pred, sigma, angular = _width_dependent_sample(200)
+    with pytest.raises(ValueError, match="bins: 0 is not allowed"):
+        fit_width_sigma_scale(true, pred, sigma, angular, bins=0)
+    with pytest.raises(ValueError, match="bins: 20 bins of 200 samples leave fewer than 20 per bin"):
+        fit_width_sigma_scale(true, pred, sigma, angular, bins=20)
+    with pytest.raises(ValueError, match="angular_width: 199 values for 200 samples"):
+        fit_width_sigma_scale(true, pred, sigma, angular[:-1])
+    with pytest.raises(ValueError, match="need distinct box widths"):
+        fit_width_sigma_scale(true, pred, sigma, np.full_like(angular, 0.01), bins=3)
+    with pytest.raises(ValueError, match="2 scales and 0 edges given"):
+        SigmaScale((0.9, 0.8))
+    with pytest.raises(ValueError, match=r"sigma_scale.edges: \[0.02, 0.01\] is not allowed"):
+        SigmaScale((0.9, 0.8, 0.7), (0.02, 0.01))
+    with pytest.raises(ValueError, match=r"sigma_scale.scales\[1\]: 20.0 is not allowed"):
+        SigmaScale((0.9, 20.0), (0.01,))
+    with pytest.raises(ValueError, match="a width-binned scale is"):
+        SigmaScale.parse({"scale": [0.9]})
+
+
+@pytest.mark.parametrize("ensemble", [False, True])
+def test_binned_scale_steps_the_log_variance_by_box_width_in_the_frozen_graph_too(ensemble):
+    torch.manual_seed(2)
+    plain = DistanceEnsemble(CFG, 2).eval() if ensemble else DistanceNet(CFG).eval()
+    edges = (32.0 / 1104.0, 40.0 / 1104.0)  # between the test boxes' widths (30, 34, 38, 42, 46 px)
+    binned = SigmaScale((1.2, 0.9, 0.6), edges)
+    scaled = DistanceEnsemble(CFG, 2, sigma_scale=binned) if ensemble else DistanceNet(CFG, sigma_scale=binned)
+    scaled.load_state_dict(plain.state_dict())
+    scaled.eval()
+    x, g = _inputs()
+    with torch.no_grad():
+        a, b = plain.forward_all(x, g), scaled.forward_all(x, g)
+    widths = torch.tensor([30.0 + 4 * k for k in range(5)])  # the boxes of _inputs
+    expected = 2 * torch.log(torch.tensor([1.2 if w <= 32 else 0.9 if w <= 40 else 0.6 for w in widths]))
+    assert torch.equal(a.mu, b.mu)
+    assert torch.allclose(b.log_var - a.log_var, expected, atol=1e-5)
+    assert np.allclose(binned.for_widths(widths.numpy() / 1104.0) ** 2, torch.exp(expected).numpy(), atol=1e-5)
+    _, log_var, _ = freeze_distance(scaled)(x, g)
+    assert torch.allclose(log_var, b.log_var, atol=1e-5)

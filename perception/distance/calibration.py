@@ -64,8 +64,8 @@ def fit_sigma_scale(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, targe
 def fit_width_sigma_scale(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, angular_width: np.ndarray,
                           bins: int = 5, target: float = ONE_SIGMA) -> SigmaScale:
     """A :class:`SigmaScale` with one :func:`fit_sigma_scale` per bin of the angular box width
-    (w / fx), the bins split at its quantiles so that each holds about as many samples (boxes
-    of a width equal to an edge go below it; ``bins=1``: one scale for all)."""
+    (w / fx), the bins split near its quantiles so that each holds about as many samples (an
+    edge lies midway between two widths of the data; ``bins=1``: one scale for all)."""
     true, pred, sigma, angular = (np.asarray(a, float).ravel() for a in (true, pred, sigma, angular_width))
     if isinstance(bins, bool) or not isinstance(bins, int) or not 1 <= bins <= 20:
         raise ValueError(f"bins: {bins!r} is not allowed; the number of width bins is an integer from 1 to 20")
@@ -75,10 +75,17 @@ def fit_width_sigma_scale(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray,
     if len(true) < 20 * bins:
         raise ValueError(f"bins: {bins} bins of {len(true)} samples leave fewer than 20 per bin; use fewer bins "
                          "or more data")
-    edges = tuple(float(e) for e in np.quantile(angular, np.arange(1, bins) / bins))
-    if any(b <= a for a, b in zip(edges, edges[1:], strict=False)):
+    # each edge midway between the data's widths on either side of the quantile: box widths are
+    # often whole pixels, and an edge on a width would split its boxes by float rounding
+    values = np.unique(angular)
+    edges_at = []
+    for q in np.quantile(angular, np.arange(1, bins) / bins):
+        k = int(np.searchsorted(values, q, side="right"))
+        edges_at.append(0.5 * (values[k - 1] + values[k]) if k < len(values) else float("nan"))
+    edges = tuple(float(e) for e in edges_at)
+    if not all(math.isfinite(e) for e in edges) or any(b <= a for a, b in zip(edges, edges[1:], strict=False)):
         raise ValueError(f"bins: {bins} equal-count bins need distinct box widths; these data repeat widths "
-                         f"(edges {list(edges)})")
+                         f"({len(values)} distinct values)")
     index = SigmaScale((1.0,) * bins, edges).bin_of(angular)
     return SigmaScale(tuple(fit_sigma_scale(true[index == k], pred[index == k], sigma[index == k], target)
                             for k in range(bins)), edges)

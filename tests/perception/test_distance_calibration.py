@@ -163,6 +163,10 @@ def test_width_bins_calibrate_each_width_where_one_scale_cannot():
     binned = scaled_sigma(pred, sigma, scale.for_widths(angular))
     for m in (~large, large):
         assert coverage(true[m], pred[m], binned[m]) == pytest.approx(ONE_SIGMA, abs=0.02)
+    # whole-pixel widths: each edge lies between two of them, so no box sits on an edge
+    px = np.round(angular * 1104.0)
+    on_pixels = fit_width_sigma_scale(true, pred, sigma, px / 1104.0, bins=4)
+    assert np.allclose(np.array(on_pixels.edges) * 1104.0 % 1.0, 0.5)
     # one bin is the single scale
     assert fit_width_sigma_scale(true, pred, sigma, angular, bins=1) == SigmaScale((one,))
 

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from perception.data import CropSet
-from perception.distance.calibration import coverage
+from perception.distance.calibration import coverage, log_range_nll
 from perception.distance.classical import ClassicalDistance, ClassicalDistanceConfig
 from perception.distance.ensemble import RangeNet
 from perception.distance.models import DistanceNet, PublishedDistanceCNN
@@ -304,6 +304,7 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         out["within_1sigma"] = coverage(true, pred, sigma)
         out["within_2sigma"] = coverage(true, pred, sigma, 2.0)  # ideal 0.95: the tails a gate sees
         out["mean_sigma_m"] = float(np.mean(sigma))
+        out["nll_log_range"] = log_range_nll(true, pred, sigma)  # a proper score of range and sigma together
     return out
 
 

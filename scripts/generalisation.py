@@ -44,7 +44,7 @@ def _summary(pm: dict[str, Any], dm: dict[str, Any]) -> dict[str, Any]:
         "payload_accuracy_lt12px": pm["accuracy_lt12px"], "payload_accuracy_20_100m": pm["accuracy_20_100m"],
         "distance_rmse_m": dm["rmse_m"], "distance_rel_rmse": dm["rel_rmse"],
         "distance_rel_rmse_ge12px": dm["rel_rmse_ge12px"], "distance_rel_rmse_lt12px": dm["rel_rmse_lt12px"],
-        "n": pm["n"],
+        "distance_within_1sigma": dm.get("within_1sigma"), "n": pm["n"],
     }
 
 

@@ -176,8 +176,8 @@ def main(argv: list[str] | None = None) -> int:
             pm[key] = result["payload"][key]
     dm = {k: result["distance"][k] for k in ("rmse_m", "rmse_20_100m", "rel_rmse_ge12px", "rel_rmse_lt12px",
                                              "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "within_2sigma",
-                                             "rmse_by_bin",
-                                             "rel_rmse_by_model")}
+                                             "nll_log_range", "rmse_by_bin", "rel_rmse_by_model")}
+    dm["within_1sigma_by_width"] = {k: v["within_1sigma"] for k, v in result["distance"]["by_width"].items()}
     if "aim" in result["distance"]:  # angles at the aim point vs the box centre, detector-like boxes
         dm["aim_detector_boxes"] = {k: v for k, v in result["distance"]["aim"]["detector_boxes"].items()
                                     if k not in ("by_width", "by_payload", "note")}

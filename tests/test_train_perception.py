@@ -10,6 +10,7 @@ from cuav_cli.perception_cmd import train_model
 from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
 from perception.checkpoints import save_calibrated_distance
+from perception.distance.sigma_scale import SigmaScale
 from tests.script_module import load_script
 
 train_perception = load_script("train_perception")
@@ -25,8 +26,9 @@ def test_rewriting_the_cards_evaluates_the_kept_models_and_generates_no_training
         train_model(task, data, out / file, arch=arch, classes=3, input_size=None if arch == "published" else 32,
                     epochs=1, batch_size=16,
                     progress=False, command=f"cuav train {task} --arch {arch} (test)")
-    save_calibrated_distance(out / "distance.pt", out / "distance.pt", 0.9,
-                             {"command": "python scripts/calibrate_distance.py (test)", "data": "held-out", "n": 50})
+    save_calibrated_distance(out / "distance.pt", out / "distance.pt", SigmaScale((0.9, 0.8), (0.01,)),
+                             {"command": "python scripts/calibrate_distance.py (test)", "data": "held-out", "n": 50,
+                              "fx_px": 1104.0})
     argv = ["--out", str(out), "--train-frames", "40", "--test-frames", "24", "--test-seed", "32",
             "--extra-seeds", "33", "--only", "--published-note", "a note for the baseline"]
     assert train_perception.main(argv) == 0
@@ -46,6 +48,10 @@ def test_rewriting_the_cards_evaluates_the_kept_models_and_generates_no_training
     distance_card = json.loads((out / "distance.md").read_text().split("```json")[1].split("```")[0])
     assert distance_card["rel_rmse_by_model"] == result["distance"]["rel_rmse_by_model"]  # per type, as in the JSON
     assert distance_card["within_1sigma"] <= distance_card["within_2sigma"] <= 1.0
-    assert ("- sigma calibrated by: `python scripts/calibrate_distance.py (test)` (scale 0.900, on 50 crops of "
-            "`held-out`; the weights are unchanged)") in (out / "distance.md").read_text()
+    assert distance_card["within_1sigma_by_width"] == {k: v["within_1sigma"]
+                                                       for k, v in result["distance"]["by_width"].items()}
+    assert distance_card["nll_log_range"] == result["distance"]["nll_log_range"]
+    assert ("- sigma calibrated by: `python scripts/calibrate_distance.py (test)` (scale 0.900 / 0.800 by box width, "
+            "bins split at 11.0 px (fx 1104 px), on 50 crops of `held-out`; the weights are unchanged)"
+            ) in (out / "distance.md").read_text()
     assert "sigma calibrated" not in (out / "payload.md").read_text()

@@ -44,6 +44,15 @@ def coverage(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, k: float = 1
     return float(np.mean(np.abs(np.asarray(pred, float) - np.asarray(true, float)) <= k * np.asarray(sigma, float)))
 
 
+def log_range_nll(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray) -> float:
+    """Mean Gaussian negative log-likelihood (nats) of the true log-range under the prediction's
+    log-normal (median ``pred``, metric ``sigma``): a proper score of mean and sigma together,
+    lower is better; unlike the coverage it charges a too-narrow sigma for its tail errors."""
+    var = log_variance(pred, sigma)
+    err = np.log(np.asarray(true, float) / np.asarray(pred, float))
+    return float(np.mean(0.5 * np.log(2.0 * np.pi * var) + 0.5 * err**2 / var))
+
+
 def fit_sigma_scale(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, target: float = ONE_SIGMA) -> float:
     """The scale ``s`` of the sigma of log-range for which a fraction ``target`` of the errors
     lies within 1 (scaled) sigma. Each sample is within 1 sigma for every ``s`` above

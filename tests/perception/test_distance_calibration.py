@@ -16,6 +16,7 @@ from perception.distance.calibration import (
     coverage_curve,
     fit_sigma_scale,
     fit_width_sigma_scale,
+    log_range_nll,
     plot_coverage,
     scaled_sigma,
 )
@@ -210,3 +211,11 @@ def test_binned_scale_steps_the_log_variance_by_box_width_in_the_frozen_graph_to
     assert np.allclose(binned.for_widths(widths.numpy() / 1104.0) ** 2, torch.exp(expected).numpy(), atol=1e-5)
     _, log_var, _ = freeze_distance(scaled)(x, g)
     assert torch.allclose(log_var, b.log_var, atol=1e-5)
+
+
+def test_log_range_nll_is_lowest_for_the_true_sigma():
+    true, pred, sigma = _lognormal_sample(20000, 0.10, 0.10, seed=4)
+    right = log_range_nll(true, pred, sigma)
+    assert right == pytest.approx(0.5 * math.log(2 * math.pi * 0.01) + 0.5, abs=0.02)  # a Gaussian of sigma 0.1
+    for wrong in (0.6, 1.6):
+        assert log_range_nll(true, pred, scaled_sigma(pred, sigma, wrong)) > right + 0.05

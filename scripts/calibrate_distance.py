@@ -2,8 +2,8 @@
 write the calibrated checkpoint (README, distance; ``perception.distance.calibration``).
 
     python scripts/calibrate_distance.py runs/perception_v14/distance_ens2.pt \\
-        --data runs/perception_v15/data_calib_s30 --out runs/perception_v15/distance_ens2_cal.pt \\
-        --json runs/perception_v15/calibration.json
+        --data runs/perception_v15/data_calib_s30 --out runs/perception_v16/distance_ens2_calw5.pt \\
+        --json runs/perception_v16/calibration_w5.json
 
 In each of ``--bins`` equal-count bins of the angular box width (w / fx; ``--bins 1``: one scale
 for all), the scale makes 68.27 % of the errors on ``--data`` fall within 1 sigma. ``--data`` must be

@@ -27,6 +27,7 @@ from perception.data import join_crops, load_crops
 from perception.distance.calibration import ONE_SIGMA, coverage, fit_width_sigma_scale, scaled_sigma
 from perception.distance.sigma_scale import SigmaScale
 from perception.evaluate import predict_distance
+from perception.inputs import geometry_tensor
 
 
 def training_seeds(meta: dict[str, Any]) -> set[int]:
@@ -54,13 +55,12 @@ def coverage_table(true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, width:
     return out
 
 
-def bin_table(scale: SigmaScale, true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, angular: np.ndarray,
-              fx: np.ndarray) -> list[dict[str, Any]]:
+def bin_table(scale: SigmaScale, true: np.ndarray, pred: np.ndarray, sigma: np.ndarray, after: np.ndarray,
+              angular: np.ndarray, fx: np.ndarray) -> list[dict[str, Any]]:
     """Per width bin: its bounds (w / fx, and px at the data's median fx), the scale, and the
-    coverage before and after."""
+    coverage before (``sigma``) and after (``after``)."""
     index, f = scale.bin_of(angular), float(np.median(fx))
     bounds = [0.0, *scale.edges, None]  # None: no upper bound (JSON has no infinity)
-    after = scaled_sigma(pred, sigma, scale.for_widths(angular))
     return [{"from_w_over_fx": bounds[k], "to_w_over_fx": bounds[k + 1], "from_px": bounds[k] * f,
              "to_px": None if bounds[k + 1] is None else bounds[k + 1] * f, "sigma_scale": scale.scales[k],
              "before": _coverage_row(true[m], pred[m], sigma[m]), "after": _coverage_row(true[m], pred[m], after[m])}
@@ -99,15 +99,18 @@ def main(argv: list[str] | None = None) -> int:
         true = np.array([r["distance_m"] for r in data.rows], float)
         fx = np.array([r["fx"] for r in data.rows], float)
         width = data.box_width()
-        angular = np.maximum(width, 0.5) / fx  # the net's own clamp of the box width (geometry_features)
+        geom = geometry_tensor([(r["box_x0"], r["box_y0"], r["box_x1"], r["box_y1"]) for r in data.rows], fx,
+                               [r["image_width"] for r in data.rows], [r["image_height"] for r in data.rows])
+        angular = np.exp(-geom[:, 0].numpy().astype(float))  # w / fx as the net sees it (its first feature)
         scale = fit_width_sigma_scale(true, pred, sigma, angular, args.bins, args.target)
     except ValueError as err:
         ap.error(str(err))
+    after = scaled_sigma(pred, sigma, scale.for_widths(angular))
     result = {"weights": str(args.weights), "data": " ".join(map(str, args.data)), "n": len(data),
               "target": args.target, "sigma_scale": scale.to_config(), "fx_px": float(np.median(fx)),
               "command": command, "before": coverage_table(true, pred, sigma, width),
-              "after": coverage_table(true, pred, scaled_sigma(pred, sigma, scale.for_widths(angular)), width),
-              "bins": bin_table(scale, true, pred, sigma, angular, fx)}
+              "after": coverage_table(true, pred, after, width),
+              "bins": bin_table(scale, true, pred, sigma, after, angular, fx)}
     save_calibrated_distance(args.weights, args.out, scale,
                              {k: result[k] for k in ("command", "data", "n", "target", "fx_px", "before", "after",
                                                      "bins")})

@@ -84,10 +84,9 @@ class SigmaScale:
         """``log(scale)`` per sample from the network's geometry feature ``log(fx / w)``; a sum of
         steps, so a traced graph holds it without branches."""
         out = torch.full_like(log_fx_over_w, math.log(self.scales[0]))
-        if self.edges:
-            angular = torch.exp(-log_fx_over_w)
-            for edge, below, above in zip(self.edges, self.scales, self.scales[1:], strict=False):
-                out = out + (math.log(above) - math.log(below)) * (angular > edge).to(out.dtype)
+        for edge, below, above in zip(self.edges, self.scales, self.scales[1:], strict=False):
+            wider = log_fx_over_w < -math.log(edge)  # w / fx > edge, without an exp per sample
+            out = out + (math.log(above) - math.log(below)) * wider.to(out.dtype)
         return out
 
     def describe(self, fx: float | None = None) -> str:

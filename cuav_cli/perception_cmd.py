@@ -28,7 +28,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
                 aim_weight: float | None = None, width: int | None = None, blocks: int | None = None,
                 epochs: int = 20, batch_size: int = 128, lr: float = 2e-3, weight_decay: float | None = None,
                 seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None,
-                init: Path | None = None, hue_p: float = 0.0, mixup: float = 0.0, threads: int = 2) -> dict[str, Any]:
+                init: Path | None = None, hue_p: float = 0.0, mixup: float = 0.0, threads: int = 2,
+                rescale_p: float = 0.0, rescale_min: float = 0.5) -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
     :func:`~perception.data.join_crops`); returns the training summary.
 
@@ -39,6 +40,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     defaults (:class:`ClassifierConfig`, :class:`DistanceConfig`) when None.
     ``hue_p``: the chance of a random hue rotation of a training crop (``TrainConfig.hue_p``);
     ``mixup``: mixup's Beta parameter, payload only (``TrainConfig.mixup``, 0 = off).
+    ``rescale_p`` / ``rescale_min``: the chance and the smallest scale of showing a training crop at a
+    lower resolution, its geometry kept (``TrainConfig.rescale_p``).
     ``threads``: torch CPU threads (``TrainConfig.threads``); ``weight_decay``: AdamW's decoupled
     weight decay (``TrainConfig.weight_decay`` when None)."""
     from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
@@ -58,7 +61,7 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
                          f"ours), not of {'the published CNN (fixed 80 x 150 input)' if published else task}")
     decay = {} if weight_decay is None else {"weight_decay": weight_decay}
     cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, hue_p=hue_p, mixup=mixup, threads=threads,
-                      **decay)
+                      rescale_p=rescale_p, rescale_min=rescale_min, **decay)
     if task == "payload":
         sized = {} if input_size is None else {"input_size": input_size}
         arch_cfg = ClassifierConfig(backbone=backbone, num_classes=classes, **sized)
@@ -186,8 +189,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
                           epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                           weight_decay=args.weight_decay, seed=args.seed, log=Path(args.log) if args.log else None,
                           init=Path(args.init) if args.init else None, hue_p=args.hue_p,
-                          mixup=args.mixup, threads=args.threads,
-                          command=_command(args))
+                          mixup=args.mixup, threads=args.threads, rescale_p=args.rescale_p,
+                          rescale_min=args.rescale_min, command=_command(args))
     print(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=2))
     print(f"wrote {args.out}")
     return 0
@@ -222,6 +225,11 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--hue-p", type=float, default=0.0,
                     help="chance of rotating a training crop's hue by a random angle (colour invariance; default 0)")
+    tr.add_argument("--rescale-p", type=float, default=0.0,
+                    help="chance of downsampling a training crop as a camera with fewer pixels per radian would "
+                         "see it, its focal-normalised geometry kept (resolution invariance; default 0)")
+    tr.add_argument("--rescale-min", type=float, default=0.5,
+                    help="smallest scale of --rescale-p, drawn log-uniform in [it, 1] (default 0.5)")
     tr.add_argument("--mixup", type=float, default=0.0,
                     help="payload: mixup's Beta(a, a) parameter a, blending each training batch with a shuffled "
                          "copy of itself (default 0: off)")

@@ -196,7 +196,7 @@ def to_tensor_layout(batch: np.ndarray) -> np.ndarray:
 class Augment:
     """Training-time perturbations that matter here: detector-like box jitter, blur, JPEG,
     noise, colour and contrast (haze) changes, horizontal flips, and optionally a hue rotation
-    (``hue_p``). All draws from ``rng``."""
+    (``hue_p``) and a lower resolution (``rescale_p``). All draws from ``rng``."""
 
     box_shift: float = 0.03  # std of the box centre shift, in box sizes (the detector model: 0.03)
     box_scale: float = 0.05  # std of log box scale (the detector model: 0.05)
@@ -207,6 +207,23 @@ class Augment:
     flip: bool = True
     hue_p: float = 0.0  # chance of rotating the crop's hue by a uniform angle: payload colours the
     # generator never paints become seen ones (greys, black and white keep theirs: no saturation)
+    rescale_p: float = 0.0  # chance of showing the crop as a camera with fewer pixels per radian would
+    rescale_min: float = 0.5  # the smallest such scale (log-uniform in [rescale_min, 1])
+
+    def rescale(self, img: np.ndarray, box: Sequence[float], rng: np.random.Generator
+                ) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+        """``img`` area-downsampled by a random s in [rescale_min, 1] and ``box`` (in its pixels) with it.
+
+        With one training camera the pixel count of a box *is* its angular size, and a net may learn
+        to range from how much detail it sees; another camera breaks that (README, flight camera).
+        Downsampling the crop is that scene seen by a camera with fx x s: the focal-normalised
+        geometry is unchanged, only the detail goes."""
+        s = math.exp(rng.uniform(math.log(self.rescale_min), 0.0))
+        h, w = img.shape[:2]
+        nw, nh = max(1, round(w * s)), max(1, round(h * s))
+        sx, sy = nw / w, nh / h
+        out = cv2.resize(img, (nw, nh), interpolation=cv2.INTER_AREA)
+        return out, (box[0] * sx, box[1] * sy, box[2] * sx, box[3] * sy)
 
     def jitter_box(self, box: Sequence[float], rng: np.random.Generator) -> tuple[float, float, float, float]:
         x0, y0, x1, y1 = box

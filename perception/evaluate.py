@@ -288,6 +288,9 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         "rmse_20_100m": summary(in_range)["rmse_m"] if in_range.any() else None,
         "rel_rmse_ge12px": rel_rmse(width >= 12),
         "rel_rmse_lt12px": rel_rmse(width < 12),
+        # the targets are stated for 20-100 m; the set spans 5-120 m, and its near boxes are the wide ones
+        "rel_rmse_ge12px_20_100m": rel_rmse((width >= 12) & in_range),
+        "rel_rmse_lt12px_20_100m": rel_rmse((width < 12) & in_range),
         # a box cut by the image border no longer measures the drone: the same figures without those
         "rel_rmse_ge12px_whole_box": rel_rmse((width >= 12) & ~cut),
         "rel_rmse_lt12px_whole_box": rel_rmse((width < 12) & ~cut),

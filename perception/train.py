@@ -50,6 +50,9 @@ class TrainConfig(Config):
     box_scale: float = option(Augment.box_scale, ge=0.0, le=0.5, doc="training box-size jitter (std of the log size)")
     hue_p: float = option(0.0, ge=0.0, le=1.0, doc="chance of a random hue rotation of a training crop "
                           "(colour invariance: payload colours never rendered)")
+    rescale_p: float = option(0.0, ge=0.0, le=1.0, doc="chance of downsampling a training crop as a camera with "
+                              "fewer pixels per radian would see it (the geometry is kept: resolution invariance)")
+    rescale_min: float = option(Augment.rescale_min, gt=0.0, le=1.0, doc="smallest downsampling scale of rescale_p")
     mixup: float = option(0.0, ge=0.0, le=10.0, doc="payload only: mixup's Beta(a, a) parameter a (0: off); "
                           "each training batch is blended with a shuffled copy of itself, labels likewise")
     threads: int = option(2, ge=1, le=64, doc="torch CPU threads")
@@ -99,15 +102,19 @@ class Task(ABC):
             img = self.data.images[i]
             if augment is not None and rng is not None:
                 box = augment.jitter_box(box, rng)
+                full = (box[0] + r["crop_x0"], box[1] + r["crop_y0"], box[2] + r["crop_x0"], box[3] + r["crop_y0"])
+                if augment.rescale_p > 0 and rng.random() < augment.rescale_p:  # no draw when off
+                    img, box = augment.rescale(img, box, rng)  # the full-frame box (geometry) is kept
                 img = augment.image(img, rng)
                 if augment.flip and self.kind == "payload" and rng.random() < 0.5:
                     w = img.shape[1]
                     img = np.ascontiguousarray(img[:, ::-1])
                     box = (w - box[2], box[1], w - box[0], box[3])
+            else:
+                full = (box[0] + r["crop_x0"], box[1] + r["crop_y0"], box[2] + r["crop_x0"], box[3] + r["crop_y0"])
             images.append(img)
             crop_boxes.append(box)
-            full_boxes.append((box[0] + r["crop_x0"], box[1] + r["crop_y0"], box[2] + r["crop_x0"],
-                               box[3] + r["crop_y0"]))
+            full_boxes.append(full)
         return images, crop_boxes, full_boxes
 
 
@@ -305,7 +312,8 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
         opt = torch.optim.SGD(params, lr=cfg.lr, momentum=0.9, weight_decay=cfg.weight_decay)
     steps = cfg.epochs * math.ceil(len(tr) / cfg.batch_size)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=steps, pct_start=0.15)
-    augment = Augment(box_shift=cfg.box_shift, box_scale=cfg.box_scale, hue_p=cfg.hue_p) if cfg.augment else None
+    augment = Augment(box_shift=cfg.box_shift, box_scale=cfg.box_scale, hue_p=cfg.hue_p, rescale_p=cfg.rescale_p,
+                      rescale_min=cfg.rescale_min) if cfg.augment else None
     best, best_state, stale, history = math.inf, None, 0, []
     t0 = time.perf_counter()
     if log_csv:  # like the checkpoint, the log may go to a folder that does not exist yet

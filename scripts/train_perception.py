@@ -168,6 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n")
 
     pm = {k: result["payload"][k] for k in ("accuracy", "accuracy_20_100m", "accuracy_ge12px", "accuracy_lt12px",
+                                            "accuracy_ge12px_20_100m",
                                             "accuracy_by_model", "accuracy_by_width", "ece")}
     pm["accuracy_by_payload"] = result["payload"]["accuracy_by_payload"]
     pm["accuracy_by_payload_px"] = result["payload"]["accuracy_by_payload_px"]
@@ -175,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         if key in result["payload"]:  # test sets generated since the manifest has payload_visible_pixels
             pm[key] = result["payload"][key]
     dm = {k: result["distance"][k] for k in ("rmse_m", "rmse_20_100m", "rel_rmse_ge12px", "rel_rmse_lt12px",
+                                             "rel_rmse_ge12px_20_100m", "rel_rmse_lt12px_20_100m",
                                              "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "within_2sigma",
                                              "nll_log_range", "rmse_by_bin", "rel_rmse_by_model")}
     dm["within_1sigma_by_width"] = {k: v["within_1sigma"] for k, v in result["distance"]["by_width"].items()}

@@ -321,6 +321,13 @@ def test_metrics_on_known_predictions():
     dm = distance_metrics(true * 1.1, data)
     assert dm["rel_rmse"] == pytest.approx(0.1) and dm["bias_m"] == pytest.approx(float(np.mean(true * 0.1)))
     assert dm["r2"] < 1.0 and sum(row["n"] for row in dm["error_table"]) == len(true)
+    # in the 20-100 m only: the frames outside that range carry all the error here
+    inside = (true >= 20) & (true <= 100)
+    dm = distance_metrics(np.where(inside, true, true * 2.0), data)
+    for key, m in (("rel_rmse_ge12px_20_100m", data.box_width() >= 12), ("rel_rmse_lt12px_20_100m",
+                                                                       data.box_width() < 12)):
+        assert dm[key] == (0.0 if (m & inside).any() else None)
+    assert (~inside).any() and dm["rel_rmse"] > 0.1
     # boxes cut by the image border are reported apart: here they are the only ones that err
     for i, r in enumerate(data.rows):
         r["truncated"] = int(i % 4 == 0)

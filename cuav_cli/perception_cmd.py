@@ -45,7 +45,7 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     ``threads``: torch CPU threads (``TrainConfig.threads``); ``weight_decay``: AdamW's decoupled
     weight decay (``TrainConfig.weight_decay`` when None)."""
     from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
-    from perception.data import join_crops, load_crops
+    from perception.data import join_crops, load_crops, shared_fx
     from perception.distance.models import DistanceConfig
     from perception.payload.models import ClassifierConfig
     from perception.train import DistanceTask, PayloadTask, PublishedDistanceTask, TrainConfig
@@ -70,7 +70,9 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
         options = {k: v for k, v in (("loss", loss), ("aim_weight", aim_weight), ("input_size", input_size),
                                      ("width", width), ("blocks", blocks)) if v is not None}
         arch_cfg = DistanceConfig.from_dict(options)
-        job, arch_dict = DistanceTask(crops, arch_cfg), arch_cfg.to_dict()
+        fx = shared_fx(crops.rows)  # the net learns at this camera's pixels per radian (DistanceNet.canonical_fx)
+        focal = {} if fx is None else {"canonical_fx": fx}
+        job, arch_dict = DistanceTask(crops, arch_cfg), {**arch_cfg.to_dict(), **focal}
     elif task == "distance" and arch == "published":
         job, arch_dict = PublishedDistanceTask(crops, with_box_size=True), {"with_box_size": True}
     else:

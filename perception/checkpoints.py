@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from perception.distance.ensemble import DistanceEnsemble, RangeNet
-from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN
+from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN, check_canonical_fx
 from perception.distance.sigma_scale import SigmaScale
 from perception.payload.models import ClassifierConfig, PayloadNet
 
@@ -98,6 +98,7 @@ def load_distance(path: Path, expect: DistanceConfig | None = None) -> RangeNet:
     raw = dict(ckpt["config"])
     members = raw.pop("members", 1)
     sigma_scale = raw.pop("sigma_scale", 1.0)  # written by save_calibrated_distance
+    canonical_fx = raw.pop("canonical_fx", None)  # written by training or save_with_canonical_fx; older: None
     # checkpoints written before the ``spatial`` / ``border`` options existed hold networks without them
     cfg = DistanceConfig.from_dict({"spatial": False, "border": False, **raw})
     if expect is not None and members != 1:
@@ -105,8 +106,22 @@ def load_distance(path: Path, expect: DistanceConfig | None = None) -> RangeNet:
                          "architecture is one regressor (fine-tune from one of its members' checkpoints)")
     if expect is not None and cfg != expect:
         raise ValueError(f"weights: {str(path)!r} has architecture {cfg.to_dict()}; requested {expect.to_dict()}")
-    model = DistanceNet(cfg, sigma_scale) if members == 1 else DistanceEnsemble(cfg, members, sigma_scale)
+    model = (DistanceNet(cfg, sigma_scale, canonical_fx) if members == 1
+             else DistanceEnsemble(cfg, members, sigma_scale, canonical_fx))
     return _load_state(model, ckpt, path)  # type: ignore[return-value]
+
+
+def save_with_canonical_fx(src: Path, dst: Path, fx: float, provenance: dict[str, Any]) -> dict[str, Any]:
+    """Write the distance checkpoint ``src`` as ``dst`` with ``config["canonical_fx"] = fx``: the
+    focal length (px) of the camera its network was trained on (the weights are unchanged; see
+    :class:`~perception.distance.models.DistanceNet`). ``provenance`` (command, data) goes to
+    ``meta["canonical_fx"]``. Returns the new meta."""
+    fx = check_canonical_fx(fx)  # type: ignore[assignment]
+    ckpt = read_checkpoint(src, "distance")
+    meta = {**ckpt.get("meta", {}), "canonical_fx": {"fx": fx, **provenance}}
+    Path(dst).parent.mkdir(parents=True, exist_ok=True)
+    torch.save({**ckpt, "config": {**ckpt["config"], "canonical_fx": fx}, "meta": meta}, str(dst))
+    return meta
 
 
 def save_calibrated_distance(src: Path, dst: Path, sigma_scale: float | SigmaScale,
@@ -142,7 +157,8 @@ def save_distance_ensemble(members: list[Path], out: Path, command: str) -> dict
             "train_seconds": sum(float(m.get("train_seconds", 0.0)) for m in metas),
             "epochs_run": ", ".join(str(m.get("epochs_run")) for m in metas),
             "members": [{"weights": str(p), **m} for p, m in zip(members, metas, strict=True)]}
-    save_checkpoint(out, "distance", ens, {**ens.cfg.to_dict(), "members": len(nets)}, meta)
+    focal = {} if ens.canonical_fx is None else {"canonical_fx": ens.canonical_fx}
+    save_checkpoint(out, "distance", ens, {**ens.cfg.to_dict(), "members": len(nets), **focal}, meta)
     return meta
 
 

@@ -187,6 +187,24 @@ def cut(image: np.ndarray, region: Sequence[float], size: tuple[int, int], inter
     return cv2.warpAffine(image, m, (w, h), flags=interpolation | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
 
 
+def shared_fx(rows: Sequence[dict[str, Any]]) -> float | None:
+    """The focal length (px) every frame of ``rows`` shares (within 0.1 %): one camera; else None."""
+    fx = np.array([float(r["fx"]) for r in rows])
+    if len(fx) == 0 or fx.max() > fx.min() * 1.001:
+        return None
+    return float(np.median(fx))
+
+
+def resample_crop(img: np.ndarray, box: Sequence[float], scale: float
+                  ) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """``img`` area-resampled by ``scale`` (< 1: fewer pixels) and ``box`` (in its pixels) with it."""
+    h, w = img.shape[:2]
+    nw, nh = max(1, round(w * scale)), max(1, round(h * scale))
+    sx, sy = nw / w, nh / h
+    out = cv2.resize(img, (nw, nh), interpolation=cv2.INTER_AREA)
+    return out, (box[0] * sx, box[1] * sy, box[2] * sx, box[3] * sy)
+
+
 def to_tensor_layout(batch: np.ndarray) -> np.ndarray:
     """(N, H, W, 3) uint8 -> (N, 3, H, W) float32 in [0, 1]."""
     return np.ascontiguousarray(batch.transpose(0, 3, 1, 2), dtype=np.float32) * np.float32(1.0 / 255.0)
@@ -218,12 +236,7 @@ class Augment:
         to range from how much detail it sees; another camera breaks that (README, flight camera).
         Downsampling the crop is that scene seen by a camera with fx x s: the focal-normalised
         geometry is unchanged, only the detail goes."""
-        s = math.exp(rng.uniform(math.log(self.rescale_min), 0.0))
-        h, w = img.shape[:2]
-        nw, nh = max(1, round(w * s)), max(1, round(h * s))
-        sx, sy = nw / w, nh / h
-        out = cv2.resize(img, (nw, nh), interpolation=cv2.INTER_AREA)
-        return out, (box[0] * sx, box[1] * sy, box[2] * sx, box[3] * sy)
+        return resample_crop(img, box, math.exp(rng.uniform(math.log(self.rescale_min), 0.0)))
 
     def jitter_box(self, box: Sequence[float], rng: np.random.Generator) -> tuple[float, float, float, float]:
         x0, y0, x1, y1 = box

@@ -22,11 +22,11 @@ from perception.distance.ensemble import RangeNet
 from perception.distance.models import DistanceNet, PublishedDistanceCNN
 from perception.inputs import (
     aim_from_offsets,
-    distance_patch,
     geometry_tensor,
     images_to_tensor,
     payload_patch,
     published_patch,
+    ranging_patch,
 )
 from perception.payload.models import PayloadNet
 
@@ -91,9 +91,10 @@ def forward_distance(model: RangeNet, data: CropSet, boxes: Boxes | None = None,
     with torch.no_grad():
         for s in _batches(len(data), batch):
             rows, full = data.rows[s], boxes[s]
-            x = images_to_tensor([distance_patch(data.images[s.start + k], (b[0] - r["crop_x0"], b[1] - r["crop_y0"],
-                                                                            b[2] - r["crop_x0"], b[3] - r["crop_y0"]),
-                                                 model.cfg) for k, (b, r) in enumerate(zip(full, rows, strict=True))])
+            in_crop = [(b[0] - r["crop_x0"], b[1] - r["crop_y0"], b[2] - r["crop_x0"], b[3] - r["crop_y0"])
+                       for b, r in zip(full, rows, strict=True)]
+            x = images_to_tensor([ranging_patch(data.images[s.start + k], box, rows[k]["fx"], model)
+                                  for k, box in enumerate(in_crop)])
             g = geometry_tensor(full, [r["fx"] for r in rows], [r["image_width"] for r in rows],
                                 [r["image_height"] for r in rows])
             out = model.forward_all(x, g)

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 import torch
 
-from perception.data import cut, square_region, to_tensor_layout
+from perception.data import cut, resample_crop, square_region, to_tensor_layout
 from perception.distance.models import PUBLISHED_INPUT, DistanceConfig, geometry_features
 from perception.payload.models import ClassifierConfig
+
+if TYPE_CHECKING:
+    from perception.distance.ensemble import RangeNet
 
 Box = Sequence[float]
 
@@ -23,6 +27,33 @@ def payload_patch(image: np.ndarray, box: Box, cfg: ClassifierConfig) -> np.ndar
 def distance_patch(image: np.ndarray, box: Box, cfg: DistanceConfig) -> np.ndarray:
     """Square context crop around ``box`` for :class:`DistanceNet`, (S, S, 3) uint8."""
     return cut(image, square_region(box, cfg.context), (cfg.input_size, cfg.input_size), cv2.INTER_LINEAR)
+
+
+CANONICAL_SLACK = 1.01
+"""A camera within 1 % of the training camera's focal length is taken as that camera (no resampling)."""
+
+
+def canonical_crop(image: np.ndarray, box: Box, fx: float, canonical_fx: float | None
+                   ) -> tuple[np.ndarray, Box]:
+    """``image`` and ``box`` as the training camera (focal length ``canonical_fx`` px) would have
+    imaged them, for a camera with focal length ``fx``.
+
+    The box geometry the regressor reads is focal-normalised, but its crop is not: a camera with a
+    longer fx shows a box of the same angular size with more pixels, more detail than any training
+    crop had, and the net ranged such boxes short (the flight camera, README). Area-resampling the
+    crop by canonical_fx / fx gives it the training camera's pixels per radian (the "canonical
+    camera" of metric depth estimation, e.g. Metric3D, Yin et al., ICCV 2023). A camera with a
+    shorter fx is left alone: detail it never had cannot be restored. None: no resampling."""
+    if canonical_fx is None or fx <= canonical_fx * CANONICAL_SLACK:
+        return image, box
+    return resample_crop(image, box, canonical_fx / fx)
+
+
+def ranging_patch(image: np.ndarray, box: Box, fx: float, net: RangeNet) -> np.ndarray:
+    """The patch ``net`` ranges for ``box`` in ``image`` of a camera with focal length ``fx`` (px):
+    :func:`canonical_crop` to the net's training camera, then :func:`distance_patch`."""
+    image, box = canonical_crop(image, box, fx, net.canonical_fx)
+    return distance_patch(image, box, net.cfg)
 
 
 def published_patch(image: np.ndarray, box: Box) -> np.ndarray:

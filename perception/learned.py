@@ -18,7 +18,7 @@ from perception.camera_model import Intrinsics
 from perception.checkpoints import load_distance, load_payload
 from perception.data import patch_region  # noqa: F401  (re-exported: part of this module's API)
 from perception.frozen import freeze_distance, freeze_payload
-from perception.inputs import aim_from_offsets, distance_patch, geometry_tensor, images_to_tensor, payload_patch
+from perception.inputs import aim_from_offsets, geometry_tensor, images_to_tensor, payload_patch, ranging_patch
 from perception.types import Detection, ImagePatch
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
@@ -79,7 +79,7 @@ class LearnedDistance:
         """Range, its 1-sigma (m) and the aim pixel (u, v): the aim head's estimate of where the
         target's centre of mass images, or the box centre for a regressor without one."""
         patch = _check_patch("crop", crop)
-        x = images_to_tensor([distance_patch(patch.pixels, patch.box_in_patch, self.model.cfg)])
+        x = images_to_tensor([ranging_patch(patch.pixels, patch.box_in_patch, intr.fx, self.model)])
         g = geometry_tensor([det.box], [intr.fx], [2 * intr.cx], [2 * intr.cy])
         with torch.no_grad():
             mu, log_var, offsets = self._heads(x, g)

@@ -10,6 +10,7 @@ from cuav_cli.perception_cmd import train_model
 from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
 from perception.checkpoints import checkpoint_meta, load_distance, save_distance_ensemble
+from perception.data import load_crops, shared_fx
 from perception.distance.calibration import ONE_SIGMA
 from perception.distance.sigma_scale import SigmaScale
 from tests.script_module import load_script
@@ -38,6 +39,8 @@ def test_calibration_reaches_the_target_on_its_data_and_refuses_training_seeds(t
     for b in bins:  # each bin of widths is calibrated on its own
         assert b["after"]["within_1sigma"] == pytest.approx(ONE_SIGMA, abs=1.5 / b["after"]["n"])
     net = load_distance(out)
+    # training recorded its one camera's focal length; combining and calibrating keep it
+    assert net.canonical_fx == load_distance(single).canonical_fx == pytest.approx(shared_fx(load_crops(train).rows))
     assert net.sigma_scale == SigmaScale.parse(result["sigma_scale"])
     assert list(net.sigma_scale.scales) == [b["sigma_scale"] for b in bins]
     meta = checkpoint_meta(out, "distance")

@@ -13,20 +13,23 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from perception.distance.models import DistanceConfig, DistanceNet, DistanceOutputs
+from perception.distance.models import DistanceConfig, DistanceNet, DistanceOutputs, check_canonical_fx
 from perception.distance.sigma_scale import SigmaScale
 
 
 class DistanceEnsemble(nn.Module):
     """``members`` copies of :class:`DistanceNet` (``cfg``) whose outputs are combined;
-    ``sigma_scale`` multiplies the combined sigma of log-range (see :class:`DistanceNet`)."""
+    ``sigma_scale`` multiplies the combined sigma of log-range, ``canonical_fx`` is the members'
+    training camera (see :class:`DistanceNet`)."""
 
-    def __init__(self, cfg: DistanceConfig, members: int, sigma_scale: float | SigmaScale = 1.0):
+    def __init__(self, cfg: DistanceConfig, members: int, sigma_scale: float | SigmaScale = 1.0,
+                 canonical_fx: float | None = None):
         super().__init__()
         if isinstance(members, bool) or not isinstance(members, int) or members < 2:
             raise ValueError(f"members: {members!r} is not allowed; an ensemble has an integer >= 2 members")
         self.cfg = cfg
         self.sigma_scale = SigmaScale.parse(sigma_scale)
+        self.canonical_fx = check_canonical_fx(canonical_fx)
         self.members = nn.ModuleList(DistanceNet(cfg) for _ in range(members))
         self.n_geometry = self.members[0].n_geometry
 
@@ -64,7 +67,11 @@ class DistanceEnsemble(nn.Module):
             raise ValueError(f"members: {len(scaled)} calibrated regressor(s) given (sigma_scale "
                              f"{scaled[0].describe()}); "
                              "combine uncalibrated regressors, then calibrate the ensemble")
-        ens = cls(nets[0].cfg, len(nets))
+        focal = {n.canonical_fx for n in nets}
+        if len(focal) != 1:
+            raise ValueError(f"members: canonical_fx {sorted(focal, key=str)} differ; an ensemble's members were "
+                             "trained on one camera")
+        ens = cls(nets[0].cfg, len(nets), canonical_fx=focal.pop())
         for dst, src in zip(ens.members, nets, strict=True):
             dst.load_state_dict(src.state_dict())
         return ens.eval()

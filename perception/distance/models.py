@@ -115,15 +115,30 @@ class DistanceOutputs(NamedTuple):
     aim: torch.Tensor | None  # (N, 2) centre-of-mass offset (du / w, dv / h) from the box centre, None without
 
 
+def check_canonical_fx(value: object) -> float | None:
+    """``canonical_fx`` as stored in a checkpoint: None, or a focal length in pixels (10 to 100,000)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 10.0 <= float(value) <= 1e5:
+        raise ValueError(f"canonical_fx: {value!r} is not allowed; a focal length in pixels from 10 to 100000, "
+                         "or None (crops are used as they come)")
+    return float(value)
+
+
 class DistanceNet(nn.Module):
     """Our regressor: crop + focal-normalised geometry -> (distance m, sigma m). ``sigma_scale``
     multiplies the predicted sigma of log-range, by one number or per box-width bin (a
-    :class:`SigmaScale` fitted on held-out data, :mod:`perception.distance.calibration`; 1: as trained)."""
+    :class:`SigmaScale` fitted on held-out data, :mod:`perception.distance.calibration`; 1: as trained).
+    ``canonical_fx``: the focal length (px) of the camera it was trained on; a crop from a camera
+    with a longer one is resampled to that many pixels per radian before the net sees it
+    (:func:`perception.inputs.ranging_patch`); None: crops are used as they come."""
 
-    def __init__(self, cfg: DistanceConfig, sigma_scale: float | SigmaScale = 1.0):
+    def __init__(self, cfg: DistanceConfig, sigma_scale: float | SigmaScale = 1.0,
+                 canonical_fx: float | None = None):
         super().__init__()
         self.cfg = cfg
         self.sigma_scale = SigmaScale.parse(sigma_scale)
+        self.canonical_fx = check_canonical_fx(canonical_fx)
         c = cfg.width
 
         def block(cin: int, cout: int) -> list[nn.Module]:

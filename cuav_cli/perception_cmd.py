@@ -116,9 +116,6 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
     from perception.evaluate import (
         distance_metrics,
         payload_metrics,
-        plot_confusion,
-        plot_confusion_grid,
-        plot_distance,
         predict_classical,
         predict_distance,
         predict_payload_classes,
@@ -126,6 +123,7 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
         prob_loaded_from_classes,
         three_way_metrics,
     )
+    from perception.evaluate_plots import plot_confusion, plot_confusion_grid, plot_distance
     from perception.evaluate_sequences import sequence_payload_metrics
 
     out_dir.mkdir(parents=True, exist_ok=True)

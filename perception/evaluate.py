@@ -9,12 +9,12 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from perception.bootstrap import sequence_interval
 from perception.data import CropSet
 from perception.distance.calibration import coverage, log_range_nll
 from perception.distance.classical import ClassicalDistance, ClassicalDistanceConfig
@@ -139,7 +139,8 @@ def predict_classical(data: CropSet, config: ClassicalDistanceConfig | None = No
     return np.asarray(out, dtype=float)
 
 
-def _bin_label(edges: Sequence[float], k: int, unit: str) -> str:
+def bin_label(edges: Sequence[float], k: int, unit: str) -> str:
+    """The label of bin k of ``edges`` ("4-8 px"; the last, open bin ">=80 px")."""
     hi = edges[k + 1]
     return f"{edges[k]:g}-{hi:g}{unit}" if hi < 1e8 else f">={edges[k]:g}{unit}"
 
@@ -175,7 +176,7 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
         for k in range(len(edges) - 1):
             m = (values >= edges[k]) & (values < edges[k + 1]) & (True if within is None else within)
             if m.any():
-                out[_bin_label(edges, k, unit)] = {"accuracy": float(correct[m].mean()), "n": int(m.sum())}
+                out[bin_label(edges, k, unit)] = {"accuracy": float(correct[m].mean()), "n": int(m.sum())}
         return out
 
     in_range = (dist >= 20) & (dist <= 100)
@@ -219,6 +220,9 @@ def payload_metrics(prob: np.ndarray, data: CropSet, threshold: float = 0.5) -> 
         "accuracy_ge12px_20_100m": float(correct[(width >= 12) & in_range].mean())
         if ((width >= 12) & in_range).any() else None,
         "accuracy_lt12px": float(correct[width < 12].mean()) if (width < 12).any() else None,
+        # 90 % intervals over resampled sequences (perception.bootstrap): how much of a difference is noise
+        "accuracy_ge12px_ci90": sequence_interval(data.rows, correct, width >= 12),
+        "accuracy_20_100m_ci90": sequence_interval(data.rows, correct, in_range),
         "accuracy_by_model": by("model"),
         "accuracy_by_payload": by("payload"),
         "accuracy_by_color": by("payload_color"),
@@ -268,7 +272,7 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
     for k in range(len(WIDTH_BINS) - 1):
         m = (width >= WIDTH_BINS[k]) & (width < WIDTH_BINS[k + 1])
         if m.any():
-            row = by_width[_bin_label(WIDTH_BINS, k, " px")] = summary(m)
+            row = by_width[bin_label(WIDTH_BINS, k, " px")] = summary(m)
             if sigma is not None:  # the sigma's calibration differs by width (README, distance)
                 row["within_1sigma"] = coverage(true[m], pred[m], sigma[m])
     in_range = (true >= 20) & (true <= 100)
@@ -292,6 +296,8 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         # the issue's targets are stated for 20-100 m; the set spans 5-120 m, and its near boxes are the wide ones
         "rel_rmse_ge12px_20_100m": rel_rmse((width >= 12) & in_range),
         "rel_rmse_lt12px_20_100m": rel_rmse((width < 12) & in_range),
+        "rel_rmse_ge12px_ci90": sequence_interval(data.rows, rel**2, width >= 12, root=True),
+        "rel_rmse_lt12px_ci90": sequence_interval(data.rows, rel**2, width < 12, root=True),
         # a box cut by the image border no longer measures the drone: the same figures without those
         "rel_rmse_ge12px_whole_box": rel_rmse((width >= 12) & ~cut),
         "rel_rmse_lt12px_whole_box": rel_rmse((width < 12) & ~cut),
@@ -310,86 +316,3 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         out["mean_sigma_m"] = float(np.mean(sigma))
         out["nll_log_range"] = log_range_nll(true, pred, sigma)  # a proper score of range and sigma together
     return out
-
-
-def plot_confusion(matrix: list[list[int]], labels: list[str], path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    m = np.asarray(matrix)
-    fig, ax = plt.subplots(figsize=(4, 3.6), constrained_layout=True)
-    ax.imshow(m, cmap="Blues")
-    for i in range(m.shape[0]):
-        for j in range(m.shape[1]):
-            ax.text(j, i, str(m[i, j]), ha="center", va="center", color="k" if m[i, j] < m.max() / 2 else "w")
-    ax.set_xticks(range(len(labels)), labels)
-    ax.set_yticks(range(len(labels)), labels)
-    ax.set_xlabel("predicted")
-    ax.set_ylabel("true")
-    ax.set_title(title)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def plot_confusion_grid(slices: dict[str, list[list[int]]], path: Path, prefix: str) -> None:
-    """One small confusion matrix per slice whose name starts with ``prefix`` (e.g. "model=")."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    items = [(k, np.asarray(v)) for k, v in slices.items() if k.startswith(prefix)]
-    if not items:
-        return
-    fig, axes = plt.subplots(1, len(items), figsize=(3.0 * len(items), 3.2), constrained_layout=True, squeeze=False)
-    for ax, (name, m) in zip(axes[0], items, strict=True):
-        ax.imshow(m, cmap="Blues")
-        for i in range(2):
-            for j in range(2):
-                ax.text(j, i, str(m[i, j]), ha="center", va="center", color="k" if m[i, j] < m.max() / 2 else "w")
-        acc = np.trace(m) / max(1, m.sum())
-        ax.set_title(f"{name.split('=', 1)[1]}: {acc:.3f}")
-        ax.set_xticks([0, 1], ["unl.", "loaded"])
-        ax.set_yticks([0, 1], ["unl.", "loaded"])
-        ax.set_xlabel("predicted")
-    axes[0][0].set_ylabel("true")
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
-def plot_distance(true: np.ndarray, preds: dict[str, np.ndarray], width: np.ndarray, path: Path) -> None:
-    """Estimated vs true (scatter) and relative error vs box width, for each method."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
-    for name, p_ in preds.items():
-        axes[0].scatter(true, p_, s=4, alpha=0.4, label=name)
-    lim = [0, float(true.max()) * 1.05]
-    axes[0].plot(lim, lim, "k--", lw=1)
-    axes[0].set_xlim(lim)
-    axes[0].set_ylim(lim)
-    axes[0].set_xlabel("true distance (m)")
-    axes[0].set_ylabel("estimated distance (m)")
-    axes[0].legend(markerscale=4)
-    centres = []
-    for k in range(len(WIDTH_BINS) - 1):
-        m = (width >= WIDTH_BINS[k]) & (width < WIDTH_BINS[k + 1])
-        centres.append((k, m))
-    for name, p_ in preds.items():
-        rel = (p_ - true) / true
-        vals = [float(np.sqrt(np.mean(rel[m] ** 2))) if m.any() else np.nan for _, m in centres]
-        axes[1].plot(range(len(vals)), vals, "o-", label=name)
-    axes[1].set_xticks(range(len(centres)), [_bin_label(WIDTH_BINS, k, "") for k, _ in centres], rotation=30)
-    axes[1].set_xlabel("box width (px)")
-    axes[1].set_ylabel("relative RMSE")
-    axes[1].set_yscale("log")
-    axes[1].axhline(0.05, color="tab:green", ls=":", label="5 %")
-    axes[1].axhline(0.10, color="tab:orange", ls=":", label="10 %")
-    axes[1].legend()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

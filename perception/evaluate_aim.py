@@ -15,7 +15,7 @@ import numpy as np
 
 from perception.data import Augment, CropSet, aim_pixels
 from perception.distance.ensemble import RangeNet
-from perception.evaluate import WIDTH_BINS, _bin_label, forward_distance
+from perception.evaluate import WIDTH_BINS, bin_label, forward_distance
 
 
 def eval_boxes(data: CropSet, jitter_seed: int | None) -> list[tuple[float, float, float, float]]:
@@ -65,7 +65,7 @@ def aim_metrics(pred: np.ndarray, boxes: list[tuple[float, float, float, float]]
     for k in range(len(WIDTH_BINS) - 1):
         m = (width >= WIDTH_BINS[k]) & (width < WIDTH_BINS[k + 1])
         if m.any():
-            res["by_width"][_bin_label(WIDTH_BINS, k, " px")] = summary(m)
+            res["by_width"][bin_label(WIDTH_BINS, k, " px")] = summary(m)
     res["by_payload"] = {k: summary(payload == k) for k in sorted(set(payload.tolist()))}
     res["note"] = "rmse over rows; deg = px / fx (small-angle); centre = the box centre the tracker used before"
     return res

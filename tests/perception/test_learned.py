@@ -299,6 +299,7 @@ def test_metrics_on_known_predictions():
     y = np.array([r["loaded"] for r in data.rows])
     pm = payload_metrics(np.where(y == 1, 0.9, 0.1), data)
     assert pm["accuracy"] == 1.0 and pm["confusion"]["matrix"] == [[20, 0], [0, 20]]
+    assert pm["accuracy_ge12px_ci90"] in ([1.0, 1.0], None)  # no error in any resample
     wrong = payload_metrics(np.where(y == 1, 0.1, 0.1), data)  # every loaded sample missed
     pairs = wrong["accuracy_ge12px_by_payload_view"]
     assert pairs["attached/None"]["accuracy"] == 0.0 and pairs["none/None"]["accuracy"] == 1.0
@@ -328,6 +329,8 @@ def test_metrics_on_known_predictions():
                                                                        data.box_width() < 12)):
         assert dm[key] == (0.0 if (m & inside).any() else None)
     assert (~inside).any() and dm["rel_rmse"] > 0.1
+    lo, hi = dm["rel_rmse_ge12px_ci90"] or dm["rel_rmse_lt12px_ci90"]  # over resampled sequences
+    assert 0.0 <= lo <= hi
     # boxes cut by the image border are reported apart: here they are the only ones that err
     for i, r in enumerate(data.rows):
         r["truncated"] = int(i % 4 == 0)

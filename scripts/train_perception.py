@@ -76,6 +76,9 @@ def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_
              *([f"- sigma calibrated by: `{meta['calibration'].get('command')}` (scale "
                 f"{_scale_text(meta['calibration'])}, on {meta['calibration'].get('n')} crops of "
                 f"`{meta['calibration'].get('data')}`; the weights are unchanged)"] if meta.get("calibration") else []),
+             *([f"- training camera recorded by: `{meta['canonical_fx'].get('command')}` (canonical_fx "
+                f"{meta['canonical_fx']['fx']:.1f} px: crops of a longer focal length are resampled to it; the "
+                "weights are unchanged)"] if isinstance(meta.get("canonical_fx"), dict) else []),
              f"- training data: `{data_cmd}`",
              f"- test data (seed never used for training): `{test_cmd}`",
              f"- evaluation: `{eval_cmd}`",

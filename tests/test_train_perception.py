@@ -9,7 +9,7 @@ import json
 from cuav_cli.perception_cmd import train_model
 from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
-from perception.checkpoints import save_calibrated_distance
+from perception.checkpoints import save_calibrated_distance, save_with_canonical_fx
 from perception.distance.sigma_scale import SigmaScale
 from tests.script_module import load_script
 
@@ -29,6 +29,8 @@ def test_rewriting_the_cards_evaluates_the_kept_models_and_generates_no_training
     save_calibrated_distance(out / "distance.pt", out / "distance.pt", SigmaScale((0.9, 0.8), (0.01,)),
                              {"command": "python scripts/calibrate_distance.py (test)", "data": "held-out", "n": 50,
                               "fx_px": 1104.0})
+    save_with_canonical_fx(out / "distance.pt", out / "distance.pt", 1104.0,
+                           {"command": "python scripts/set_canonical_fx.py (test)"})
     argv = ["--out", str(out), "--train-frames", "40", "--test-frames", "24", "--test-seed", "32",
             "--extra-seeds", "33", "--only", "--published-note", "a note for the baseline"]
     assert train_perception.main(argv) == 0
@@ -55,3 +57,6 @@ def test_rewriting_the_cards_evaluates_the_kept_models_and_generates_no_training
             "bins split at 11.0 px (fx 1104 px), on 50 crops of `held-out`; the weights are unchanged)"
             ) in (out / "distance.md").read_text()
     assert "sigma calibrated" not in (out / "payload.md").read_text()
+    assert ("- training camera recorded by: `python scripts/set_canonical_fx.py (test)` (canonical_fx 1104.0 px"
+            in (out / "distance.md").read_text())
+    assert distance_card["rel_rmse_ge12px_20_100m"] == result["distance"]["rel_rmse_ge12px_20_100m"]

@@ -102,16 +102,16 @@ class Task(ABC):
             img = self.data.images[i]
             if augment is not None and rng is not None:
                 box = augment.jitter_box(box, rng)
-                full = (box[0] + r["crop_x0"], box[1] + r["crop_y0"], box[2] + r["crop_x0"], box[3] + r["crop_y0"])
+            # the full-frame box gives the geometry: kept as jittered, whatever the crop's resolution
+            full = (box[0] + r["crop_x0"], box[1] + r["crop_y0"], box[2] + r["crop_x0"], box[3] + r["crop_y0"])
+            if augment is not None and rng is not None:
                 if augment.rescale_p > 0 and rng.random() < augment.rescale_p:  # no draw when off
-                    img, box = augment.rescale(img, box, rng)  # the full-frame box (geometry) is kept
+                    img, box = augment.rescale(img, box, rng)
                 img = augment.image(img, rng)
                 if augment.flip and self.kind == "payload" and rng.random() < 0.5:
                     w = img.shape[1]
                     img = np.ascontiguousarray(img[:, ::-1])
                     box = (w - box[2], box[1], w - box[0], box[3])
-            else:
-                full = (box[0] + r["crop_x0"], box[1] + r["crop_y0"], box[2] + r["crop_x0"], box[3] + r["crop_y0"])
             images.append(img)
             crop_boxes.append(box)
             full_boxes.append(full)

@@ -117,11 +117,18 @@ def save_with_canonical_fx(src: Path, dst: Path, fx: float, provenance: dict[str
     :class:`~perception.distance.models.DistanceNet`). ``provenance`` (command, data) goes to
     ``meta["canonical_fx"]``. Returns the new meta."""
     fx = check_canonical_fx(fx)  # type: ignore[assignment]
-    ckpt = read_checkpoint(src, "distance")
-    meta = {**ckpt.get("meta", {}), "canonical_fx": {"fx": fx, **provenance}}
+    return _rewrite_distance(read_checkpoint(src, "distance"), dst, {"canonical_fx": fx},
+                             {"canonical_fx": {"fx": fx, **provenance}})
+
+
+def _rewrite_distance(ckpt: dict[str, Any], dst: Path, config: dict[str, Any], meta: dict[str, Any]
+                      ) -> dict[str, Any]:
+    """Write the distance checkpoint ``ckpt`` as ``dst`` with ``config`` and ``meta`` merged into
+    its own (the weights unchanged); returns the new meta."""
+    new_meta = {**ckpt.get("meta", {}), **meta}
     Path(dst).parent.mkdir(parents=True, exist_ok=True)
-    torch.save({**ckpt, "config": {**ckpt["config"], "canonical_fx": fx}, "meta": meta}, str(dst))
-    return meta
+    torch.save({**ckpt, "config": {**ckpt["config"], **config}, "meta": new_meta}, str(dst))
+    return new_meta
 
 
 def save_calibrated_distance(src: Path, dst: Path, sigma_scale: float | SigmaScale,
@@ -137,10 +144,7 @@ def save_calibrated_distance(src: Path, dst: Path, sigma_scale: float | SigmaSca
                          f"{SigmaScale.parse(ckpt['config']['sigma_scale']).describe()}); calibrate the "
                          "uncalibrated checkpoint")
     scale = SigmaScale.parse(sigma_scale).to_config()
-    meta = {**ckpt.get("meta", {}), "calibration": {"sigma_scale": scale, **calibration}}
-    Path(dst).parent.mkdir(parents=True, exist_ok=True)
-    torch.save({**ckpt, "config": {**ckpt["config"], "sigma_scale": scale}, "meta": meta}, str(dst))
-    return meta
+    return _rewrite_distance(ckpt, dst, {"sigma_scale": scale}, {"calibration": {"sigma_scale": scale, **calibration}})
 
 
 def save_distance_ensemble(members: list[Path], out: Path, command: str) -> dict[str, Any]:

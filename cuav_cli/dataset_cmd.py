@@ -73,7 +73,8 @@ def add_dataset_parser(sub: argparse._SubParsersAction) -> None:
     gen.add_argument("--views", nargs="+", help="above level below")
     gen.add_argument("--mounts", nargs="+", help="gimbal fixed")
     gen.add_argument("--distance", nargs=2, type=float, metavar=("MIN", "MAX"))
-    gen.add_argument("--camera", help="camera preset: sim (82 deg) or flight (62.7 deg)")
+    gen.add_argument("--camera", help="camera preset: sim (1080p, 82 deg), flight (1080p, 62.7 deg) "
+                                      "or hd720 (720p, 82 deg)")
     gen.add_argument("--full-frames", action="store_true", help="also save every full frame (JPEG)")
     gen.add_argument("--full-frame-width", type=int, help="downscale saved full frames to this width")
     gen.set_defaults(func=_generate)

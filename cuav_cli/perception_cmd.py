@@ -29,7 +29,7 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
                 epochs: int = 20, batch_size: int = 128, lr: float = 2e-3, weight_decay: float | None = None,
                 seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None,
                 init: Path | None = None, hue_p: float = 0.0, mixup: float = 0.0, threads: int = 2,
-                rescale_p: float = 0.0, rescale_min: float = 0.5) -> dict[str, Any]:
+                rescale_p: float = 0.0, rescale_min: float = 0.5, pixel_scale: bool | None = None) -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
     :func:`~perception.data.join_crops`); returns the training summary.
 
@@ -41,10 +41,12 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     ``hue_p``: the chance of a random hue rotation of a training crop (``TrainConfig.hue_p``);
     ``mixup``: mixup's Beta parameter, payload only (``TrainConfig.mixup``, 0 = off).
     ``rescale_p`` / ``rescale_min``: the chance and the smallest scale of showing a training crop at a
-    lower resolution, its geometry kept (``TrainConfig.rescale_p``).
+    lower resolution, its geometry kept (``TrainConfig.rescale_p``); ``pixel_scale``: our regressor also
+    reads the crop's pixels per radian (``DistanceConfig.pixel_scale``; an ``init`` without that input
+    gains it with zero weights).
     ``threads``: torch CPU threads (``TrainConfig.threads``); ``weight_decay``: AdamW's decoupled
     weight decay (``TrainConfig.weight_decay`` when None)."""
-    from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
+    from perception.checkpoints import checkpoint_meta, load_payload, load_published_distance
     from perception.data import join_crops, load_crops, shared_fx
     from perception.distance.models import DistanceConfig
     from perception.payload.models import ClassifierConfig
@@ -54,7 +56,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
     crops = join_crops([load_crops(d) for d in folders])
     published = task == "distance" and arch == "published"
-    misplaced = [k for k, v in (("width", width), ("blocks", blocks), ("input_size", input_size if published else None))
+    misplaced = [k for k, v in (("width", width), ("blocks", blocks), ("pixel_scale", pixel_scale),
+                                ("input_size", input_size if published else None))
                  if v is not None and not (task == "distance" and arch == "ours")]
     if misplaced:
         raise ValueError(f"{', '.join(misplaced)}: options of our distance regressor (cuav train distance --arch "
@@ -68,7 +71,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
         job, arch_dict = PayloadTask(crops, arch_cfg), arch_cfg.to_dict()
     elif task == "distance" and arch == "ours":
         options = {k: v for k, v in (("loss", loss), ("aim_weight", aim_weight), ("input_size", input_size),
-                                     ("width", width), ("blocks", blocks)) if v is not None}
+                                     ("width", width), ("blocks", blocks), ("pixel_scale", pixel_scale))
+                   if v is not None}
         arch_cfg = DistanceConfig.from_dict(options)
         fx = shared_fx(crops.rows)  # the net learns at this camera's pixels per radian (DistanceNet.canonical_fx)
         focal = {} if fx is None else {"canonical_fx": fx}
@@ -87,10 +91,13 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
         if task == "payload":
             start, kind = load_payload(Path(init), expect=arch_cfg, any_input_size=True), "payload"
         elif arch == "ours":
-            start, kind = load_distance(Path(init), expect=arch_cfg), "distance"
+            start, kind = _load_distance_init(Path(init), arch_cfg), "distance"
         else:
             start, kind = load_published_distance(Path(init)), "published_distance"
         init_state = start.state_dict()
+        if kind == "distance" and arch_cfg.pixel_scale and not start.cfg.pixel_scale:
+            from perception.distance.models import DistanceNet
+            init_state = DistanceNet.add_pixel_scale_input(init_state)
         meta["init"] = {"weights": str(init), **{k: v for k, v in checkpoint_meta(Path(init), kind).items()
                                                  if k in ("command", "data", "seed", "epochs_run")}}
         if task == "payload":  # may differ from the new input size (fine-tuning to a higher resolution)
@@ -98,6 +105,20 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     _, summary = run_training(job, cfg, out, meta, log_csv=log, arch_config=arch_dict, progress=progress,
                               init_state=init_state)
     return summary
+
+
+def _load_distance_init(path: Path, arch_cfg: Any) -> Any:
+    """The regressor to fine-tune from: the requested architecture, or the same one without the
+    pixel_scale input that the run adds (``DistanceNet.add_pixel_scale_input``)."""
+    from dataclasses import replace
+
+    from perception.checkpoints import load_distance
+    if arch_cfg.pixel_scale:
+        try:
+            return load_distance(path, expect=replace(arch_cfg, pixel_scale=False))
+        except ValueError:
+            pass  # not the widened case: the plain check below names the mismatch
+    return load_distance(path, expect=arch_cfg)
 
 
 def _data_info(data: Path) -> dict[str, Any]:
@@ -190,7 +211,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
                           weight_decay=args.weight_decay, seed=args.seed, log=Path(args.log) if args.log else None,
                           init=Path(args.init) if args.init else None, hue_p=args.hue_p,
                           mixup=args.mixup, threads=args.threads, rescale_p=args.rescale_p,
-                          rescale_min=args.rescale_min, command=_command(args))
+                          rescale_min=args.rescale_min, pixel_scale=True if args.pixel_scale else None,
+                          command=_command(args))
     print(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=2))
     print(f"wrote {args.out}")
     return 0
@@ -230,6 +252,9 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
                          "see it, its focal-normalised geometry kept (resolution invariance; default 0)")
     tr.add_argument("--rescale-min", type=float, default=0.5,
                     help="smallest scale of --rescale-p, drawn log-uniform in [it, 1] (default 0.5)")
+    tr.add_argument("--pixel-scale", action="store_true",
+                    help="distance (ours): also feed the crop's pixels per radian, so that with --rescale-p the net "
+                         "learns what a lower-resolution camera's blur means (DistanceConfig.pixel_scale)")
     tr.add_argument("--mixup", type=float, default=0.0,
                     help="payload: mixup's Beta(a, a) parameter a, blending each training batch with a shuffled "
                          "copy of itself (default 0: off)")

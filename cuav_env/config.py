@@ -132,6 +132,7 @@ class CameraConfig(Config):
     PRESETS = {
         "sim": {"width": 1920, "height": 1080, "hfov_deg": 82.0, "fps": 30.0},
         "flight": {"width": 1920, "height": 1080, "hfov_deg": 62.7, "fps": 30.0},
+        "hd720": {"width": 1280, "height": 720, "hfov_deg": 82.0, "fps": 30.0},
     }
 
     width: int = option(1920, ge=16, le=8192, doc="full-resolution width (px)")

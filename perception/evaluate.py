@@ -93,10 +93,11 @@ def forward_distance(model: RangeNet, data: CropSet, boxes: Boxes | None = None,
             rows, full = data.rows[s], boxes[s]
             in_crop = [(b[0] - r["crop_x0"], b[1] - r["crop_y0"], b[2] - r["crop_x0"], b[3] - r["crop_y0"])
                        for b, r in zip(full, rows, strict=True)]
-            x = images_to_tensor([ranging_patch(data.images[s.start + k], box, rows[k]["fx"], model)
-                                  for k, box in enumerate(in_crop)])
+            patches, crop_fx = zip(*(ranging_patch(data.images[s.start + k], box, rows[k]["fx"], model)
+                                     for k, box in enumerate(in_crop)), strict=True)
+            x = images_to_tensor(patches)
             g = geometry_tensor(full, [r["fx"] for r in rows], [r["image_width"] for r in rows],
-                                [r["image_height"] for r in rows])
+                                [r["image_height"] for r in rows], crop_fx)
             out = model.forward_all(x, g)
             d, sigma = DistanceNet.to_metres(out.mu, out.log_var)
             ds.append(d.numpy())

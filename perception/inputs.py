@@ -49,11 +49,13 @@ def canonical_crop(image: np.ndarray, box: Box, fx: float, canonical_fx: float |
     return resample_crop(image, box, canonical_fx / fx)
 
 
-def ranging_patch(image: np.ndarray, box: Box, fx: float, net: RangeNet) -> np.ndarray:
+def ranging_patch(image: np.ndarray, box: Box, fx: float, net: RangeNet) -> tuple[np.ndarray, float]:
     """The patch ``net`` ranges for ``box`` in ``image`` of a camera with focal length ``fx`` (px):
-    :func:`canonical_crop` to the net's training camera, then :func:`distance_patch`."""
-    image, box = canonical_crop(image, box, fx, net.canonical_fx)
-    return distance_patch(image, box, net.cfg)
+    :func:`canonical_crop` to the net's training camera, then :func:`distance_patch`; and the pixels
+    per radian of the crop it was cut from (``crop_fx`` of :func:`geometry_tensor`)."""
+    resampled, box_out = canonical_crop(image, box, fx, net.canonical_fx)
+    crop_fx = fx if resampled is image else fx * resampled.shape[1] / image.shape[1]
+    return distance_patch(resampled, box_out, net.cfg), crop_fx
 
 
 def published_patch(image: np.ndarray, box: Box) -> np.ndarray:
@@ -68,13 +70,15 @@ def images_to_tensor(patches: Sequence[np.ndarray]) -> torch.Tensor:
 
 
 def geometry_tensor(boxes_full: Sequence[Box], fx: Sequence[float], width: Sequence[float],
-                    height: Sequence[float]) -> torch.Tensor:
-    """:func:`geometry_features` for full-resolution boxes of cameras (fx, W, H); cx = W/2, cy = H/2."""
+                    height: Sequence[float], crop_fx: Sequence[float] | None = None) -> torch.Tensor:
+    """:func:`geometry_features` for full-resolution boxes of cameras (fx, W, H); cx = W/2, cy = H/2.
+    ``crop_fx``: pixels per radian of each crop the net sees, when it was resampled (default: fx)."""
     b = torch.tensor(np.asarray(boxes_full, dtype=np.float32))
     f = torch.tensor(np.asarray(fx, dtype=np.float32))
     cx = torch.tensor(np.asarray(width, dtype=np.float32)) / 2
     cy = torch.tensor(np.asarray(height, dtype=np.float32)) / 2
-    return geometry_features(b, f, cx, cy)
+    cf = None if crop_fx is None else torch.tensor(np.asarray(crop_fx, dtype=np.float32))
+    return geometry_features(b, f, cx, cy, cf)
 
 
 def aim_from_offsets(boxes_full: Sequence[Box], offsets: np.ndarray) -> np.ndarray:

@@ -79,8 +79,9 @@ class LearnedDistance:
         """Range, its 1-sigma (m) and the aim pixel (u, v): the aim head's estimate of where the
         target's centre of mass images, or the box centre for a regressor without one."""
         patch = _check_patch("crop", crop)
-        x = images_to_tensor([ranging_patch(patch.pixels, patch.box_in_patch, intr.fx, self.model)])
-        g = geometry_tensor([det.box], [intr.fx], [2 * intr.cx], [2 * intr.cy])
+        pixels, crop_fx = ranging_patch(patch.pixels, patch.box_in_patch, intr.fx, self.model)
+        x = images_to_tensor([pixels])
+        g = geometry_tensor([det.box], [intr.fx], [2 * intr.cx], [2 * intr.cy], [crop_fx])
         with torch.no_grad():
             mu, log_var, offsets = self._heads(x, g)
             d, sigma = self.model.to_metres(mu, log_var)

@@ -168,8 +168,11 @@ class DistanceTask(Task):
         images, boxes, full = self._boxes(idx, rng, augment)
         rows = [self.data.rows[i] for i in idx]
         x = images_to_tensor([distance_patch(im, b, self.cfg) for im, b in zip(images, boxes, strict=True)])
+        # a rescaled crop (rescale_p) has fewer pixels per radian than its camera: pixel_scale's input
+        crop_fx = [r["fx"] * im.shape[1] / self.data.images[i].shape[1] for r, im, i in zip(rows, images, idx,
+                                                                                          strict=True)]
         g = geometry_tensor(full, [r["fx"] for r in rows], [r["image_width"] for r in rows],
-                            [r["image_height"] for r in rows])
+                            [r["image_height"] for r in rows], crop_fx)
         d = torch.tensor([r["distance_m"] for r in rows], dtype=torch.float32)
         kind = torch.tensor([DRONE_TYPES.index(r["model"]) if r["model"] in DRONE_TYPES else -100 for r in rows])
         out = {"x": x, "g": g, "d": d, "type": kind}

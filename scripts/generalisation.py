@@ -9,7 +9,9 @@ Experiments (each writes <out>/<name>.json; finished ones are skipped on a rerun
 * ``flight_camera``: the models trained on the sim camera (82 deg), tested without retraining on
   a test set filmed with the flight camera (62.7 deg) (generated here, seed 3);
 * ``unseen_colors``: the same models on payload colours never used in training (red, blue,
-  yellow, white; generated here, seed 4).
+  yellow, white; generated here, seed 4);
+* ``hd720_camera``: the same models on a 720p camera (82 deg, fx 736 px: fewer pixels per radian than
+  the training camera's 1104, the opposite of the flight camera; generated here, seed 7).
 """
 
 from __future__ import annotations
@@ -104,12 +106,16 @@ def main(argv: list[str] | None = None) -> int:
         _where(test_all, lambda r: r["world"] in ("landscape", "citypark") and r["weather"] in ("snowy", "foggy")),
         out, "worlds_weathers", args.epochs, args.seed, args.payload_classes)
     flight_dir, colors_dir = out / "data_flight_camera", out / "data_unseen_colors"
+    hd720_dir = out / "data_hd720_camera"
     jobs["flight_camera"] = lambda: (generate(DatasetConfig.from_dict(
         {"frames": args.frames, "seed": 3, "camera": {"preset": "flight"}}), flight_dir),
         _test_shipped(Path(args.models), load_crops(flight_dir)))[1]
     jobs["unseen_colors"] = lambda: (generate(DatasetConfig.from_dict(
         {"frames": args.frames, "seed": 4, "colors": ["red", "blue", "yellow", "white"]}), colors_dir),
         _test_shipped(Path(args.models), load_crops(colors_dir)))[1]
+    jobs["hd720_camera"] = lambda: (generate(DatasetConfig.from_dict(
+        {"frames": args.frames, "seed": 7, "camera": {"preset": "hd720"}}), hd720_dir),
+        _test_shipped(Path(args.models), load_crops(hd720_dir)))[1]
     results = {}
     for name, job in jobs.items():
         path = out / f"{name}.json"

@@ -16,6 +16,7 @@ from pathlib import Path
 import torch
 
 from perception.checkpoints import KINDS, load_distance, load_payload, store_float16
+from perception.distance.models import GEOMETRY_COLUMNS
 
 
 def output_shift(src: Path, dst: Path, kind: str, n: int = 64, seed: int = 0) -> float:
@@ -28,7 +29,7 @@ def output_shift(src: Path, dst: Path, kind: str, n: int = 64, seed: int = 0) ->
             return float((a.prob_loaded(x) - b.prob_loaded(x)).abs().max())
     a, b = load_distance(src), load_distance(dst)  # type: ignore[assignment]
     x = torch.rand(n, 3, a.cfg.input_size, a.cfg.input_size)
-    geom = torch.zeros(n, a.n_geometry)
+    geom = torch.zeros(n, GEOMETRY_COLUMNS)
     geom[:, 0] = torch.linspace(2.0, 6.0, n)  # log(fx / w) for boxes 270 px ... 3 px wide
     geom[:, 1] = geom[:, 0] + 0.5
     with torch.no_grad():

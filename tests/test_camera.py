@@ -64,6 +64,8 @@ def test_presets_and_intrinsics():
     sim, flight = CameraConfig.preset("sim"), CameraConfig.preset("flight")
     assert (sim.width, sim.height, sim.hfov_deg, sim.fps) == (1920, 1080, 82.0, 30.0)
     assert flight.hfov_deg == 62.7
+    hd720 = CameraConfig.preset("hd720")  # a lower-resolution camera: a shorter focal length in pixels
+    assert (hd720.width, hd720.height, hd720.hfov_deg) == (1280, 720, 82.0)
     env = PursuitEnv(camera={"preset": "sim"})
     k = env.camera.intrinsics
     env.close()

@@ -38,6 +38,11 @@ PUBLISHED_INPUT = (80, 150)  # rows x cols
 N_GEOMETRY = 7
 """Box-geometry features: the five focal-normalised ones, then the two border gaps (``border``)."""
 N_GEOMETRY_NO_BORDER = 5
+PIXEL_SCALE_COLUMN = 7
+"""Column of :func:`geometry_features` that holds log(the crop's pixels per radian / 1000) (``pixel_scale``)."""
+PIXEL_SCALE_REFERENCE = 1000.0
+GEOMETRY_COLUMNS = 8
+"""Width of the :func:`geometry_features` tensor; a net reads the columns its config asks for."""
 DRONE_TYPES = ("phantom", "quadrotor", "inspire", "mavic", "fpv")
 """Classes of the optional auxiliary type head (the SPEC's five target types)."""
 
@@ -89,21 +94,27 @@ class DistanceConfig(Config):
     aim_weight: float = option(0.0, ge=0.0, le=100.0, doc="weight of the aim-point loss (0: no aim head): the net "
                                "also predicts where the target's centre of mass images, as an offset from the box "
                                "centre in box widths and heights (a hanging payload stretches the box downwards)")
+    pixel_scale: bool = option(False, doc="also feed log(the crop's pixels per radian / 1000): trained with "
+                               "rescale augmentation, the net learns what the blur of a lower-resolution camera "
+                               "means instead of reading it as distance")
 
 
-def geometry_features(box: torch.Tensor, fx: torch.Tensor, cx: torch.Tensor, cy: torch.Tensor) -> torch.Tensor:
-    """(N, 7) box geometry from boxes (N, 4) px and intrinsics (N,): log(fx/w), log(fx/h), h/w, the
-    centre's offset from the principal point / fx (u, v), and the gap to the nearer image edge in box
-    widths (left/right) and heights (top/bottom), capped at 1 (0: the box touches the border). The
-    image is taken as 2 cx by 2 cy pixels."""
+def geometry_features(box: torch.Tensor, fx: torch.Tensor, cx: torch.Tensor, cy: torch.Tensor,
+                      crop_fx: torch.Tensor | None = None) -> torch.Tensor:
+    """(N, 8) box geometry from boxes (N, 4) px and intrinsics (N,): log(fx/w), log(fx/h), h/w, the
+    centre's offset from the principal point / fx (u, v), the gap to the nearer image edge in box
+    widths (left/right) and heights (top/bottom), capped at 1 (0: the box touches the border), and
+    log(crop_fx / 1000): the pixels per radian of the crop the net sees (default ``fx``; fewer when
+    the crop was resampled). The image is taken as 2 cx by 2 cy pixels."""
     w = (box[:, 2] - box[:, 0]).clamp(min=0.5)
     h = (box[:, 3] - box[:, 1]).clamp(min=0.5)
     u = 0.5 * (box[:, 0] + box[:, 2])
     v = 0.5 * (box[:, 1] + box[:, 3])
     gap_u = (torch.minimum(box[:, 0], 2 * cx - box[:, 2]) / w).clamp(0.0, 1.0)
     gap_v = (torch.minimum(box[:, 1], 2 * cy - box[:, 3]) / h).clamp(0.0, 1.0)
-    return torch.stack([torch.log(fx / w), torch.log(fx / h), h / w, (u - cx) / fx, (v - cy) / fx, gap_u, gap_v],
-                       dim=1)
+    density = torch.log((fx if crop_fx is None else crop_fx) / PIXEL_SCALE_REFERENCE)
+    return torch.stack([torch.log(fx / w), torch.log(fx / h), h / w, (u - cx) / fx, (v - cy) / fx, gap_u, gap_v,
+                        density], dim=1)
 
 
 class DistanceOutputs(NamedTuple):
@@ -151,7 +162,9 @@ class DistanceNet(nn.Module):
         self.features = nn.Sequential(*layers, nn.Conv2d(c, c, 3, padding=1), nn.ReLU(), *pool)
         n_feat = c * side * side if cfg.spatial else c
         self.n_geometry = N_GEOMETRY if cfg.border else N_GEOMETRY_NO_BORDER
-        self.geometry = nn.Sequential(nn.Linear(self.n_geometry, 32), nn.ReLU())
+        columns = list(range(self.n_geometry)) + ([PIXEL_SCALE_COLUMN] if cfg.pixel_scale else [])
+        self.register_buffer("geometry_columns", torch.tensor(columns), persistent=False)
+        self.geometry = nn.Sequential(nn.Linear(len(columns), 32), nn.ReLU())
         hidden = 128 if cfg.spatial else 64
         self.n_types = len(DRONE_TYPES) if cfg.type_weight > 0 else 0
         n_out = 2 + self.n_types + (2 if cfg.aim_weight > 0 else 0)
@@ -164,13 +177,21 @@ class DistanceNet(nn.Module):
 
     def forward_all(self, x: torch.Tensor, geom: torch.Tensor) -> DistanceOutputs:
         """All heads: log-distance mean and log-variance, type logits and aim offset (when built)."""
-        out = self.head(torch.cat([self.features(x - 0.5), self.geometry(geom[:, :self.n_geometry])], dim=1))
+        g = geom[:, self.geometry_columns] if self.cfg.pixel_scale else geom[:, :self.n_geometry]
+        out = self.head(torch.cat([self.features(x - 0.5), self.geometry(g)], dim=1))
         prior = geom[:, 0] + math.log(0.5)  # pinhole prior for a 0.5 m wide drone: log(0.5 fx / w)
         k = 2 + self.n_types
         types = out[:, 2:k] if self.n_types else None
         aim = out[:, k:k + 2] if out.shape[1] > k else None
         log_var = out[:, 1] + 2.0 * self.sigma_scale.log_scale(geom[:, 0])
         return DistanceOutputs(prior + out[:, 0], log_var.clamp(-12.0, 4.0), types, aim)
+
+    @staticmethod
+    def add_pixel_scale_input(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The weights of a net built without ``pixel_scale`` for one built with it (fine-tuning):
+        the new input's weights are zero, so the net starts out computing exactly what it did."""
+        w = state["geometry.0.weight"]
+        return {**state, "geometry.0.weight": torch.cat([w, torch.zeros(w.shape[0], 1, dtype=w.dtype)], dim=1)}
 
     @property
     def has_aim(self) -> bool:

@@ -50,7 +50,10 @@ def test_a_longer_focal_length_is_resampled_to_the_training_cameras_pixels():
     assert np.abs(same.astype(int) - sim).mean() < 0.5  # what the training camera would have imaged
     net = _net(canonical_fx=F0)
     as_trained = distance_patch(sim, sim_box, CFG).astype(int)
-    assert np.abs(ranging_patch(fine, fine_box, 2 * F0, net).astype(int) - as_trained).mean() < 0.5
+    patch, crop_fx = ranging_patch(fine, fine_box, 2 * F0, net)
+    assert np.abs(patch.astype(int) - as_trained).mean() < 0.5
+    assert crop_fx == pytest.approx(F0)  # the pixel density the net sees, for its pixel_scale input
+    assert ranging_patch(sim, sim_box, F0, net)[1] == F0
     assert np.abs(distance_patch(fine, fine_box, CFG).astype(int) - as_trained).mean() > 2.0  # without it: sharper
     # the training camera itself, one within 1 %, a shorter focal length and no canonical_fx: left alone
     for fx, canonical in ((F0, F0), (1.005 * F0, F0), (0.7 * F0, F0), (2 * F0, None)):

@@ -21,7 +21,9 @@ from perception.data import (
     square_region,
 )
 from perception.distance.models import (
+    GEOMETRY_COLUMNS,
     N_GEOMETRY,
+    PIXEL_SCALE_COLUMN,
     DistanceConfig,
     DistanceNet,
     PublishedDistanceCNN,
@@ -99,7 +101,8 @@ def test_geometry_features_are_resolution_and_fov_independent():
     box = torch.tensor([[900.0, 500.0, 930.0, 515.0]])
     g1 = geometry_features(box, torch.tensor([1104.0]), torch.tensor([960.0]), torch.tensor([540.0]))
     g2 = geometry_features(box * 2, torch.tensor([2208.0]), torch.tensor([1920.0]), torch.tensor([1080.0]))
-    assert torch.allclose(g1, g2, atol=1e-5)
+    assert torch.allclose(g1[:, :N_GEOMETRY], g2[:, :N_GEOMETRY], atol=1e-5)
+    assert (g2[0, PIXEL_SCALE_COLUMN] - g1[0, PIXEL_SCALE_COLUMN]).item() == pytest.approx(math.log(2.0))
     net = DistanceNet(DistanceConfig(input_size=32))
     mu, log_var = net(torch.rand(3, 3, 32, 32), g1.repeat(3, 1))
     d, sigma = DistanceNet.to_metres(mu, log_var)
@@ -112,15 +115,15 @@ def test_border_features_mark_a_box_cut_by_the_image_edge_and_only_a_border_net_
                           [0.0, 500.0, 30.0, 515.0],  # cut by the left edge
                           [900.0, 1070.0, 930.0, 1080.0]])  # cut by the bottom edge
     g = geometry_features(boxes, fx, cx, cy)
-    assert g.shape == (3, N_GEOMETRY)
-    assert g[0, 5:].tolist() == [1.0, 1.0]
+    assert g.shape == (3, GEOMETRY_COLUMNS)
+    assert g[0, 5:7].tolist() == [1.0, 1.0]
     assert g[1, 5].item() == 0.0 and g[1, 6].item() == 1.0
     assert g[2, 5].item() == 1.0 and g[2, 6].item() == 0.0
     x = torch.rand(3, 3, 32, 32)
     for border in (True, False):
         net = DistanceNet(DistanceConfig(input_size=32, border=border)).eval()
         changed = g.clone()
-        changed[:, 5:] = 0.5
+        changed[:, 5:7] = 0.5
         moved = not torch.allclose(net(x, g)[0], net(x, changed)[0])
         assert moved == border
 

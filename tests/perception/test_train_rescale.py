@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from perception.data import Augment
-from perception.distance.models import DistanceConfig
+from perception.distance.models import N_GEOMETRY, PIXEL_SCALE_COLUMN, DistanceConfig
 from perception.train import DistanceTask, TrainConfig
 from tests.perception.test_learned import _synthetic
 
@@ -38,7 +38,10 @@ def test_distance_batch_keeps_the_geometry_and_loses_the_detail():
     plain = task.batch(idx, np.random.default_rng(1), Augment(**still))
     low = task.batch(idx, np.random.default_rng(1), Augment(rescale_p=1.0, rescale_min=0.25, **still))
     # the focal-normalised geometry is that of the full-resolution box: a camera with fx x s sees the same angles
-    assert np.allclose(low["g"].numpy(), plain["g"].numpy(), atol=1e-5)
+    assert np.allclose(low["g"][:, :N_GEOMETRY].numpy(), plain["g"][:, :N_GEOMETRY].numpy(), atol=1e-5)
+    # only the crop's pixels per radian (what pixel_scale reads) falls, by the drawn scale in [0.25, 1)
+    drop = (low["g"][:, PIXEL_SCALE_COLUMN] - plain["g"][:, PIXEL_SCALE_COLUMN]).numpy()
+    assert (drop < 0).all() and (drop > np.log(0.25) - 0.05).all()
     assert np.allclose(low["d"].numpy(), plain["d"].numpy())
     assert not np.allclose(low["x"].numpy(), plain["x"].numpy())  # but the crop has less detail
     # off by default, and then no draw: older recipes replay exactly

@@ -43,7 +43,8 @@ def canonical_crop(image: np.ndarray, box: Box, fx: float, canonical_fx: float |
     crop had, and the net ranged such boxes short (the flight camera, README). Area-resampling the
     crop by canonical_fx / fx gives it the training camera's pixels per radian (the "canonical
     camera" of metric depth estimation, e.g. Metric3D, Yin et al., ICCV 2023). A camera with a
-    shorter fx is left alone: detail it never had cannot be restored. None: no resampling."""
+    shorter fx is left alone: detail it never had cannot be restored; a net built with
+    ``pixel_scale`` is told the crop's pixels per radian instead. None: no resampling."""
     if canonical_fx is None or fx <= canonical_fx * CANONICAL_SLACK:
         return image, box
     return resample_crop(image, box, canonical_fx / fx)

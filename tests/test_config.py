@@ -28,7 +28,7 @@ BAD_KWARGS = [
     ({"camera": {"fps": "fast"}}, r"camera\.fps: 'fast' is not a number"),
     ({"camera": {"tilt_deg": -120}}, r"camera\.tilt_deg: -120\.0 is out of range"),
     ({"camera": {"preset": "gopro"}},
-     r"camera\.preset: 'gopro' is not a known preset; choose one of \['flight', 'sim'\]"),
+     r"camera\.preset: 'gopro' is not a known preset; choose one of \['flight', 'hd720', 'sim'\]"),
     ({"camera": {"mount": "handheld"}},
      r"camera\.mount: 'handheld' is not allowed; choose one of \['gimbal', 'fixed'\]"),
     ({"perception": "magic"}, r"perception: 'magic' is not allowed; choose one of \['oracle'"),

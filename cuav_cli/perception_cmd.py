@@ -112,13 +112,9 @@ def _load_distance_init(path: Path, arch_cfg: Any) -> Any:
     pixel_scale input that the run adds (``DistanceNet.add_pixel_scale_input``)."""
     from dataclasses import replace
 
-    from perception.checkpoints import load_distance
-    if arch_cfg.pixel_scale:
-        try:
-            return load_distance(path, expect=replace(arch_cfg, pixel_scale=False))
-        except ValueError:
-            pass  # not the widened case: the plain check below names the mismatch
-    return load_distance(path, expect=arch_cfg)
+    from perception.checkpoints import load_distance, read_checkpoint
+    widen = arch_cfg.pixel_scale and not read_checkpoint(path, "distance")["config"].get("pixel_scale", False)
+    return load_distance(path, expect=replace(arch_cfg, pixel_scale=False) if widen else arch_cfg)
 
 
 def _data_info(data: Path) -> dict[str, Any]:

@@ -205,6 +205,11 @@ def resample_crop(img: np.ndarray, box: Sequence[float], scale: float
     return out, (box[0] * sx, box[1] * sy, box[2] * sx, box[3] * sy)
 
 
+def resampled_fx(fx: float, before: np.ndarray, after: np.ndarray) -> float:
+    """Pixels per radian of ``after``, ``before`` (a crop of a camera with focal length ``fx``) resampled."""
+    return fx * (after.shape[1] / before.shape[1])
+
+
 def to_tensor_layout(batch: np.ndarray) -> np.ndarray:
     """(N, H, W, 3) uint8 -> (N, 3, H, W) float32 in [0, 1]."""
     return np.ascontiguousarray(batch.transpose(0, 3, 1, 2), dtype=np.float32) * np.float32(1.0 / 255.0)

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import torch
 
-from perception.data import cut, resample_crop, square_region, to_tensor_layout
+from perception.data import cut, resample_crop, resampled_fx, square_region, to_tensor_layout
 from perception.distance.models import PUBLISHED_INPUT, DistanceConfig, geometry_features
 from perception.payload.models import ClassifierConfig
 
@@ -55,8 +55,7 @@ def ranging_patch(image: np.ndarray, box: Box, fx: float, net: RangeNet) -> tupl
     :func:`canonical_crop` to the net's training camera, then :func:`distance_patch`; and the pixels
     per radian of the crop it was cut from (``crop_fx`` of :func:`geometry_tensor`)."""
     resampled, box_out = canonical_crop(image, box, fx, net.canonical_fx)
-    crop_fx = fx if resampled is image else fx * resampled.shape[1] / image.shape[1]
-    return distance_patch(resampled, box_out, net.cfg), crop_fx
+    return distance_patch(resampled, box_out, net.cfg), resampled_fx(fx, image, resampled)
 
 
 def published_patch(image: np.ndarray, box: Box) -> np.ndarray:

@@ -23,7 +23,7 @@ from torch import nn
 from tqdm import tqdm
 
 from perception.checkpoints import save_checkpoint
-from perception.data import Augment, CropSet, aim_pixels, split_by_sequence
+from perception.data import Augment, CropSet, aim_pixels, resampled_fx, split_by_sequence
 from perception.distance.models import DRONE_TYPES, DistanceConfig, DistanceNet, PublishedDistanceCNN
 from perception.inputs import distance_patch, geometry_tensor, images_to_tensor, payload_patch, published_patch
 from perception.payload.models import ClassifierConfig, PayloadNet
@@ -169,8 +169,7 @@ class DistanceTask(Task):
         rows = [self.data.rows[i] for i in idx]
         x = images_to_tensor([distance_patch(im, b, self.cfg) for im, b in zip(images, boxes, strict=True)])
         # a rescaled crop (rescale_p) has fewer pixels per radian than its camera: pixel_scale's input
-        crop_fx = [r["fx"] * im.shape[1] / self.data.images[i].shape[1] for r, im, i in zip(rows, images, idx,
-                                                                                          strict=True)]
+        crop_fx = [resampled_fx(r["fx"], self.data.images[i], im) for r, im, i in zip(rows, images, idx, strict=True)]
         g = geometry_tensor(full, [r["fx"] for r in rows], [r["image_width"] for r in rows],
                             [r["image_height"] for r in rows], crop_fx)
         d = torch.tensor([r["distance_m"] for r in rows], dtype=torch.float32)

@@ -79,6 +79,19 @@ def _test_shipped(models: Path, test_set: CropSet) -> dict[str, Any]:
     return out
 
 
+SHIPPED_TEST_SETS: dict[str, dict[str, Any]] = {
+    "flight_camera": {"seed": 3, "camera": {"preset": "flight"}},
+    "unseen_colors": {"seed": 4, "colors": ["red", "blue", "yellow", "white"]},
+    "hd720_camera": {"seed": 7, "camera": {"preset": "hd720"}},
+}
+"""The test sets the shipped models are tested on without retraining (generator options)."""
+
+
+def _test_shipped_on_generated(models: Path, folder: Path, options: dict[str, Any]) -> dict[str, Any]:
+    generate(DatasetConfig.from_dict(options), folder)
+    return _test_shipped(models, load_crops(folder))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--train", default="runs/perception/data_train")
@@ -105,17 +118,9 @@ def main(argv: list[str] | None = None) -> int:
         _where(train_all, lambda r: r["world"] in ("flat", "blocks") and r["weather"] in ("sunny", "rainy")),
         _where(test_all, lambda r: r["world"] in ("landscape", "citypark") and r["weather"] in ("snowy", "foggy")),
         out, "worlds_weathers", args.epochs, args.seed, args.payload_classes)
-    flight_dir, colors_dir = out / "data_flight_camera", out / "data_unseen_colors"
-    hd720_dir = out / "data_hd720_camera"
-    jobs["flight_camera"] = lambda: (generate(DatasetConfig.from_dict(
-        {"frames": args.frames, "seed": 3, "camera": {"preset": "flight"}}), flight_dir),
-        _test_shipped(Path(args.models), load_crops(flight_dir)))[1]
-    jobs["unseen_colors"] = lambda: (generate(DatasetConfig.from_dict(
-        {"frames": args.frames, "seed": 4, "colors": ["red", "blue", "yellow", "white"]}), colors_dir),
-        _test_shipped(Path(args.models), load_crops(colors_dir)))[1]
-    jobs["hd720_camera"] = lambda: (generate(DatasetConfig.from_dict(
-        {"frames": args.frames, "seed": 7, "camera": {"preset": "hd720"}}), hd720_dir),
-        _test_shipped(Path(args.models), load_crops(hd720_dir)))[1]
+    for name, options in SHIPPED_TEST_SETS.items():  # each generated into <out>/data_<name>
+        jobs[name] = lambda name=name, options=options: _test_shipped_on_generated(
+            Path(args.models), out / f"data_{name}", {"frames": args.frames, **options})
     results = {}
     for name, job in jobs.items():
         path = out / f"{name}.json"

@@ -31,7 +31,6 @@ class DistanceEnsemble(nn.Module):
         self.sigma_scale = SigmaScale.parse(sigma_scale)
         self.canonical_fx = check_canonical_fx(canonical_fx)
         self.members = nn.ModuleList(DistanceNet(cfg) for _ in range(members))
-        self.n_geometry = self.members[0].n_geometry
 
     @property
     def has_aim(self) -> bool:

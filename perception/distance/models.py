@@ -161,8 +161,8 @@ class DistanceNet(nn.Module):
         pool: list[nn.Module] = [nn.Flatten()] if cfg.spatial else [nn.AdaptiveAvgPool2d(1), nn.Flatten()]
         self.features = nn.Sequential(*layers, nn.Conv2d(c, c, 3, padding=1), nn.ReLU(), *pool)
         n_feat = c * side * side if cfg.spatial else c
-        self.n_geometry = N_GEOMETRY if cfg.border else N_GEOMETRY_NO_BORDER
-        columns = list(range(self.n_geometry)) + ([PIXEL_SCALE_COLUMN] if cfg.pixel_scale else [])
+        n_geometry = N_GEOMETRY if cfg.border else N_GEOMETRY_NO_BORDER
+        columns = list(range(n_geometry)) + ([PIXEL_SCALE_COLUMN] if cfg.pixel_scale else [])
         self.register_buffer("geometry_columns", torch.tensor(columns), persistent=False)
         self.geometry = nn.Sequential(nn.Linear(len(columns), 32), nn.ReLU())
         hidden = 128 if cfg.spatial else 64
@@ -177,8 +177,7 @@ class DistanceNet(nn.Module):
 
     def forward_all(self, x: torch.Tensor, geom: torch.Tensor) -> DistanceOutputs:
         """All heads: log-distance mean and log-variance, type logits and aim offset (when built)."""
-        g = geom[:, self.geometry_columns] if self.cfg.pixel_scale else geom[:, :self.n_geometry]
-        out = self.head(torch.cat([self.features(x - 0.5), self.geometry(g)], dim=1))
+        out = self.head(torch.cat([self.features(x - 0.5), self.geometry(geom[:, self.geometry_columns])], dim=1))
         prior = geom[:, 0] + math.log(0.5)  # pinhole prior for a 0.5 m wide drone: log(0.5 fx / w)
         k = 2 + self.n_types
         types = out[:, 2:k] if self.n_types else None

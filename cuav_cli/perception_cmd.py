@@ -29,7 +29,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
                 epochs: int = 20, batch_size: int = 128, lr: float = 2e-3, weight_decay: float | None = None,
                 seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None,
                 init: Path | None = None, hue_p: float = 0.0, mixup: float = 0.0, threads: int = 2,
-                rescale_p: float = 0.0, rescale_min: float = 0.5, pixel_scale: bool | None = None) -> dict[str, Any]:
+                rescale_p: float = 0.0, rescale_min: float = 0.5, pixel_scale: bool | None = None,
+                quantize: str = "none") -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
     :func:`~perception.data.join_crops`); returns the training summary.
 
@@ -43,9 +44,13 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     ``rescale_p`` / ``rescale_min``: the chance and the smallest scale of showing a training crop at a
     lower resolution, its geometry kept (``TrainConfig.rescale_p``); ``pixel_scale``: our regressor also
     reads the crop's pixels per radian (``DistanceConfig.pixel_scale``; an ``init`` without that input
-    gains it with zero weights).
+    gains it with zero weights). ``quantize`` (payload): an engine (``x86``, ``qnnpack``) for
+    quantization-aware training, saved as an int8 network (``ClassifierConfig.quantize``); ``init``
+    is then the float classifier to start from.
     ``threads``: torch CPU threads (``TrainConfig.threads``); ``weight_decay``: AdamW's decoupled
     weight decay (``TrainConfig.weight_decay`` when None)."""
+    from dataclasses import replace
+
     from perception.checkpoints import checkpoint_meta, load_payload, load_published_distance
     from perception.data import join_crops, load_crops, shared_fx
     from perception.distance.models import DistanceConfig
@@ -62,12 +67,14 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     if misplaced:
         raise ValueError(f"{', '.join(misplaced)}: options of our distance regressor (cuav train distance --arch "
                          f"ours), not of {'the published CNN (fixed 80 x 150 input)' if published else task}")
+    if quantize != "none" and task != "payload":
+        raise ValueError(f"quantize: {quantize!r} is an option of the payload classifier, not of the {task} regressor")
     decay = {} if weight_decay is None else {"weight_decay": weight_decay}
     cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, hue_p=hue_p, mixup=mixup, threads=threads,
                       rescale_p=rescale_p, rescale_min=rescale_min, **decay)
     if task == "payload":
         sized = {} if input_size is None else {"input_size": input_size}
-        arch_cfg = ClassifierConfig(backbone=backbone, num_classes=classes, **sized)
+        arch_cfg = ClassifierConfig(backbone=backbone, num_classes=classes, quantize=quantize, **sized)
         job, arch_dict = PayloadTask(crops, arch_cfg), arch_cfg.to_dict()
     elif task == "distance" and arch == "ours":
         options = {k: v for k, v in (("loss", loss), ("aim_weight", aim_weight), ("input_size", input_size),
@@ -89,7 +96,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     init_state = None
     if init is not None:  # the loaders name a mismatch between the checkpoint and the requested architecture
         if task == "payload":
-            start, kind = load_payload(Path(init), expect=arch_cfg, any_input_size=True), "payload"
+            start = load_payload(Path(init), expect=replace(arch_cfg, quantize="none"), any_input_size=True)
+            kind = "payload"
         elif arch == "ours":
             start, kind = _load_distance_init(Path(init), arch_cfg), "distance"
         else:
@@ -208,6 +216,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                           init=Path(args.init) if args.init else None, hue_p=args.hue_p,
                           mixup=args.mixup, threads=args.threads, rescale_p=args.rescale_p,
                           rescale_min=args.rescale_min, pixel_scale=True if args.pixel_scale else None,
+                          quantize=args.quantize,
                           command=_command(args))
     print(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=2))
     print(f"wrote {args.out}")
@@ -254,6 +263,9 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--mixup", type=float, default=0.0,
                     help="payload: mixup's Beta(a, a) parameter a, blending each training batch with a shuffled "
                          "copy of itself (default 0: off)")
+    tr.add_argument("--quantize", default="none", choices=("none", "x86", "qnnpack"),
+                    help="payload: quantization-aware training for this int8 engine (x86: Intel/AMD, qnnpack: ARM), "
+                         "saved as an int8 classifier; give the float classifier to start from with --init")
     tr.add_argument("--threads", type=int, default=2,
                     help="torch CPU threads (default 2; 1 lets two runs share two cores without contention)")
     tr.add_argument("--log", help="CSV file of per-epoch losses")

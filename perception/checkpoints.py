@@ -11,6 +11,8 @@ into the float32 network, which computes in float32 as before.
 from __future__ import annotations
 
 import dataclasses
+import warnings
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +33,12 @@ def save_checkpoint(path: Path, kind: str, model: nn.Module, config: dict[str, A
     if kind not in KINDS:
         raise ValueError(f"kind: {kind!r} is not allowed; choose one of {list(KINDS)}")
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+    raw = model.state_dict()
+    # an int8 module's state also holds a dtype and a (weight, bias) tuple per linear layer, kept as they
+    # are, and its loader reads the module versions in the state's _metadata, kept with it
+    state = OrderedDict((k, v.detach().cpu().contiguous() if isinstance(v, torch.Tensor) else v)
+                        for k, v in raw.items())
+    state._metadata = getattr(raw, "_metadata", None)  # type: ignore[attr-defined]
     torch.save({"format": FORMAT, "kind": kind, "config": config, "state_dict": state, "meta": meta}, str(path))
 
 
@@ -41,6 +48,8 @@ def store_float16(src: Path, dst: Path, kind: str) -> dict[str, Any]:
     ckpt = read_checkpoint(src, kind)
     if ckpt.get("meta", {}).get("storage", "").startswith("float16"):
         raise ValueError(f"weights: {str(src)!r} is already stored as float16")
+    if ckpt["config"].get("quantize", "none") != "none":
+        raise ValueError(f"weights: {str(src)!r} is an int8 classifier; only float32 weights can be stored as float16")
     state = {k: v.half() if v.dtype == torch.float32 else v for k, v in ckpt["state_dict"].items()}
     meta = {**ckpt.get("meta", {}), "storage": f"float16, converted from float32 {Path(src).name}"}
     Path(dst).parent.mkdir(parents=True, exist_ok=True)
@@ -54,7 +63,9 @@ def read_checkpoint(path: Path, kind: str) -> dict[str, Any]:
     if not path.is_file():
         raise ValueError(f"weights: {str(path)!r} does not exist")
     try:
-        ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # torch's own rebuild of int8 tensors uses its deprecated TypedStorage
+            warnings.filterwarnings("ignore", message="TypedStorage is deprecated", category=UserWarning)
+            ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
     except Exception as err:  # pickle/format errors: not a checkpoint we can trust
         raise ValueError(f"weights: {str(path)!r} is not a loadable checkpoint ({type(err).__name__}: {err})") from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
@@ -84,10 +95,12 @@ def load_payload(path: Path, expect: ClassifierConfig | None = None, *,
     if expect is not None and any_input_size:
         expect = dataclasses.replace(expect, input_size=cfg.input_size)
     if expect is not None and cfg != expect:
-        raise ValueError(f"weights: {str(path)!r} is a {cfg.backbone} at {cfg.input_size} px with "
-                         f"{cfg.num_classes} classes; the requested architecture is {expect.backbone} at "
-                         f"{expect.input_size} px with {expect.num_classes} classes")
-    return _load_state(PayloadNet(cfg), ckpt, path)  # type: ignore[return-value]
+        def name(c: ClassifierConfig) -> str:
+            return (f"{c.backbone} at {c.input_size} px with {c.num_classes} classes"
+                    + ("" if c.quantize == "none" else f", int8 ({c.quantize})"))
+        raise ValueError(f"weights: {str(path)!r} is a {name(cfg)}; the requested architecture is {name(expect)}")
+    net = PayloadNet.int8(cfg) if cfg.quantize != "none" else PayloadNet(cfg)
+    return _load_state(net, ckpt, path)  # type: ignore[return-value]
 
 
 def load_distance(path: Path, expect: DistanceConfig | None = None) -> RangeNet:

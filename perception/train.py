@@ -75,6 +75,15 @@ class Task(ABC):
     def model(self) -> nn.Module:
         """A fresh, untrained model."""
 
+    def prepare(self, model: nn.Module) -> nn.Module:
+        """The model as trained, after any initial weights are loaded (quantization-aware training
+        fuses and fake-quantizes here); the model itself by default."""
+        return model
+
+    def finish(self, model: nn.Module) -> nn.Module:
+        """The trained model as saved (quantization-aware training converts to int8 here)."""
+        return model
+
     @abstractmethod
     def loss(self, model: nn.Module, b: Batch) -> torch.Tensor:
         """Mean training loss of a batch."""
@@ -139,6 +148,12 @@ class PayloadTask(Task):
 
     def model(self):
         return PayloadNet(self.cfg)
+
+    def prepare(self, model):
+        return model.prepare_qat() if self.cfg.quantize != "none" else model
+
+    def finish(self, model):
+        return model.convert_int8() if self.cfg.quantize != "none" else model
 
     def mix(self, b: Batch, rng: np.random.Generator, alpha: float) -> Batch:
         """Mixup (Zhang et al., ICLR 2018): the batch blended with a shuffled copy of itself by
@@ -293,11 +308,23 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
           init_state: dict[str, torch.Tensor] | None = None) -> tuple[nn.Module, dict[str, Any]]:
     """Train ``task`` and write the best checkpoint to ``out``; returns (model, summary).
 
-    ``init_state``: start from these weights (fine-tuning) instead of a fresh initialisation."""
+    ``init_state``: start from these weights (fine-tuning) instead of a fresh initialisation.
+    Deterministic kernels are switched on for the run and back to the caller's setting after it
+    (int8 inference has no deterministic implementation of some of its ops)."""
     if cfg.mixup > 0 and not task.mixable:
         raise task.mixup_refused(cfg.mixup)
-    torch.manual_seed(cfg.seed)
+    before = torch.are_deterministic_algorithms_enabled()
     torch.use_deterministic_algorithms(True)
+    try:
+        return _train(task, cfg, out, meta, log_csv, arch_config, progress, on_epoch, init_state)
+    finally:
+        torch.use_deterministic_algorithms(before)
+
+
+def _train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv: Path | None,
+           arch_config: dict[str, Any] | None, progress: bool, on_epoch: Callable[[dict[str, Any]], None] | None,
+           init_state: dict[str, torch.Tensor] | None) -> tuple[nn.Module, dict[str, Any]]:
+    torch.manual_seed(cfg.seed)
     torch.set_num_threads(cfg.threads)
     rng = np.random.default_rng(cfg.seed)
     tr, va, te = (np.asarray(s) for s in split_by_sequence(task.data.rows, cfg.split, cfg.seed))
@@ -307,6 +334,7 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
     model = task.model()
     if init_state is not None:
         model.load_state_dict(init_state)
+    model = task.prepare(model)
     params = [p for p in model.parameters() if p.requires_grad]
     if cfg.optimizer == "adamw":
         opt: torch.optim.Optimizer = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -363,6 +391,7 @@ def train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_csv
     extra: dict[str, Any] = {}
     if isinstance(task, PayloadTask):
         extra["temperature"] = fit_temperature(task, model, va, cfg.batch_size)  # type: ignore[arg-type]
+    model = task.finish(model.eval())
     summary = {"epochs_run": len(history), "best_val_loss": best, "train_seconds": time.perf_counter() - t0,
                "samples": {"train": len(tr), "val": len(va), "test": len(te)}, "history": history, **extra}
     save_checkpoint(out, task.kind, model, arch_config or {}, {**meta, "train_config": cfg.to_dict(),

@@ -213,6 +213,44 @@ def test_cuav_train_init_fine_tunes_a_matching_checkpoint_and_names_a_mismatch(d
     assert not (tmp_path / "x.pt").exists()
 
 
+def test_cuav_train_quantize_fine_tunes_a_float_classifier_into_an_int8_one(dataset, tmp_path, capsys):
+    import numpy as np
+    import torch
+
+    from cuav_cli.main import main
+    from perception.checkpoints import checkpoint_meta, load_payload
+    from perception.learned import LearnedPayload
+    from perception.types import ImagePatch
+
+    first, _ = dataset
+    second = tmp_path / "ds2"
+    generate(DatasetConfig.from_dict({**SMALL, "frames": 40, "sequence_length": 2, "seed": 16}), second, progress=False)
+    base = ["train", "payload", "--data", str(first), str(second), "--epochs", "1", "--input-size", "32",
+            "--batch-size", "16", "--classes", "3", "--backbone", "mobilenet_v3_large", "--threads", "1"]
+    start, int8 = tmp_path / "float.pt", tmp_path / "int8.pt"
+    assert main([*base, "--out", str(start)]) == 0
+    assert main([*base, "--out", str(int8), "--init", str(start), "--quantize", "x86", "--lr", "1e-4"]) == 0
+    net = load_payload(int8)
+    assert net.cfg.quantize == "x86" and net.cfg.input_size == 32
+    assert any(v.dtype == torch.qint8 for v in net.state_dict().values() if isinstance(v, torch.Tensor))
+    meta = checkpoint_meta(int8, "payload")
+    assert meta["init"]["weights"] == str(start) and "--quantize x86" in meta["command"] and meta["temperature"] > 0
+    assert int8.stat().st_size < 0.4 * start.stat().st_size
+    crop = ImagePatch(np.random.default_rng(0).integers(0, 255, (60, 60, 3), dtype=np.uint8), 0.0, 0.0,
+                      (20.0, 20.0, 40.0, 40.0))
+    p = LearnedPayload(int8).prob_loaded(crop)  # the env's path: the frozen int8 graph
+    assert 0.0 <= p <= 1.0 and p == pytest.approx(LearnedPayload(int8, frozen=False).prob_loaded(crop), abs=1e-5)
+    bad = tmp_path / "bad.pt"
+    small = [*base[:-3], "mobilenet_v3_small", *base[-2:]]
+    assert main([*small, "--out", str(bad), "--quantize", "x86"]) != 0
+    assert "quantize: 'x86' needs a backbone torchvision can quantize" in capsys.readouterr().err
+    assert main([*base, "--out", str(bad), "--init", str(int8), "--quantize", "x86"]) != 0
+    assert "int8 (x86); the requested architecture is mobilenet_v3_large at 32 px" in capsys.readouterr().err
+    assert main(["train", "distance", "--data", str(first), "--out", str(bad), "--quantize", "x86"]) != 0
+    assert "quantize: 'x86' is an option of the payload classifier" in capsys.readouterr().err
+    assert not bad.exists()
+
+
 def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_path, capsys):
     import json
 

@@ -14,6 +14,14 @@ import torch
 from torch import nn
 from torchvision import models
 
+from perception.payload.quantized import (
+    ENGINES,
+    QUANTIZABLE,
+    convert_int8,
+    int8_skeleton,
+    prepare_qat,
+    quantizable_backbone,
+)
 from perception.validation import Config, ConfigError, option
 
 BACKBONES = ("resnet18", "resnet34", "resnet50", "resnet101", "efficientnet_b0", "efficientnet_b2",
@@ -30,19 +38,29 @@ class ClassifierConfig(Config):
     num_classes: int = option(2, choices=(2, 3), doc="2: unloaded/loaded; 3: none/attached/hanging")
     width_mult: float = option(1.0, gt=0.1, le=2.0, doc="channel multiplier (MobileNetV3 only)")
     context: float = option(1.6, ge=1.0, le=4.0, doc="crop side = context x the box's longer side")
+    quantize: str = option("none", choices=("none", *ENGINES), doc="int8 kernels for this engine "
+                           "(perception/payload/quantized.py); none: float32")
 
     def validate(self) -> None:
         if self.width_mult != 1.0 and not self.backbone.startswith("mobilenet"):
             raise ConfigError("width_mult", f"{self.width_mult!r} is only allowed for mobilenet backbones")
+        if self.quantize != "none" and (self.backbone not in QUANTIZABLE or self.width_mult != 1.0):
+            raise ConfigError("quantize", f"{self.quantize!r} needs a backbone torchvision can quantize "
+                              f"({sorted(QUANTIZABLE)}, width_mult 1); got {self.backbone} x {self.width_mult}")
 
 
 def build_classifier(cfg: ClassifierConfig) -> nn.Module:
-    """An untrained network of ``cfg``'s architecture (N, 3, S, S) -> (N, num_classes) logits."""
-    ctor = getattr(models, cfg.backbone)
-    kwargs: dict[str, Any] = {"weights": None, "num_classes": cfg.num_classes}
-    if cfg.backbone.startswith("mobilenet"):
-        kwargs["width_mult"] = cfg.width_mult
-    net = ctor(**kwargs)
+    """An untrained float network of ``cfg``'s architecture (N, 3, S, S) -> (N, num_classes) logits;
+    with ``cfg.quantize``, torchvision's quantizable version (the same state-dict names), not yet
+    fused or converted (:mod:`perception.payload.quantized`)."""
+    if cfg.quantize != "none":
+        net = quantizable_backbone(cfg.backbone, cfg.num_classes)
+    else:
+        ctor = getattr(models, cfg.backbone)
+        kwargs: dict[str, Any] = {"weights": None, "num_classes": cfg.num_classes}
+        if cfg.backbone.startswith("mobilenet"):
+            kwargs["width_mult"] = cfg.width_mult
+        net = ctor(**kwargs)
     for m in net.modules():  # torchvision's MobileNet/EfficientNet use momentum 0.01, tuned for ImageNet-length
         if isinstance(m, nn.BatchNorm2d):  # runs; with a few thousand steps the running stats would lag
             m.momentum = 0.1
@@ -62,6 +80,23 @@ class PayloadNet(nn.Module):
         self.register_buffer("mean", torch.tensor(self.MEAN).view(1, 3, 1, 1))
         self.register_buffer("std", torch.tensor(self.STD).view(1, 3, 1, 1))
         self.register_buffer("temperature", torch.ones(()))
+
+    @classmethod
+    def int8(cls, cfg: ClassifierConfig) -> PayloadNet:
+        """The converted int8 network of a ``cfg`` with ``quantize`` set, to load a checkpoint into."""
+        net = cls(cfg)
+        net.backbone = int8_skeleton(cfg.backbone, cfg.num_classes, cfg.quantize)
+        return net
+
+    def prepare_qat(self) -> PayloadNet:
+        """Fuse and fake-quantize the backbone in place (quantization-aware fine-tuning, ``cfg.quantize``)."""
+        self.backbone = prepare_qat(self.backbone, self.cfg.quantize)
+        return self
+
+    def convert_int8(self) -> PayloadNet:
+        """A :meth:`prepare_qat` network converted in place to int8 kernels."""
+        self.backbone = convert_int8(self.backbone, self.cfg.quantize)
+        return self
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Raw logits for images in [0, 1], shape (N, 3, S, S)."""

@@ -13,10 +13,6 @@ from typing import Any
 
 import numpy as np
 
-WEIGHTS = Path(__file__).resolve().parents[1] / "perception" / "weights"
-DEFAULT_PAYLOAD = WEIGHTS / "payload.pt"
-DEFAULT_DISTANCE = WEIGHTS / "distance.pt"
-
 
 def _command(args: argparse.Namespace) -> str:
     """The command line of this run (``main(argv)`` called from Python records ``argv``, not the caller's)."""
@@ -276,7 +272,7 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from perception.learned import DEFAULT_BASELINE, DEFAULT_DISTANCE, DEFAULT_PAYLOAD
+    from perception.learned import DEFAULT_BASELINE, DEFAULT_DISTANCE, default_payload
 
     out = Path(args.out)
     if args.data:
@@ -293,7 +289,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if baseline is not None and not baseline.is_file():
         raise ValueError(f"--baseline: {str(baseline)!r} does not exist; give a published-CNN checkpoint "
                          f"(cuav train distance --arch published) or 'none'")
-    result = evaluate_perception(data, out, Path(args.weights_payload or DEFAULT_PAYLOAD),
+    result = evaluate_perception(data, out, Path(args.weights_payload or default_payload()),
                                  Path(args.weights_distance or DEFAULT_DISTANCE), baseline)
     result["command"] = _command(args)
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -325,10 +325,10 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
                                target_rcs=rcs)
     if mode == "learned":
-        from perception.learned import DEFAULT_DISTANCE, DEFAULT_PAYLOAD, LearnedDistance, LearnedPayload
+        from perception.learned import DEFAULT_DISTANCE, LearnedDistance, LearnedPayload
 
         distance = LearnedDistance(config.distance_weights or DEFAULT_DISTANCE)
-        payload = LearnedPayload(config.payload_weights or DEFAULT_PAYLOAD)
+        payload = LearnedPayload(config.payload_weights)
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
                                target_rcs=rcs, distance=distance, payload=payload)
     raise ValueError(f"perception: {mode!r} is not allowed here; choose one of ['oracle', 'classical', 'learned']")

@@ -63,8 +63,11 @@ def read_checkpoint(path: Path, kind: str) -> dict[str, Any]:
     if not path.is_file():
         raise ValueError(f"weights: {str(path)!r} does not exist")
     try:
-        with warnings.catch_warnings():  # torch's own rebuild of int8 tensors uses its deprecated TypedStorage
+        # int8 tensors (perception/payload/quantized.py) are rebuilt through torch APIs it marks deprecated for
+        # later releases; they work in the pinned torch, and the warnings would only alarm a user loading weights
+        with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="TypedStorage is deprecated", category=UserWarning)
+            warnings.filterwarnings("ignore", message=".*quantized tensor creation functions", category=UserWarning)
             ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
     except Exception as err:  # pickle/format errors: not a checkpoint we can trust
         raise ValueError(f"weights: {str(path)!r} is not a loadable checkpoint ({type(err).__name__}: {err})") from None

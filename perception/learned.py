@@ -10,21 +10,36 @@ changes to ``.model`` do not reach it.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import torch
 
 from perception.camera_model import Intrinsics
-from perception.checkpoints import load_distance, load_payload
+from perception.checkpoints import load_distance, load_payload, read_checkpoint
 from perception.data import patch_region  # noqa: F401  (re-exported: part of this module's API)
 from perception.frozen import freeze_distance, freeze_payload
 from perception.inputs import aim_from_offsets, geometry_tensor, images_to_tensor, payload_patch, ranging_patch
+from perception.payload.quantized import engine_available
 from perception.types import Detection, ImagePatch
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
-DEFAULT_PAYLOAD = WEIGHTS_DIR / "payload.pt"
+DEFAULT_PAYLOAD = WEIGHTS_DIR / "payload.pt"  # int8 (x86 engine)
+FLOAT_PAYLOAD = WEIGHTS_DIR / "payload_float.pt"  # the float classifier it was fine-tuned from
 DEFAULT_DISTANCE = WEIGHTS_DIR / "distance.pt"
 DEFAULT_BASELINE = WEIGHTS_DIR / "published_distance.pt"  # the published CNN, for evaluations only
+
+
+def default_payload() -> Path:
+    """The shipped classifier to run here: the int8 one where this torch build has its engine, else
+    the float one it was fine-tuned from (a warning says so)."""
+    engine = read_checkpoint(DEFAULT_PAYLOAD, "payload")["config"].get("quantize", "none")
+    if engine == "none" or engine_available(engine):
+        return DEFAULT_PAYLOAD
+    warnings.warn(f"the shipped int8 payload classifier needs torch's {engine!r} quantized engine, which this "
+                  f"build lacks; running the float classifier {FLOAT_PAYLOAD.name} (slower, same training)",
+                  stacklevel=2)
+    return FLOAT_PAYLOAD
 
 
 def _check_patch(name: str, patch: object) -> ImagePatch:
@@ -44,9 +59,9 @@ class LearnedPayload:
     """Calibrated P(loaded) from the payload classifier (``threads``: torch CPU threads, process-wide;
     ``frozen``: run the frozen graph rather than the eager module)."""
 
-    def __init__(self, weights: Path | str = DEFAULT_PAYLOAD, threads: int = 1, frozen: bool = True):
+    def __init__(self, weights: Path | str | None = None, threads: int = 1, frozen: bool = True):
         _single_thread(threads)
-        self.model = load_payload(Path(weights))
+        self.model = load_payload(Path(weights) if weights is not None else default_payload())
         self._prob_loaded = freeze_payload(self.model) if frozen else self.model.prob_loaded
 
     def prob_loaded(self, crop: ImagePatch) -> float:

@@ -8,6 +8,7 @@ and the eager modules, so their ratio is measured under the same load."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -45,6 +46,14 @@ def _torch_threads(threads: int) -> Iterator[None]:
         torch.set_num_threads(previous)
 
 
+def architecture_parameters(payload: PayloadNet) -> int:
+    """Weights of ``payload``'s architecture (an int8 net's packed weights are not parameters: its
+    float architecture's are counted)."""
+    if payload.cfg.quantize == "none":
+        return sum(p.numel() for p in payload.parameters())
+    return sum(p.numel() for p in PayloadNet(dataclasses.replace(payload.cfg, quantize="none")).parameters())
+
+
 def payload_ms_per_crop(payload: PayloadNet, repeats: int = 200, threads: int = 1, frozen: bool = False) -> float:
     """Milliseconds per single crop of the payload classifier alone (its input size); ``frozen``
     times its frozen graph instead of the eager module."""
@@ -79,6 +88,6 @@ def inference_speed(payload: PayloadNet, distance: RangeNet, repeats: int = 200,
                         f"distance_ms_per_crop_batch{batch}{suffix}": 1e3 * t_db / batch})
     return {
         **out,
-        "parameters": {"payload": sum(p.numel() for p in payload.parameters()),
+        "parameters": {"payload": architecture_parameters(payload),
                        "distance": sum(p.numel() for p in distance.parameters())},
     }

@@ -8,8 +8,7 @@ loads into them unchanged. The steps are torch's own (``torch.ao.quantization``)
 
 1. :func:`prepare_qat` fuses conv + batch norm (+ activation) and inserts fake quantization,
    so fine-tuning (``cuav train payload --quantize ENGINE --init FLOAT.pt``) learns weights
-   that survive rounding to int8. Post-training quantization alone moved the decision of
-   ~2 % of crops.
+   that survive rounding to int8.
 2. :func:`convert_int8` replaces the modules by int8 kernels for the engine (``x86``: fbgemm /
    oneDNN on Intel and AMD CPUs; ``qnnpack``: ARM).
 3. :func:`int8_skeleton` builds the converted architecture empty, for loading a checkpoint.
@@ -43,10 +42,15 @@ def quantizable_backbone(backbone: str, num_classes: int) -> nn.Module:
     return QUANTIZABLE[backbone](weights=None, quantize=False, num_classes=num_classes)
 
 
+def engine_available(engine: str) -> bool:
+    """Whether this torch build runs int8 kernels of ``engine``."""
+    return engine in ENGINES and engine in torch.backends.quantized.supported_engines
+
+
 def use_engine(engine: str) -> None:
     """Make ``engine`` torch's quantized engine; ValueError naming it when this build lacks it."""
-    supported = [e for e in ENGINES if e in torch.backends.quantized.supported_engines]
-    if engine not in supported:
+    if not engine_available(engine):
+        supported = [e for e in ENGINES if engine_available(e)]
         raise ValueError(f"quantize: {engine!r} is not available in this torch build; available here: {supported} "
                          "(use the float classifier where none is)")
     torch.backends.quantized.engine = engine

@@ -90,3 +90,16 @@ def test_quantize_needs_a_quantizable_backbone_and_a_known_engine():
         use_engine("fbgemm")
     assert ClassifierConfig().quantize == "none"  # older checkpoints, without the field, stay float
     assert set(PayloadNet(CFG).state_dict()) == set(PayloadNet(ClassifierConfig(**{**INT8.to_dict()})).state_dict())
+
+
+def test_shipped_default_is_int8_where_the_engine_exists_and_float_elsewhere(monkeypatch):
+    import perception.learned as learned
+
+    assert learned.default_payload() == learned.DEFAULT_PAYLOAD
+    assert load_payload(learned.DEFAULT_PAYLOAD).cfg.quantize == "x86"
+    float_net = load_payload(learned.FLOAT_PAYLOAD)
+    assert float_net.cfg == ClassifierConfig.from_dict({**load_payload(learned.DEFAULT_PAYLOAD).cfg.to_dict(),
+                                                         "quantize": "none"})  # the same classifier, in float
+    monkeypatch.setattr(learned, "engine_available", lambda engine: False)
+    with pytest.warns(UserWarning, match="needs torch's 'x86' quantized engine"):
+        assert learned.default_payload() == learned.FLOAT_PAYLOAD

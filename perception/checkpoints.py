@@ -95,6 +95,8 @@ def load_payload(path: Path, expect: ClassifierConfig | None = None, *,
     size); the network returned keeps the checkpoint's own ``input_size``."""
     ckpt = read_checkpoint(path, "payload")
     cfg = ClassifierConfig.from_dict(ckpt["config"])
+    if expect is not None:  # flip averaging is how the weights are read, not what they are
+        expect = dataclasses.replace(expect, flip_average=cfg.flip_average)
     if expect is not None and any_input_size:
         expect = dataclasses.replace(expect, input_size=cfg.input_size)
     if expect is not None and cfg != expect:
@@ -133,14 +135,22 @@ def save_with_canonical_fx(src: Path, dst: Path, fx: float, provenance: dict[str
     :class:`~perception.distance.models.DistanceNet`). ``provenance`` (command, data) goes to
     ``meta["canonical_fx"]``. Returns the new meta."""
     fx = check_canonical_fx(fx)  # type: ignore[assignment]
-    return _rewrite_distance(read_checkpoint(src, "distance"), dst, {"canonical_fx": fx},
-                             {"canonical_fx": {"fx": fx, **provenance}})
+    return _rewrite(read_checkpoint(src, "distance"), dst, {"canonical_fx": fx},
+                    {"canonical_fx": {"fx": fx, **provenance}})
 
 
-def _rewrite_distance(ckpt: dict[str, Any], dst: Path, config: dict[str, Any], meta: dict[str, Any]
-                      ) -> dict[str, Any]:
-    """Write the distance checkpoint ``ckpt`` as ``dst`` with ``config`` and ``meta`` merged into
-    its own (the weights unchanged); returns the new meta."""
+def save_with_flip_average(src: Path, dst: Path, on: bool, provenance: dict[str, Any]) -> dict[str, Any]:
+    """Write the payload checkpoint ``src`` as ``dst`` with ``config["flip_average"] = on``
+    (:class:`~perception.payload.models.ClassifierConfig`; the weights are unchanged); ``provenance``
+    goes to ``meta["flip_average"]``. Returns the new meta."""
+    ckpt = read_checkpoint(src, "payload")
+    ClassifierConfig.from_dict({**ckpt["config"], "flip_average": on})  # a named error for a bad value
+    return _rewrite(ckpt, dst, {"flip_average": on}, {"flip_average": {"on": on, **provenance}})
+
+
+def _rewrite(ckpt: dict[str, Any], dst: Path, config: dict[str, Any], meta: dict[str, Any]) -> dict[str, Any]:
+    """Write the checkpoint ``ckpt`` as ``dst`` with ``config`` and ``meta`` merged into its own
+    (the weights unchanged); returns the new meta."""
     new_meta = {**ckpt.get("meta", {}), **meta}
     Path(dst).parent.mkdir(parents=True, exist_ok=True)
     torch.save({**ckpt, "config": {**ckpt["config"], **config}, "meta": new_meta}, str(dst))
@@ -160,7 +170,7 @@ def save_calibrated_distance(src: Path, dst: Path, sigma_scale: float | SigmaSca
                          f"{SigmaScale.parse(ckpt['config']['sigma_scale']).describe()}); calibrate the "
                          "uncalibrated checkpoint")
     scale = SigmaScale.parse(sigma_scale).to_config()
-    return _rewrite_distance(ckpt, dst, {"sigma_scale": scale}, {"calibration": {"sigma_scale": scale, **calibration}})
+    return _rewrite(ckpt, dst, {"sigma_scale": scale}, {"calibration": {"sigma_scale": scale, **calibration}})
 
 
 def save_distance_ensemble(members: list[Path], out: Path, command: str) -> dict[str, Any]:

@@ -40,6 +40,8 @@ class ClassifierConfig(Config):
     context: float = option(1.6, ge=1.0, le=4.0, doc="crop side = context x the box's longer side")
     quantize: str = option("none", choices=("none", *ENGINES), doc="int8 kernels for this engine "
                            "(perception/payload/quantized.py); none: float32")
+    flip_average: bool = option(False, doc="at inference, the mean of the class probabilities of the crop and "
+                                "of its mirror image (training already flips crops; the weights are unchanged)")
 
     def validate(self) -> None:
         if self.width_mult != 1.0 and not self.backbone.startswith("mobilenet"):
@@ -103,8 +105,12 @@ class PayloadNet(nn.Module):
         return self.backbone((x - self.mean) / self.std)
 
     def probabilities(self, x: torch.Tensor) -> torch.Tensor:
-        """Calibrated class probabilities (softmax of logits / temperature)."""
-        return torch.softmax(self.forward(x) / self.temperature, dim=1)
+        """Calibrated class probabilities (softmax of logits / temperature); with
+        ``cfg.flip_average``, their mean over the image and its left-right mirror (one batch)."""
+        if not self.cfg.flip_average:
+            return torch.softmax(self.forward(x) / self.temperature, dim=1)
+        both = torch.softmax(self.forward(torch.cat([x, torch.flip(x, dims=[3])])) / self.temperature, dim=1)
+        return both.unflatten(0, (2, -1)).mean(dim=0)
 
     def prob_loaded(self, x: torch.Tensor) -> torch.Tensor:
         """P(loaded) per image: the loaded class, or attached + hanging for three classes."""

@@ -98,8 +98,10 @@ def test_shipped_default_is_int8_where_the_engine_exists_and_float_elsewhere(mon
     assert learned.default_payload() == learned.DEFAULT_PAYLOAD
     assert load_payload(learned.DEFAULT_PAYLOAD).cfg.quantize == "x86"
     float_net = load_payload(learned.FLOAT_PAYLOAD)
-    assert float_net.cfg == ClassifierConfig.from_dict({**load_payload(learned.DEFAULT_PAYLOAD).cfg.to_dict(),
-                                                         "quantize": "none"})  # the same classifier, in float
+    shipped = load_payload(learned.DEFAULT_PAYLOAD).cfg
+    assert shipped.flip_average and not float_net.cfg.flip_average  # the float file is kept as it was shipped
+    same_in_float = ClassifierConfig.from_dict({**shipped.to_dict(), "quantize": "none", "flip_average": False})
+    assert float_net.cfg == same_in_float  # the same classifier, in float
     monkeypatch.setattr(learned, "engine_available", lambda engine: False)
     with pytest.warns(UserWarning, match="needs torch's 'x86' quantized engine"):
         assert learned.default_payload() == learned.FLOAT_PAYLOAD

@@ -60,11 +60,11 @@ def test_evaluate_speed_writes_the_per_crop_times(tmp_path, capsys):
         assert data[f"{key}_eager"] > 0  # the eager modules, timed in the same run as the frozen graphs
     printed = capsys.readouterr().out
     assert "ms per crop" in printed and "against the eager modules" in printed
-    from perception.learned import DEFAULT_PAYLOAD
+    from perception.learned import default_payload
     assert main(["evaluate", "speed", "--json", str(out), "--rounds", "2", "--repeats", "5",
-                 "--baseline-payload", str(DEFAULT_PAYLOAD)]) == 0
+                 "--baseline-payload", str(default_payload())]) == 0
     data = json.loads(out.read_text())
-    assert data["baseline_payload_weights"] == str(DEFAULT_PAYLOAD) and data["baseline_payload_ms_per_crop"] > 0
+    assert data["baseline_payload_weights"] == str(default_payload()) and data["baseline_payload_ms_per_crop"] > 0
     assert len(data["payload_speedup_vs_baseline_by_round"]) == 2
     assert 0.2 < data["payload_speedup_vs_baseline"] < 5  # the same classifier against itself: about 1
     assert "in the same rounds" in capsys.readouterr().out

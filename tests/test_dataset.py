@@ -217,6 +217,10 @@ def test_cuav_train_quantize_fine_tunes_a_float_classifier_into_an_int8_one(data
     import numpy as np
     import torch
 
+    from perception.payload.quantized import engine_available
+    if not engine_available("x86"):
+        pytest.skip("this torch build has no x86 quantized engine")
+
     from cuav_cli.main import main
     from perception.checkpoints import checkpoint_meta, load_payload
     from perception.learned import LearnedPayload

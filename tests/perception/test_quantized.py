@@ -8,8 +8,10 @@ import torch
 from perception.checkpoints import load_payload, save_checkpoint, store_float16
 from perception.frozen import freeze_payload
 from perception.payload.models import ClassifierConfig, PayloadNet
-from perception.payload.quantized import use_engine
+from perception.payload.quantized import engine_available, use_engine
 from perception.validation import ConfigError
+
+needs_x86 = pytest.mark.skipif(not engine_available("x86"), reason="this torch build has no x86 quantized engine")
 
 CFG = ClassifierConfig(backbone="mobilenet_v3_large", num_classes=3, input_size=32)
 INT8 = ClassifierConfig(backbone="mobilenet_v3_large", num_classes=3, input_size=32, quantize="x86")
@@ -46,6 +48,7 @@ def pair():
     return float_net, _int8_from(float_net, torch.rand(64, 3, 32, 32))
 
 
+@needs_x86
 def test_conversion_leaves_only_int8_convolutions_and_linear_layers(pair):
     # how closely int8 follows float is measured on the trained classifier (the card's float / int8
     # comparison): an untrained net's logits barely vary between images, below int8's rounding
@@ -60,6 +63,7 @@ def test_conversion_leaves_only_int8_convolutions_and_linear_layers(pair):
     assert torch.allclose(p.sum(1), torch.ones(4), atol=1e-5) and bool((p >= 0).all())
 
 
+@needs_x86
 def test_int8_checkpoint_round_trip_and_frozen_graph(pair, tmp_path):
     _, int8_net = pair
     path = tmp_path / "int8.pt"
@@ -92,6 +96,7 @@ def test_quantize_needs_a_quantizable_backbone_and_a_known_engine():
     assert set(PayloadNet(CFG).state_dict()) == set(PayloadNet(ClassifierConfig(**{**INT8.to_dict()})).state_dict())
 
 
+@needs_x86
 def test_shipped_default_is_int8_where_the_engine_exists_and_float_elsewhere(monkeypatch):
     import perception.learned as learned
 

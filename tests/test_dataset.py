@@ -15,6 +15,7 @@ from cuav_env.dataset.generator import crop_region, generate
 from cuav_env.dataset.manifest import read_manifest
 from cuav_env.dataset.sampling import plan_sequence
 from cuav_env.dataset.stats import dataset_stats, plot_stats
+from perception.payload.quantized import engine_available
 
 SMALL = {"frames": 40, "sequence_length": 4, "seed": 11, "weathers": ["sunny", "foggy"]}
 
@@ -213,13 +214,10 @@ def test_cuav_train_init_fine_tunes_a_matching_checkpoint_and_names_a_mismatch(d
     assert not (tmp_path / "x.pt").exists()
 
 
+@pytest.mark.skipif(not engine_available("x86"), reason="this torch build has no x86 quantized engine")
 def test_cuav_train_quantize_fine_tunes_a_float_classifier_into_an_int8_one(dataset, tmp_path, capsys):
     import numpy as np
     import torch
-
-    from perception.payload.quantized import engine_available
-    if not engine_available("x86"):
-        pytest.skip("this torch build has no x86 quantized engine")
 
     from cuav_cli.main import main
     from perception.checkpoints import checkpoint_meta, load_payload

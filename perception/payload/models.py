@@ -87,7 +87,7 @@ class PayloadNet(nn.Module):
     def int8(cls, cfg: ClassifierConfig) -> PayloadNet:
         """The converted int8 network of a ``cfg`` with ``quantize`` set, to load a checkpoint into."""
         net = cls(cfg)
-        net.backbone = int8_skeleton(cfg.backbone, cfg.num_classes, cfg.quantize)
+        net.backbone = int8_skeleton(net.backbone, cfg.quantize)
         return net
 
     def prepare_qat(self) -> PayloadNet:

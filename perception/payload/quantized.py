@@ -11,7 +11,7 @@ loads into them unchanged. The steps are torch's own (``torch.ao.quantization``)
    that survive rounding to int8.
 2. :func:`convert_int8` replaces the modules by int8 kernels for the engine (``x86``: fbgemm /
    oneDNN on Intel and AMD CPUs; ``qnnpack``: ARM).
-3. :func:`int8_skeleton` builds the converted architecture empty, for loading a checkpoint.
+3. :func:`int8_skeleton` turns a float backbone into the converted architecture, for loading a checkpoint.
 
 Only the backbones torchvision has quantizable versions of are allowed (:data:`QUANTIZABLE`).
 Selecting an engine sets torch's process-wide ``torch.backends.quantized.engine``.
@@ -84,14 +84,14 @@ def convert_int8(backbone: nn.Module, engine: str) -> nn.Module:
     return backbone
 
 
-def int8_skeleton(backbone: str, num_classes: int, engine: str) -> nn.Module:
-    """The converted int8 architecture of ``backbone`` with placeholder weights, to load a state into."""
+def int8_skeleton(backbone: nn.Module, engine: str) -> nn.Module:
+    """A float quantizable ``backbone`` (:func:`quantizable_backbone`) turned in place into the
+    converted int8 architecture with placeholder weights, to load a state into."""
     use_engine(engine)
-    net = quantizable_backbone(backbone, num_classes)
     with _quiet():
-        net.eval().fuse_model(is_qat=False)  # type: ignore[operator]
-        net.qconfig = tq.get_default_qconfig(engine)
-        tq.prepare(net, inplace=True)
-        net(torch.zeros(1, 3, 32, 32))  # observers need one pass before convert; the values are replaced on load
-        tq.convert(net, inplace=True)
-    return net
+        backbone.eval().fuse_model(is_qat=False)  # type: ignore[operator]
+        backbone.qconfig = tq.get_default_qconfig(engine)
+        tq.prepare(backbone, inplace=True)
+        backbone(torch.zeros(1, 3, 32, 32))  # observers need one pass before convert; the values are replaced on load
+        tq.convert(backbone, inplace=True)
+    return backbone

@@ -192,6 +192,30 @@ def save_distance_ensemble(members: list[Path], out: Path, command: str) -> dict
     return meta
 
 
+def save_distance_member(src: Path, index: int, out: Path, command: str) -> dict[str, Any]:
+    """Write member ``index`` of the ensemble checkpoint ``src`` as a single-regressor checkpoint
+    ``out``, so that it can be fine-tuned (``cuav train distance --init``) or evaluated alone. Its
+    meta is the member's own (training command, data, seed) with ``split_from``; it keeps the
+    ensemble's training camera (``canonical_fx``) but not its sigma scale, which was fitted to the
+    combined sigma (an uncalibrated member is what :func:`save_distance_ensemble` combines)."""
+    ens = load_distance(Path(src))
+    if not isinstance(ens, DistanceEnsemble):
+        raise ValueError(f"weights: {str(src)!r} is a single regressor, not an ensemble; nothing to split")
+    n = len(ens.members)
+    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < n:
+        raise ValueError(f"member: {index!r} is not allowed; {str(src)!r} has members 0 to {n - 1}")
+    net = DistanceNet(ens.cfg, canonical_fx=ens.canonical_fx)
+    net.load_state_dict(ens.members[index].state_dict())
+    src_meta = checkpoint_meta(Path(src), "distance")
+    members_meta = src_meta.get("members") or []
+    own = dict(members_meta[index]) if index < len(members_meta) else {}
+    own.pop("weights", None)
+    meta = {**own, "split_from": {"weights": str(src), "member": index, "of": n, "command": command}}
+    focal = {} if net.canonical_fx is None else {"canonical_fx": net.canonical_fx}
+    save_checkpoint(out, "distance", net, {**ens.cfg.to_dict(), **focal}, meta)
+    return meta
+
+
 def load_published_distance(path: Path) -> PublishedDistanceCNN:
     """A trained published-architecture distance CNN."""
     ckpt = read_checkpoint(path, "published_distance")

@@ -7,7 +7,15 @@ import pytest
 import torch
 
 from perception.camera_model import Intrinsics
-from perception.checkpoints import checkpoint_meta, load_distance, save_checkpoint, save_distance_ensemble
+from perception.checkpoints import (
+    checkpoint_meta,
+    load_distance,
+    save_calibrated_distance,
+    save_checkpoint,
+    save_distance_ensemble,
+    save_distance_member,
+    save_with_canonical_fx,
+)
 from perception.distance.ensemble import DistanceEnsemble
 from perception.distance.models import DistanceConfig, DistanceNet
 from perception.frozen import freeze_distance
@@ -102,3 +110,49 @@ def test_frozen_and_learned_paths_run_an_ensemble(tmp_path):
     fast, eager = LearnedDistance(out).estimate(det, patch, intr), LearnedDistance(out, frozen=False).estimate(
         det, patch, intr)
     assert fast[0] > 0 and fast[0] == pytest.approx(eager[0], rel=1e-5) and fast[1] == pytest.approx(eager[1], rel=1e-4)
+
+
+def test_split_gives_back_each_member_with_its_meta_and_camera(tmp_path):
+    a, pa = _member(tmp_path, 0)
+    b, pb = _member(tmp_path, 1)
+    ens_path, cal = tmp_path / "ens.pt", tmp_path / "ens_cal.pt"
+    save_distance_ensemble([pa, pb], ens_path, "combine a b")
+    fx = tmp_path / "ens_fx.pt"
+    save_with_canonical_fx(ens_path, fx, 1104.35, {"command": "set fx"})
+    save_calibrated_distance(fx, cal, 0.8, {"command": "calibrate"})
+    out = tmp_path / "members"
+    assert load_script("split_distance").main([str(cal), "--out-dir", str(out)]) == 0
+    x, g = _inputs()
+    for k, (net, seed) in enumerate([(a, 0), (b, 1)]):
+        member = load_distance(out / f"member_{k}.pt", expect=CFG)  # loads as one regressor of the architecture
+        assert isinstance(member, DistanceNet) and member.canonical_fx == pytest.approx(1104.35)
+        assert member.sigma_scale.is_identity  # the ensemble's scale belongs to the combined sigma
+        with torch.no_grad():
+            got, ref = member.forward_all(x, g), net.forward_all(x, g)
+        assert torch.equal(got.mu, ref.mu) and torch.equal(got.log_var, ref.log_var) and torch.equal(got.aim, ref.aim)
+        meta = checkpoint_meta(out / f"member_{k}.pt", "distance")
+        assert meta["command"] == f"train seed {seed}" and meta["seed"] == seed
+        assert meta["split_from"]["member"] == k and meta["split_from"]["of"] == 2
+        assert meta["split_from"]["command"].startswith("python scripts/split_distance.py")
+    # split and combined again: the same ensemble
+    again = tmp_path / "again.pt"
+    save_distance_ensemble([out / "member_0.pt", out / "member_1.pt"], again, "combine again")
+    with torch.no_grad():
+        assert torch.equal(load_distance(again).forward_all(x, g).mu, load_distance(ens_path).forward_all(x, g).mu)
+
+
+def test_split_errors_name_the_problem(tmp_path, capsys):
+    _, pa = _member(tmp_path, 0)
+    _, pb = _member(tmp_path, 1)
+    ens_path = tmp_path / "ens.pt"
+    save_distance_ensemble([pa, pb], ens_path, "combine a b")
+    with pytest.raises(ValueError, match="single regressor, not an ensemble"):
+        save_distance_member(pa, 0, tmp_path / "m.pt", "x")
+    with pytest.raises(ValueError, match="member: 2 is not allowed; .* has members 0 to 1"):
+        save_distance_member(ens_path, 2, tmp_path / "m.pt", "x")
+    with pytest.raises(SystemExit):
+        load_script("split_distance").main([str(pa), "--out-dir", str(tmp_path / "m")])
+    assert "single regressor, not an ensemble" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        load_script("split_distance").main([str(tmp_path / "missing.pt"), "--out-dir", str(tmp_path / "m")])
+    assert "does not exist" in capsys.readouterr().err

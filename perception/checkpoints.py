@@ -121,7 +121,8 @@ def load_distance(path: Path, expect: DistanceConfig | None = None) -> RangeNet:
     cfg = DistanceConfig.from_dict({"spatial": False, "border": False, **raw})
     if expect is not None and members != 1:
         raise ValueError(f"weights: {str(path)!r} is an ensemble of {members} regressors; the requested "
-                         "architecture is one regressor (fine-tune from one of its members' checkpoints)")
+                         "architecture is one regressor (fine-tune one of its members: "
+                         f"python scripts/split_distance.py {str(path)} --out-dir DIR writes them)")
     if expect is not None and cfg != expect:
         raise ValueError(f"weights: {str(path)!r} has architecture {cfg.to_dict()}; requested {expect.to_dict()}")
     model = (DistanceNet(cfg, sigma_scale, canonical_fx) if members == 1

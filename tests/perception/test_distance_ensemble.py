@@ -86,7 +86,7 @@ def test_errors_name_the_problem(tmp_path):
     save_distance_ensemble([pa, pb], tmp_path / "e.pt", "x")
     with pytest.raises(ValueError, match="an ensemble checkpoint was given"):
         save_distance_ensemble([tmp_path / "e.pt", pa], tmp_path / "e2.pt", "x")
-    with pytest.raises(ValueError, match="is an ensemble of 2 regressors"):
+    with pytest.raises(ValueError, match="is an ensemble of 2 regressors.*scripts/split_distance.py"):
         load_distance(tmp_path / "e.pt", expect=CFG)
     with pytest.raises(ValueError, match="members: 1 is not allowed"):
         DistanceEnsemble(CFG, 1)

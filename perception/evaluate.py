@@ -287,6 +287,14 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         is_type = models == name
         by_model[name] = {"ge12px": rel_rmse(is_type & (width >= 12)), "lt12px": rel_rmse(is_type & (width < 12)),
                           "n_ge12px": int((is_type & (width >= 12)).sum()), "n": int(is_type.sum())}
+    wide = width >= 12
+    by_condition: dict[str, dict[str, Any]] = {}  # where the >= 12 px tail sits (the ground behind, from above)
+    for field in ("view", "payload", "weather", "world"):
+        if not all(field in r for r in data.rows):  # real camera data need not carry the generator's labels
+            continue
+        values = np.array([str(r[field]) for r in data.rows])
+        by_condition[field] = {v: {"rel_rmse": rel_rmse((values == v) & wide), "n": int(((values == v) & wide).sum())}
+                               for v in sorted(set(values))}
     ss_res, ss_tot = float(np.sum(err**2)), float(np.sum((true - true.mean()) ** 2))
     out: dict[str, Any] = {
         **summary(np.ones_like(true, dtype=bool)),
@@ -310,6 +318,7 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         "error_table": table,
         "by_width": by_width,
         "rel_rmse_by_model": by_model,
+        "rel_rmse_ge12px_by": by_condition,
     }
     if sigma is not None:  # calibration of the predicted uncertainty: fraction within 1 sigma (ideal 0.68)
         out["within_1sigma"] = coverage(true, pred, sigma)

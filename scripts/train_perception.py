@@ -13,6 +13,9 @@
 4. measures inference speed; writes model cards (the published CNN gets one too: it is the
    comparison `cuav evaluate perception` runs by default); with --install copies the weights and
    cards into perception/weights/ (what the env's learned mode loads by default).
+
+Each card's notes (how a model was really built when it came from a chain of runs) are read from
+``--notes FILE`` (the shipped ones: perception/weights/card_notes.md) and ``--*-note`` lines.
 """
 
 from __future__ import annotations
@@ -62,6 +65,39 @@ BASELINE_LIMITS = ("The published architecture exactly (SPEC §3: 80 x 150 crop,
 
 def _scale_text(calibration: dict) -> str:
     return SigmaScale.parse(calibration["sigma_scale"]).describe(calibration.get("fx_px"))
+
+
+NOTE_SECTIONS = {"payload": "payload.md", "distance": "distance.md", "published_distance": "published_distance.md"}
+
+
+def read_card_notes(path: Path) -> dict[str, list[str]]:
+    """Notes for the cards from a Markdown file: a ``## payload`` / ``## distance`` /
+    ``## published_distance`` section per card, each note a ``- `` item (following lines continue it).
+    Text before the first section is a preamble and is not copied."""
+    notes: dict[str, list[str]] = {}
+    section = None
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"--notes: cannot read {path}: {exc}") from None
+    for number, raw in enumerate(lines, 1):
+        line = raw.strip()
+        if line.startswith("## "):
+            section = line[3:].strip()
+            if section not in NOTE_SECTIONS:
+                raise ValueError(f"--notes: {path} line {number}: section {section!r} is not one of "
+                                 f"{', '.join(NOTE_SECTIONS)}")
+            notes.setdefault(section, [])
+        elif section is None or not line:
+            continue
+        elif line.startswith("- "):
+            notes[section].append(line[2:].strip())
+        elif notes[section]:
+            notes[section][-1] += " " + line
+        else:
+            raise ValueError(f"--notes: {path} line {number}: text before the first '- ' note of section "
+                             f"{section!r}")
+    return notes
 
 
 def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_cmd: str, test_cmd: str,
@@ -121,7 +157,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--distance-note", action="append", default=[], help="a line for the distance card (repeatable)")
     ap.add_argument("--published-note", action="append", default=[],
                     help="a line for the published-CNN baseline's card (repeatable)")
+    ap.add_argument("--notes", type=Path, default=None, help="a Markdown file of notes for the cards (sections "
+                    "'## payload', '## distance', '## published_distance' of '- ' items); they come before the "
+                    "--*-note lines")
     args = ap.parse_args(argv)
+    try:
+        file_notes = read_card_notes(args.notes) if args.notes else {}
+    except ValueError as exc:
+        ap.error(str(exc))
     card_cmd = shlex.join(["python", "scripts/train_perception.py", *(sys.argv[1:] if argv is None else argv)])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -181,7 +224,8 @@ def main(argv: list[str] | None = None) -> int:
     dm = {k: result["distance"][k] for k in ("rmse_m", "rmse_20_100m", "rel_rmse_ge12px", "rel_rmse_lt12px",
                                              "rel_rmse_ge12px_20_100m", "rel_rmse_lt12px_20_100m",
                                              "baseline_rmse_m", "classical_rmse_m", "within_1sigma", "within_2sigma",
-                                             "nll_log_range", "rmse_by_bin", "rel_rmse_by_model")}
+                                             "nll_log_range", "rmse_by_bin", "rel_rmse_by_model",
+                                             "rel_rmse_ge12px_by")}
     dm["within_1sigma_by_width"] = {k: v["within_1sigma"] for k, v in result["distance"]["by_width"].items()}
     if "aim" in result["distance"]:  # angles at the aim point vs the box centre, detector-like boxes
         dm["aim_detector_boxes"] = {k: v for k, v in result["distance"]["aim"]["detector_boxes"].items()
@@ -192,12 +236,12 @@ def main(argv: list[str] | None = None) -> int:
                             if three_way else "Payload classifier (loaded / unloaded)", "payload", out / "payload.pt",
                             checkpoint_meta(out / "payload.pt", "payload"), cmds["payload.pt"], data_cmds["payload.pt"],
                             test_cmd, pm, {k: v for k, v in speed.items() if "payload" in k or k == "threads"},
-                            eval_cmd, card_cmd, args.payload_note),
+                            eval_cmd, card_cmd, [*file_notes.get("payload", []), *args.payload_note]),
         "distance.md": _card("Distance regressor (focal-normalised, with uncertainty)", "distance",
                              out / "distance.pt", checkpoint_meta(out / "distance.pt", "distance"),
                              cmds["distance.pt"], data_cmds["distance.pt"], test_cmd, dm,
                              {k: v for k, v in speed.items() if "distance" in k or k == "threads"}, eval_cmd,
-                             card_cmd, args.distance_note),
+                             card_cmd, [*file_notes.get("distance", []), *args.distance_note]),
     }
     bm = {k: result["distance"]["baseline"][k] for k in ("rmse_m", "rmse_20_100m", "rel_rmse_ge12px",
                                                          "rel_rmse_lt12px", "rmse_by_bin")}
@@ -205,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
         "Published distance CNN (+ box size): the comparison baseline", "published_distance",
         out / "published_distance.pt", checkpoint_meta(out / "published_distance.pt", "published_distance"),
         cmds["published_distance.pt"], data_cmds["published_distance.pt"], test_cmd, bm, {}, eval_cmd, card_cmd,
-        args.published_note, limits=BASELINE_LIMITS)
+        [*file_notes.get("published_distance", []), *args.published_note], limits=BASELINE_LIMITS)
     for name, text in cards.items():
         (out / name).write_text(text)
     if args.install:

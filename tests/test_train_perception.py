@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from cuav_cli.perception_cmd import train_model
 from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
@@ -31,8 +33,11 @@ def test_rewriting_the_cards_evaluates_the_kept_models_and_generates_no_training
                               "fx_px": 1104.0})
     save_with_canonical_fx(out / "distance.pt", out / "distance.pt", 1104.0,
                            {"command": "python scripts/set_canonical_fx.py (test)"})
+    notes = tmp_path / "notes.md"
+    notes.write_text("# notes\n\n## distance\n\n- from the file,\n  wrapped\n- a second one\n")
     argv = ["--out", str(out), "--train-frames", "40", "--test-frames", "24", "--test-seed", "32",
-            "--extra-seeds", "33", "--only", "--published-note", "a note for the baseline"]
+            "--extra-seeds", "33", "--notes", str(notes), "--only", "--published-note", "a note for the baseline",
+            "--distance-note", "from the command line"]
     assert train_perception.main(argv) == 0
     assert not (out / "data_train").exists() and not (out / "data_train_s33").exists()  # named, not generated
     assert (out / "data_test" / "manifest.csv").is_file()
@@ -49,6 +54,7 @@ def test_rewriting_the_cards_evaluates_the_kept_models_and_generates_no_training
         assert "## Speed (one CPU core)" in text and "--only --published-note" in text
     distance_card = json.loads((out / "distance.md").read_text().split("```json")[1].split("```")[0])
     assert distance_card["rel_rmse_by_model"] == result["distance"]["rel_rmse_by_model"]  # per type, as in the JSON
+    assert distance_card["rel_rmse_ge12px_by"]["view"] == result["distance"]["rel_rmse_ge12px_by"]["view"]
     assert distance_card["within_1sigma"] <= distance_card["within_2sigma"] <= 1.0
     assert distance_card["within_1sigma_by_width"] == {k: v["within_1sigma"]
                                                        for k, v in result["distance"]["by_width"].items()}
@@ -57,6 +63,30 @@ def test_rewriting_the_cards_evaluates_the_kept_models_and_generates_no_training
             "bins split at 11.0 px (fx 1104 px), on 50 crops of `held-out`; the weights are unchanged)"
             ) in (out / "distance.md").read_text()
     assert "sigma calibrated" not in (out / "payload.md").read_text()
+    assert ("- note: from the file, wrapped\n- note: a second one\n- note: from the command line\n"
+            in (out / "distance.md").read_text())  # the file's notes first, each one line
+    assert "- note:" not in (out / "payload.md").read_text()
     assert ("- training camera recorded by: `python scripts/set_canonical_fx.py (test)` (canonical_fx 1104.0 px"
             in (out / "distance.md").read_text())
     assert distance_card["rel_rmse_ge12px_20_100m"] == result["distance"]["rel_rmse_ge12px_20_100m"]
+
+
+def test_card_notes_file_sections_and_errors(tmp_path):
+    path = tmp_path / "notes.md"
+    path.write_text("# title\npreamble text\n\n## payload\n- one\n  two\n\n- three\n## published_distance\n- four\n")
+    assert train_perception.read_card_notes(path) == {"payload": ["one two", "three"], "published_distance": ["four"]}
+    path.write_text("## distance\n- ok\n## detector\n- no\n")
+    with pytest.raises(ValueError, match=r"line 3: section 'detector' is not one of payload, distance"):
+        train_perception.read_card_notes(path)
+    path.write_text("## distance\nloose text\n")
+    with pytest.raises(ValueError, match="line 2: text before the first '- ' note of section 'distance'"):
+        train_perception.read_card_notes(path)
+    with pytest.raises(ValueError, match="cannot read"):
+        train_perception.read_card_notes(tmp_path / "missing.md")
+
+
+def test_the_shipped_card_notes_are_the_notes_in_the_cards():
+    notes = train_perception.read_card_notes(train_perception.ROOT / "perception" / "weights" / "card_notes.md")
+    for section, card in train_perception.NOTE_SECTIONS.items():
+        text = (train_perception.ROOT / "perception" / "weights" / card).read_text()
+        assert [line[len("- note: "):] for line in text.splitlines() if line.startswith("- note: ")] == notes[section]

@@ -358,6 +358,18 @@ def test_metrics_on_known_predictions():
             assert per_type[name][key] == (pytest.approx(err) if on.any() else None)
     for r, (model, truncated) in zip(data.rows, saved, strict=True):
         r["model"], r["truncated"] = model, truncated
+    for i, r in enumerate(data.rows):  # the >= 12 px error per view and payload (the rows carry no weather or world)
+        r["view"] = ("above", "below")[i % 2]
+    above = np.array([r["view"] == "above" for r in data.rows])
+    by = distance_metrics(np.where(above, true * 0.9, true), data)["rel_rmse_ge12px_by"]
+    assert set(by) == {"view", "payload"} and set(by["view"]) == {"above", "below"}
+    for view, err in (("above", 0.1), ("below", 0.0)):
+        on = wide & (above if view == "above" else ~above)
+        assert by["view"][view]["n"] == int(on.sum())
+        assert by["view"][view]["rel_rmse"] == (pytest.approx(err) if on.any() else None)
+    assert sum(v["n"] for v in by["payload"].values()) == int(wide.sum())
+    for r in data.rows:
+        del r["view"]
     colours = wrong["accuracy_ge12px_by_payload_color"]
     assert colours["attached/None"]["accuracy"] == 0.0 and sum(v["n"] for v in colours.values()) == int(wide.sum())
     by_model = wrong["accuracy_ge12px_by_model_payload"]

@@ -72,8 +72,9 @@ NOTE_SECTIONS = {"payload": "payload.md", "distance": "distance.md", "published_
 
 def read_card_notes(path: Path) -> dict[str, list[str]]:
     """Notes for the cards from a Markdown file: a ``## payload`` / ``## distance`` /
-    ``## published_distance`` section per card, each note a ``- `` item (following lines continue it).
-    Text before the first section is a preamble and is not copied."""
+    ``## published_distance`` section per card, each note a ``- `` item at the start of a line (the
+    lines after it continue it, so a wrapped line may itself begin with "- " when indented). Text
+    before the first section is a preamble and is not copied."""
     notes: dict[str, list[str]] = {}
     section = None
     try:
@@ -90,7 +91,7 @@ def read_card_notes(path: Path) -> dict[str, list[str]]:
             notes.setdefault(section, [])
         elif section is None or not line:
             continue
-        elif line.startswith("- "):
+        elif raw.startswith("- "):
             notes[section].append(line[2:].strip())
         elif notes[section]:
             notes[section][-1] += " " + line

@@ -73,8 +73,10 @@ def test_rewriting_the_cards_evaluates_the_kept_models_and_generates_no_training
 
 def test_card_notes_file_sections_and_errors(tmp_path):
     path = tmp_path / "notes.md"
-    path.write_text("# title\npreamble text\n\n## payload\n- one\n  two\n\n- three\n## published_distance\n- four\n")
-    assert train_perception.read_card_notes(path) == {"payload": ["one two", "three"], "published_distance": ["four"]}
+    path.write_text("# title\npreamble text\n\n## payload\n- one\n  two\n  - still one\n\n- three\n"
+                    "## published_distance\n- four\n")
+    assert train_perception.read_card_notes(path) == {"payload": ["one two - still one", "three"],
+                                                      "published_distance": ["four"]}
     path.write_text("## distance\n- ok\n## detector\n- no\n")
     with pytest.raises(ValueError, match=r"line 3: section 'detector' is not one of payload, distance"):
         train_perception.read_card_notes(path)

@@ -26,7 +26,7 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
                 seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None,
                 init: Path | None = None, hue_p: float = 0.0, mixup: float = 0.0, threads: int = 2,
                 rescale_p: float = 0.0, rescale_min: float = 0.5, pixel_scale: bool | None = None,
-                quantize: str = "none") -> dict[str, Any]:
+                quantize: str = "none", mirror_p: float = 0.0) -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
     :func:`~perception.data.join_crops`); returns the training summary.
 
@@ -43,6 +43,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     gains it with zero weights). ``quantize`` (payload): an engine (``x86``, ``qnnpack``) for
     quantization-aware training, saved as an int8 network (``ClassifierConfig.quantize``); ``init``
     is then the float classifier to start from.
+    ``mirror_p`` (distance): the chance of mirroring a training scene left-right, its geometry and aim
+    point with it (``TrainConfig.mirror_p``; the classifier flips its crops always).
     ``threads``: torch CPU threads (``TrainConfig.threads``); ``weight_decay``: AdamW's decoupled
     weight decay (``TrainConfig.weight_decay`` when None)."""
     from dataclasses import replace
@@ -54,6 +56,9 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     from perception.train import DistanceTask, PayloadTask, PublishedDistanceTask, TrainConfig
     from perception.train import train as run_training
 
+    if mirror_p > 0 and task != "distance":
+        raise ValueError(f"mirror_p: {mirror_p} given for the {task} task; it mirrors a range task's scene and "
+                         "geometry (cuav train distance); the payload classifier flips its crops always")
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
     crops = join_crops([load_crops(d) for d in folders])
     published = task == "distance" and arch == "published"
@@ -67,7 +72,7 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
         raise ValueError(f"quantize: {quantize!r} is an option of the payload classifier, not of the {task} regressor")
     decay = {} if weight_decay is None else {"weight_decay": weight_decay}
     cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, hue_p=hue_p, mixup=mixup, threads=threads,
-                      rescale_p=rescale_p, rescale_min=rescale_min, **decay)
+                      rescale_p=rescale_p, rescale_min=rescale_min, mirror_p=mirror_p, **decay)
     if task == "payload":
         sized = {} if input_size is None else {"input_size": input_size}
         arch_cfg = ClassifierConfig(backbone=backbone, num_classes=classes, quantize=quantize, **sized)
@@ -212,7 +217,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                           init=Path(args.init) if args.init else None, hue_p=args.hue_p,
                           mixup=args.mixup, threads=args.threads, rescale_p=args.rescale_p,
                           rescale_min=args.rescale_min, pixel_scale=True if args.pixel_scale else None,
-                          quantize=args.quantize,
+                          quantize=args.quantize, mirror_p=args.mirror_p,
                           command=_command(args))
     print(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=2))
     print(f"wrote {args.out}")
@@ -253,6 +258,9 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
                          "see it, its focal-normalised geometry kept (resolution invariance; default 0)")
     tr.add_argument("--rescale-min", type=float, default=0.5,
                     help="smallest scale of --rescale-p, drawn log-uniform in [it, 1] (default 0.5)")
+    tr.add_argument("--mirror-p", type=float, default=0.0,
+                    help="distance: chance of mirroring a training scene left-right, its box geometry and aim "
+                         "point with it (default 0)")
     tr.add_argument("--pixel-scale", action="store_true",
                     help="distance (ours): also feed the crop's pixels per radian, so that with --rescale-p the net "
                          "learns what a lower-resolution camera's blur means (DistanceConfig.pixel_scale)")

@@ -218,8 +218,9 @@ def to_tensor_layout(batch: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class Augment:
     """Training-time perturbations that matter here: detector-like box jitter, blur, JPEG,
-    noise, colour and contrast (haze) changes, horizontal flips, and optionally a hue rotation
-    (``hue_p``) and a lower resolution (``rescale_p``). All draws from ``rng``."""
+    noise, colour and contrast (haze) changes, horizontal flips (the classifier's ``flip``; for the
+    range tasks ``mirror_p``, which mirrors the full-frame geometry too), and optionally a hue
+    rotation (``hue_p``) and a lower resolution (``rescale_p``). All draws from ``rng``."""
 
     box_shift: float = 0.03  # std of the box centre shift, in box sizes (the detector model: 0.03)
     box_scale: float = 0.05  # std of log box scale (the detector model: 0.05)
@@ -232,6 +233,7 @@ class Augment:
     # generator never paints become seen ones (greys, black and white keep theirs: no saturation)
     rescale_p: float = 0.0  # chance of showing the crop as a camera with fewer pixels per radian would
     rescale_min: float = 0.5  # the smallest such scale (log-uniform in [rescale_min, 1])
+    mirror_p: float = 0.0  # range tasks: chance of mirroring the scene left-right (box, geometry and aim with it)
 
     def rescale(self, img: np.ndarray, box: Sequence[float], rng: np.random.Generator
                 ) -> tuple[np.ndarray, tuple[float, float, float, float]]:

@@ -81,10 +81,12 @@ def three_way_metrics(probs: np.ndarray, data: CropSet) -> dict[str, Any]:
 Boxes = Sequence[tuple[float, float, float, float]]
 
 
-def forward_distance(model: RangeNet, data: CropSet, boxes: Boxes | None = None, batch: int = 256
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def forward_distance(model: RangeNet, data: CropSet, boxes: Boxes | None = None, batch: int = 256,
+                     mirrored: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Distance and sigma (m) per sample, and the aim pixels (N, 2) when the net has an aim head
-    (else None), for full-frame ``boxes`` (default: each row's exact box)."""
+    (else None), for full-frame ``boxes`` (default: each row's exact box). ``mirrored``: of each
+    scene mirrored left-right (the crop, the box's offset from the principal point, and the aim
+    point mirrored back into the frame as it is): what test-time mirror averaging would add."""
     if boxes is None:
         boxes = [(r["box_x0"], r["box_y0"], r["box_x1"], r["box_y1"]) for r in data.rows]
     ds, ss, aims = [], [], []
@@ -98,12 +100,18 @@ def forward_distance(model: RangeNet, data: CropSet, boxes: Boxes | None = None,
             x = images_to_tensor(patches)
             g = geometry_tensor(full, [r["fx"] for r in rows], [r["image_width"] for r in rows],
                                 [r["image_height"] for r in rows], crop_fx)
+            if mirrored:  # the u offset is the only geometry input that changes sign (the gaps take the nearer edge)
+                x, g = torch.flip(x, dims=[3]), g.clone()
+                g[:, 3] = -g[:, 3]
             out = model.forward_all(x, g)
             d, sigma = DistanceNet.to_metres(out.mu, out.log_var)
             ds.append(d.numpy())
             ss.append(sigma.numpy())
             if out.aim is not None:
-                aims.append(aim_from_offsets(full, out.aim.numpy()))
+                offsets = out.aim.numpy().copy()
+                if mirrored:
+                    offsets[:, 0] = -offsets[:, 0]
+                aims.append(aim_from_offsets(full, offsets))
     return np.concatenate(ds), np.concatenate(ss), np.concatenate(aims) if aims else None
 
 
@@ -311,6 +319,10 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
         "rel_rmse_ge12px_whole_box": rel_rmse((width >= 12) & ~cut),
         "rel_rmse_lt12px_whole_box": rel_rmse((width < 12) & ~cut),
         "n_cut_by_border": int(cut.sum()),
+        "n_cut_by_border_ge12px": int((cut & wide).sum()),
+        # few cut boxes, but a sliver of a drone can be ranged 2x off: their share of the >= 12 px error
+        "cut_share_of_sq_rel_error_ge12px": (float(np.sum(rel[cut & wide] ** 2) / np.sum(rel[wide] ** 2))
+                                             if np.any(rel[wide] != 0) else None),
         # the RMSE hides the shape: a narrow core and a heavy tail (a drone ranged as another type)
         "rel_error_percentiles": {f">={lo} px": _percentiles(rel[width >= lo]) for lo in (12, 40)
                                   if (width >= lo).any()},

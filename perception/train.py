@@ -53,6 +53,9 @@ class TrainConfig(Config):
     rescale_p: float = option(0.0, ge=0.0, le=1.0, doc="chance of downsampling a training crop as a camera with "
                               "fewer pixels per radian would see it (the geometry is kept: resolution invariance)")
     rescale_min: float = option(Augment.rescale_min, gt=0.0, le=1.0, doc="smallest downsampling scale of rescale_p")
+    mirror_p: float = option(0.0, ge=0.0, le=1.0, doc="distance only: chance of mirroring a training crop "
+                             "left-right, its full-frame box and aim point mirrored about the image centre (a "
+                             "mirrored scene is another plausible one; the payload classifier always flips)")
     mixup: float = option(0.0, ge=0.0, le=10.0, doc="payload only: mixup's Beta(a, a) parameter a (0: off); "
                           "each training batch is blended with a shuffled copy of itself, labels likewise")
     threads: int = option(2, ge=1, le=64, doc="torch CPU threads")
@@ -102,9 +105,11 @@ class Task(ABC):
                           "classifier only (0 turns it off)")
 
     def _boxes(self, idx: np.ndarray, rng: np.random.Generator | None, augment: Augment | None
-               ) -> tuple[list[np.ndarray], list[tuple[float, ...]], list[tuple[float, ...]]]:
-        """Images (augmented) and the (jittered) box in crop and in full-frame pixels."""
+               ) -> tuple[list[np.ndarray], list[tuple[float, ...]], list[tuple[float, ...]], np.ndarray]:
+        """Images (augmented), the (jittered) box in crop and in full-frame pixels, and which
+        samples were mirrored with their full-frame geometry (``Augment.mirror_p``, range tasks)."""
         images, crop_boxes, full_boxes = [], [], []
+        mirrored = np.zeros(len(idx), dtype=bool)
         for i in idx:
             r = self.data.rows[i]
             box = self.data.box_in_crop(i)
@@ -118,13 +123,22 @@ class Task(ABC):
                     img, box = augment.rescale(img, box, rng)
                 img = augment.image(img, rng)
                 if augment.flip and self.kind == "payload" and rng.random() < 0.5:
-                    w = img.shape[1]
-                    img = np.ascontiguousarray(img[:, ::-1])
-                    box = (w - box[2], box[1], w - box[0], box[3])
+                    img, box = _mirror(img, box)
+                elif self.kind != "payload" and augment.mirror_p > 0 and rng.random() < augment.mirror_p:
+                    img, box = _mirror(img, box)  # no draw when off: older recipes replay exactly
+                    frame_w = r["image_width"]  # the principal point is the image centre (geometry_tensor)
+                    full = (frame_w - full[2], full[1], frame_w - full[0], full[3])
+                    mirrored[len(images)] = True
             images.append(img)
             crop_boxes.append(box)
             full_boxes.append(full)
-        return images, crop_boxes, full_boxes
+        return images, crop_boxes, full_boxes, mirrored
+
+
+def _mirror(img: np.ndarray, box: tuple[float, ...]) -> tuple[np.ndarray, tuple[float, ...]]:
+    """``img`` mirrored left-right and ``box`` (in its pixels) with it."""
+    w = img.shape[1]
+    return np.ascontiguousarray(img[:, ::-1]), (w - box[2], box[1], w - box[0], box[3])
 
 
 class PayloadTask(Task):
@@ -141,7 +155,7 @@ class PayloadTask(Task):
         return ("none", "attached", "hanging").index(r["payload"])
 
     def batch(self, idx, rng, augment):
-        images, boxes, _ = self._boxes(idx, rng, augment)
+        images, boxes, _, _ = self._boxes(idx, rng, augment)
         x = images_to_tensor([payload_patch(im, b, self.cfg) for im, b in zip(images, boxes, strict=True)])
         y = torch.tensor([self.label(self.data.rows[i]) for i in idx])
         return {"x": x, "y": y}
@@ -180,7 +194,7 @@ class DistanceTask(Task):
         self.aim_px = aim_pixels(data.rows) if cfg.aim_weight > 0 else None  # fixed per sample: once
 
     def batch(self, idx, rng, augment):
-        images, boxes, full = self._boxes(idx, rng, augment)
+        images, boxes, full, mirrored = self._boxes(idx, rng, augment)
         rows = [self.data.rows[i] for i in idx]
         x = images_to_tensor([distance_patch(im, b, self.cfg) for im, b in zip(images, boxes, strict=True)])
         # a rescaled crop (rescale_p) has fewer pixels per radian than its camera: pixel_scale's input
@@ -191,7 +205,10 @@ class DistanceTask(Task):
         kind = torch.tensor([DRONE_TYPES.index(r["model"]) if r["model"] in DRONE_TYPES else -100 for r in rows])
         out = {"x": x, "g": g, "d": d, "type": kind}
         if self.aim_px is not None:
-            out["aim"] = aim_offsets(self.aim_px[idx], full)
+            aim_px = self.aim_px[idx].copy()
+            widths = np.array([r["image_width"] for r in rows], dtype=float)
+            aim_px[mirrored, 0] = widths[mirrored] - aim_px[mirrored, 0]  # mirrored with its scene
+            out["aim"] = aim_offsets(aim_px, full)
         return out
 
     def model(self):
@@ -250,7 +267,7 @@ class PublishedDistanceTask(Task):
         self.with_box_size = with_box_size
 
     def batch(self, idx, rng, augment):
-        images, boxes, _ = self._boxes(idx, rng, augment)
+        images, boxes, _, _ = self._boxes(idx, rng, augment)
         x = images_to_tensor([published_patch(im, b) for im, b in zip(images, boxes, strict=True)])
         wh = torch.tensor([[b[2] - b[0], b[3] - b[1]] for b in boxes], dtype=torch.float32)
         d = torch.tensor([self.data.rows[i]["distance_m"] for i in idx], dtype=torch.float32)
@@ -343,7 +360,7 @@ def _train(task: Task, cfg: TrainConfig, out: Path, meta: dict[str, Any], log_cs
     steps = cfg.epochs * math.ceil(len(tr) / cfg.batch_size)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=steps, pct_start=0.15)
     augment = Augment(box_shift=cfg.box_shift, box_scale=cfg.box_scale, hue_p=cfg.hue_p, rescale_p=cfg.rescale_p,
-                      rescale_min=cfg.rescale_min) if cfg.augment else None
+                      rescale_min=cfg.rescale_min, mirror_p=cfg.mirror_p) if cfg.augment else None
     best, best_state, stale, history = math.inf, None, 0, []
     t0 = time.perf_counter()
     if log_csv:  # like the checkpoint, the log may go to a folder that does not exist yet

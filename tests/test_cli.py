@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import statistics
 import subprocess
 import sys
 
@@ -66,7 +67,11 @@ def test_evaluate_speed_writes_the_per_crop_times(tmp_path, capsys):
     data = json.loads(out.read_text())
     assert data["baseline_payload_weights"] == str(default_payload()) and data["baseline_payload_ms_per_crop"] > 0
     assert len(data["payload_speedup_vs_baseline_by_round"]) == 2
-    assert 0.2 < data["payload_speedup_vs_baseline"] < 5  # the same classifier against itself: about 1
+    # the same classifier against itself: about 1, but a loaded machine can make one round of two 10x
+    # off, so the test checks the reported figure is the median of the rounds' ratios, not its size
+    rounds = data["payload_speedup_vs_baseline_by_round"]
+    assert all(r > 0 for r in rounds)
+    assert data["payload_speedup_vs_baseline"] == pytest.approx(statistics.median(rounds))
     assert "in the same rounds" in capsys.readouterr().out
     assert main(["evaluate", "speed", "--json", str(out), "--rounds", "0"]) == 2
     assert "rounds: 0 is not allowed" in capsys.readouterr().err

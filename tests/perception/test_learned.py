@@ -345,6 +345,12 @@ def test_metrics_on_known_predictions():
     wide = data.box_width() >= 12
     assert dm["rel_rmse_ge12px_whole_box"] == (0.0 if (wide & ~cut).any() else None)
     assert dm["rel_rmse_lt12px_whole_box"] == (0.0 if (~wide & ~cut).any() else None)
+    assert dm["n_cut_by_border_ge12px"] == int((cut & wide).sum()) > 0
+    assert dm["cut_share_of_sq_rel_error_ge12px"] == pytest.approx(1.0)  # they hold all of it here
+    level = 1 + 0.5 * np.sqrt((cut & wide).sum() / (~cut & wide).sum())  # the whole boxes' error adds up the same
+    half = distance_metrics(np.where(cut, true * 1.5, true * level), data)
+    assert half["cut_share_of_sq_rel_error_ge12px"] == pytest.approx(0.5)
+    assert distance_metrics(true, data)["cut_share_of_sq_rel_error_ge12px"] is None  # no error to share
     saved = [(r["model"], r["truncated"]) for r in data.rows]
     for i, r in enumerate(data.rows):
         r["model"], r["truncated"] = ("phantom", "fpv")[i % 2], 0

@@ -19,6 +19,8 @@ def _generate(args: argparse.Namespace) -> int:
             options[name] = getattr(args, name)
     if args.distance:
         options["distance_m"] = args.distance
+    if args.border_p:
+        options["border_p"] = args.border_p
     if args.camera:
         options["camera"] = {"preset": args.camera}
     if args.full_frame_width:
@@ -73,6 +75,8 @@ def add_dataset_parser(sub: argparse._SubParsersAction) -> None:
     gen.add_argument("--views", nargs="+", help="above level below")
     gen.add_argument("--mounts", nargs="+", help="gimbal fixed")
     gen.add_argument("--distance", nargs=2, type=float, metavar=("MIN", "MAX"))
+    gen.add_argument("--border-p", type=float, default=0.0,
+                     help="chance of planning a sequence's target on an image edge, its box cut by it (default 0)")
     gen.add_argument("--camera", help="camera preset: sim (1080p, 82 deg), flight (1080p, 62.7 deg) "
                                       "or hd720 (720p, 82 deg)")
     gen.add_argument("--full-frames", action="store_true", help="also save every full frame (JPEG)")

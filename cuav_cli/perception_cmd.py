@@ -53,7 +53,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     from perception.data import join_crops, load_crops, shared_fx
     from perception.distance.models import DistanceConfig
     from perception.payload.models import ClassifierConfig
-    from perception.train import DistanceTask, PayloadTask, PublishedDistanceTask, TrainConfig
+    from perception.tasks import DistanceTask, PayloadTask, PublishedDistanceTask
+    from perception.train import TrainConfig
     from perception.train import train as run_training
 
     if mirror_p > 0 and task != "distance":

@@ -31,7 +31,8 @@ from variant_study import add_arguments, run_study
 from perception.data import CropSet
 from perception.distance.models import DistanceConfig
 from perception.evaluate import predict_distance
-from perception.train import DistanceTask, TrainConfig, train
+from perception.tasks import DistanceTask
+from perception.train import TrainConfig, train
 
 OLD = {"border": False, "loss": "nll"}  # the first study predates the border features and beta-NLL
 DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {

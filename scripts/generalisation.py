@@ -33,7 +33,8 @@ from perception.distance.models import DistanceConfig
 from perception.evaluate import distance_metrics, payload_metrics, predict_distance, predict_payload
 from perception.evaluate_aim import aim_metrics, eval_boxes, predict_aim
 from perception.payload.models import ClassifierConfig
-from perception.train import DistanceTask, PayloadTask, TrainConfig, train
+from perception.tasks import DistanceTask, PayloadTask
+from perception.train import TrainConfig, train
 
 
 def _where(data: CropSet, keep: Callable[[dict[str, Any]], bool]) -> CropSet:

@@ -27,7 +27,8 @@ from perception.data import CropSet
 from perception.evaluate import payload_metrics, predict_payload
 from perception.payload.models import ClassifierConfig
 from perception.speed import payload_ms_per_crop
-from perception.train import PayloadTask, TrainConfig, train
+from perception.tasks import PayloadTask
+from perception.train import TrainConfig, train
 
 DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {
     "32 px": {"arch": {"input_size": 32}},

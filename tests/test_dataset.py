@@ -11,7 +11,7 @@ import pytest
 
 from cuav_env.dataset.config import VIEW_ELEVATION_DEG, DatasetConfig
 from cuav_env.dataset.exporters import enu_to_ned, export_coco, export_published, export_yolo
-from cuav_env.dataset.generator import crop_region, generate
+from cuav_env.dataset.generator import INFO_FILE, crop_region, generate
 from cuav_env.dataset.manifest import read_manifest
 from cuav_env.dataset.sampling import plan_sequence
 from cuav_env.dataset.stats import dataset_stats, plot_stats
@@ -300,3 +300,52 @@ def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_
     missing = tmp_path / "published.pt"
     assert main([*args, "--baseline", str(missing)]) != 0
     assert f"--baseline: '{missing}' does not exist" in capsys.readouterr().err
+
+
+def test_border_p_plans_targets_on_an_image_edge_and_changes_nothing_else():
+    import numpy as np
+
+    from cuav_env.dataset.sampling import BORDER_SPAN_M, _on_border
+    from perception.camera_model import Intrinsics
+
+    base = DatasetConfig.from_dict({"frames": 40, "sequence_length": 2, "seed": 5})
+    edge = DatasetConfig.from_dict({"frames": 40, "sequence_length": 2, "seed": 5, "border_p": 1.0})
+    assert DatasetConfig.from_dict({"frames": 40, "sequence_length": 2, "seed": 5, "border_p": 0.0}) == base
+    changed = 0
+    for i in range(base.sequences):
+        a, b = plan_sequence(base, i), plan_sequence(edge, i)
+        # the same sequence in every respect but where the target sits in the image
+        assert (a.model, a.payload, a.world, a.weather, a.view, a.distance, a.target_yaw, a.rng_seed) == \
+               (b.model, b.payload, b.world, b.weather, b.view, b.distance, b.target_yaw, b.rng_seed)
+        changed += a.target_position != b.target_position
+    assert changed == base.sequences
+    k = Intrinsics.from_hfov(1920, 1080, 82.0)
+    on_edge = []
+    for s in range(200):
+        u, v = _on_border(np.random.default_rng(s), 1.0, k, 20.0, 960.0, 540.0)
+        half = 0.5 * k.fx * BORDER_SPAN_M / 20.0
+        gaps = [u, k.width - u, v, k.height - v]
+        moved = [g for g in gaps if g < 500]  # the one coordinate moved onto an edge
+        assert len(moved) == 1 and -0.5 * half - 1e-9 <= moved[0] <= half + 1e-9
+        on_edge.append(gaps.index(moved[0]))
+    assert set(on_edge) == {0, 1, 2, 3}  # all four edges
+    assert _on_border(np.random.default_rng(0), 0.0, k, 20.0, 960.0, 540.0) == (960.0, 540.0)
+    with pytest.raises(ValueError, match="border_p"):
+        DatasetConfig.from_dict({"frames": 4, "border_p": 1.5})
+
+
+def test_a_border_set_is_mostly_cut_boxes_and_an_older_folder_resumes(dataset, tmp_path):
+    out = tmp_path / "edge"
+    cfg = DatasetConfig.from_dict({**SMALL, "frames": 20, "sequence_length": 2, "border_p": 1.0})
+    generate(cfg, out, progress=False)
+    rows = read_manifest(out)
+    assert rows and sum(r["truncated"] for r in rows) >= 0.8 * len(rows)
+    # a folder written before the option existed resumes: a missing option counts at its default
+    import shutil
+    old = tmp_path / "old"
+    shutil.copytree(dataset[0], old)
+    info = old / INFO_FILE
+    data = json.loads(info.read_text())
+    data["config"].pop("border_p")
+    info.write_text(json.dumps(data))
+    assert generate(DatasetConfig.from_dict(SMALL), old, progress=False)["sequences_generated"] == 0

@@ -31,6 +31,8 @@ class DatasetConfig(Config):
     weathers: tuple[str, ...] = option(("sunny", "rainy", "snowy", "foggy"), convert=choice_list(WEATHERS))
     distance_m: tuple[float, float] = option((5.0, 120.0), gt=0.5, le=2000.0, doc="camera-to-target range")
     views: tuple[str, ...] = option(VIEWS, convert=choice_list(VIEWS))
+    border_p: float = option(0.0, ge=0.0, le=1.0, doc="chance of planning a sequence's target on an image edge, "
+                             "partly cut by it (more truncated boxes to learn from; 0 keeps a seed's sets as before)")
     camera: CameraConfig = option(default_factory=CameraConfig, doc="the observer's camera (preset sim/flight)")
     mounts: tuple[str, ...] = option(("gimbal", "fixed"), convert=choice_list(("gimbal", "fixed")),
                                      doc="fixed: the camera follows the observer's attitude")

@@ -79,6 +79,25 @@ def _solve_tilt(elevation: float, ray_cam: np.ndarray, yaw: float, roll: float, 
     return 0.5 * (lo + hi)
 
 
+BORDER_SPAN_M = 0.5
+"""The airframe span (m) by which :func:`_on_border` sizes how far a target's centre lies from the edge."""
+
+
+def _on_border(rng: np.random.Generator, p: float, k: Intrinsics, distance: float, u: float, v: float
+               ) -> tuple[float, float]:
+    """With chance ``p``, the planned image position (u, v) moved onto a random image edge: the
+    target's centre from a quarter of its apparent span outside the edge to half of it inside, so
+    that the edge cuts its box (a target that ends up out of view is skipped like any other)."""
+    if rng.random() >= p:
+        return u, v
+    half = 0.5 * k.fx * BORDER_SPAN_M / distance
+    inset = float(rng.uniform(-0.5, 1.0)) * half
+    edge = int(rng.integers(4))
+    if edge < 2:
+        return (inset if edge == 0 else k.width - inset), v
+    return u, (inset if edge == 2 else k.height - inset)
+
+
 def plan_sequence(cfg: DatasetConfig, index: int) -> SequencePlan:
     """The plan of sequence ``index``. Drone type cycles fastest and loaded/unloaded next, so
     every block of 2 x len(models) sequences holds each (type, loaded) pair once."""
@@ -98,6 +117,8 @@ def plan_sequence(cfg: DatasetConfig, index: int) -> SequencePlan:
     k = Intrinsics.from_hfov(cfg.camera.width, cfg.camera.height, cfg.camera.hfov_deg)
     u = rng.uniform(0.08, 0.92) * k.width
     v = rng.uniform(0.1, 0.9) * k.height
+    if cfg.border_p > 0:  # its own stream: every other draw stays that of the same seed without it
+        u, v = _on_border(np.random.default_rng([cfg.seed, index, 1]), cfg.border_p, k, distance, u, v)
     ray = np.array([(u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0])
     ray /= np.linalg.norm(ray)
     yaw = float(rng.uniform(-math.pi, math.pi))

@@ -15,7 +15,8 @@ from perception.data import aim_pixels
 from perception.distance.models import N_GEOMETRY, DistanceConfig, DistanceNet
 from perception.evaluate_aim import aim_metrics, eval_boxes, predict_aim
 from perception.learned import LearnedDistance
-from perception.train import DistanceTask, TrainConfig, aim_offsets, train
+from perception.tasks import DistanceTask, aim_offsets
+from perception.train import TrainConfig, train
 from perception.types import Detection, ImagePatch
 from tests.perception.test_learned import _synthetic
 

@@ -37,7 +37,8 @@ from perception.evaluate import (
     three_way_metrics,
 )
 from perception.payload.models import BACKBONES, ClassifierConfig, PayloadNet, build_classifier
-from perception.train import DistanceTask, PayloadTask, PublishedDistanceTask, TrainConfig, log_distance_loss, train
+from perception.tasks import DistanceTask, PayloadTask, PublishedDistanceTask, log_distance_loss
+from perception.train import TrainConfig, train
 
 
 def _synthetic(n_seq: int = 12, per_seq: int = 4, seed: int = 0) -> CropSet:

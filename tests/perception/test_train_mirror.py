@@ -7,7 +7,8 @@ import pytest
 from cuav_cli.perception_cmd import train_model
 from perception.data import Augment
 from perception.distance.models import DistanceConfig
-from perception.train import DistanceTask, TrainConfig
+from perception.tasks import DistanceTask
+from perception.train import TrainConfig
 from tests.perception.test_learned import _synthetic
 
 STILL = dict(box_shift=0.0, box_scale=0.0, blur_p=0.0, jpeg_p=0.0, noise_p=0.0, haze_p=0.0)

@@ -5,7 +5,8 @@ import pytest
 import torch
 
 from perception.payload.models import ClassifierConfig
-from perception.train import PayloadTask, TrainConfig
+from perception.tasks import PayloadTask
+from perception.train import TrainConfig
 
 
 def _task(classes: int) -> PayloadTask:

@@ -5,7 +5,8 @@ import pytest
 
 from perception.data import Augment
 from perception.distance.models import N_GEOMETRY, PIXEL_SCALE_COLUMN, DistanceConfig
-from perception.train import DistanceTask, TrainConfig
+from perception.tasks import DistanceTask
+from perception.train import TrainConfig
 from tests.perception.test_learned import _synthetic
 
 

@@ -127,6 +127,25 @@ def _load_distance_init(path: Path, arch_cfg: Any) -> Any:
     return load_distance(path, expect=replace(arch_cfg, pixel_scale=False) if widen else arch_cfg)
 
 
+def _share(x: float | None, scale: float = 100.0, unit: str = " %", digits: int = 2) -> str:
+    return "n/a" if x is None else f"{x * scale:.{digits}f}{unit}"
+
+
+def summary_lines(result: dict[str, Any]) -> list[str]:
+    """The evaluation's headline figures as printed by ``cuav evaluate perception`` (``n/a`` where a
+    set has no sample of that kind)."""
+    p, d = result["payload"], result["distance"]
+    published = (f"{d['baseline_rmse_m']:.2f} m" if "baseline_rmse_m" in d else "not run (--baseline none)")
+    cut = d.get("n_cut_by_border_ge12px", 0)
+    whole = (f" (whole boxes {_share(d.get('rel_rmse_ge12px_whole_box'))}; the {cut} cut by the image border hold "
+             f"{_share(d.get('cut_share_of_sq_rel_error_ge12px'), digits=0)} of its squared error)") if cut else ""
+    return [f"payload accuracy {p['accuracy']:.3f} (>= 12 px {_share(p['accuracy_ge12px'], 1, '', 3)}, "
+            f"20-100 m {_share(p['accuracy_20_100m'], 1, '', 3)})",
+            f"distance RMSE {d['rmse_m']:.2f} m; relative RMSE >= 12 px {_share(d['rel_rmse_ge12px'])}{whole}, "
+            f"< 12 px {_share(d['rel_rmse_lt12px'])}; classical {d['classical_rmse_m']:.2f} m; "
+            f"published CNN {published}"]
+
+
 def _data_info(data: Path) -> dict[str, Any]:
     info = Path(data) / "dataset.json"
     if info.is_file():
@@ -303,10 +322,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     result["command"] = _command(args)
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
-    p, d = result["payload"], result["distance"]
-    print(f"payload accuracy {p['accuracy']:.3f} (>=12 px {p['accuracy_ge12px']}, 20-100 m {p['accuracy_20_100m']})")
-    print(f"distance RMSE {d['rmse_m']:.2f} m, rel >=12 px {d['rel_rmse_ge12px']}, <12 px {d['rel_rmse_lt12px']}; "
-          f"classical {d['classical_rmse_m']:.2f} m; published CNN {d.get('baseline_rmse_m')}")
+    for line in summary_lines(result):
+        print(line)
+    d = result["distance"]
     if "aim" in d:
         a = d["aim"]["detector_boxes"]
         print(f"aim point (detector-like boxes): RMS {a['aim_rmse_deg_u']:.3f} deg az / "

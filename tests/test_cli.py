@@ -75,3 +75,20 @@ def test_evaluate_speed_writes_the_per_crop_times(tmp_path, capsys):
     assert "in the same rounds" in capsys.readouterr().out
     assert main(["evaluate", "speed", "--json", str(out), "--rounds", "0"]) == 2
     assert "rounds: 0 is not allowed" in capsys.readouterr().err
+
+
+def test_evaluate_perception_summary_lines_round_and_name_what_is_missing():
+    from cuav_cli.perception_cmd import summary_lines
+
+    result = {"payload": {"accuracy": 0.93712, "accuracy_ge12px": 0.96705, "accuracy_20_100m": None},
+              "distance": {"rmse_m": 6.184, "rel_rmse_ge12px": 0.08498, "rel_rmse_lt12px": 0.09566,
+                           "classical_rmse_m": 70.47, "baseline_rmse_m": 14.591, "n_cut_by_border_ge12px": 31,
+                           "rel_rmse_ge12px_whole_box": 0.06584, "cut_share_of_sq_rel_error_ge12px": 0.407}}
+    payload, distance = summary_lines(result)
+    assert payload == "payload accuracy 0.937 (>= 12 px 0.967, 20-100 m n/a)"
+    assert "relative RMSE >= 12 px 8.50 % (whole boxes 6.58 %; the 31 cut by the image border hold 41 %" in distance
+    assert distance.endswith("< 12 px 9.57 %; classical 70.47 m; published CNN 14.59 m")
+    del result["distance"]["baseline_rmse_m"]
+    result["distance"]["n_cut_by_border_ge12px"] = 0
+    _, distance = summary_lines(result)
+    assert "whole boxes" not in distance and distance.endswith("published CNN not run (--baseline none)")

@@ -295,8 +295,11 @@ def test_cuav_train_distance_with_aim_head_and_evaluate_its_angles(dataset, tmp_
     assert result["distance"]["baseline_rmse_m"] > 0 and result["distance"]["baseline"]["n"] == aim["exact_boxes"]["n"]
     assert "--arch published" in result["training"]["baseline"]["command"]
     args = ["evaluate", "perception", "--data", str(first), "--json", str(report), "--out", str(tmp_path / "figs")]
+    capsys.readouterr()
     assert main([*args, "--baseline", "none"]) == 0
     assert "baseline_rmse_m" not in json.loads(report.read_text())["distance"]
+    printed = capsys.readouterr().out  # the headline figures, rounded, and what was not run said so
+    assert "published CNN not run (--baseline none)" in printed and "relative RMSE >= 12 px" in printed
     missing = tmp_path / "published.pt"
     assert main([*args, "--baseline", str(missing)]) != 0
     assert f"--baseline: '{missing}' does not exist" in capsys.readouterr().err

@@ -61,6 +61,10 @@ class Task(ABC):
         return ValueError(f"mixup: {alpha} given for the {self.kind} task; mixup applies to the payload "
                           "classifier only (0 turns it off)")
 
+    def mirror_chance(self, augment: Augment) -> float:
+        """Chance of mirroring a training scene left-right (``Augment.mirror_p`` for the range tasks)."""
+        return augment.mirror_p
+
     def _boxes(self, idx: np.ndarray, rng: np.random.Generator | None, augment: Augment | None
                ) -> tuple[list[np.ndarray], list[tuple[float, ...]], list[tuple[float, ...]], np.ndarray]:
         """Images (augmented), the (jittered) box in crop and in full-frame pixels, and which
@@ -79,10 +83,9 @@ class Task(ABC):
                 if augment.rescale_p > 0 and rng.random() < augment.rescale_p:  # no draw when off
                     img, box = augment.rescale(img, box, rng)
                 img = augment.image(img, rng)
-                if augment.flip and self.kind == "payload" and rng.random() < 0.5:
+                chance = self.mirror_chance(augment)
+                if chance > 0 and rng.random() < chance:  # no draw when off: older recipes replay exactly
                     img, box = _mirror(img, box)
-                elif self.kind != "payload" and augment.mirror_p > 0 and rng.random() < augment.mirror_p:
-                    img, box = _mirror(img, box)  # no draw when off: older recipes replay exactly
                     frame_w = r["image_width"]  # the principal point is the image centre (geometry_tensor)
                     full = (frame_w - full[2], full[1], frame_w - full[0], full[3])
                     mirrored[len(images)] = True
@@ -105,6 +108,9 @@ class PayloadTask(Task):
     def __init__(self, data: CropSet, cfg: ClassifierConfig):
         super().__init__(data)
         self.cfg = cfg
+
+    def mirror_chance(self, augment: Augment) -> float:
+        return 0.5 if augment.flip else 0.0  # a payload reads the same mirrored; its geometry is not used
 
     def label(self, r: dict[str, Any]) -> int:
         if self.cfg.num_classes == 2:

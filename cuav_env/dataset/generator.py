@@ -63,11 +63,9 @@ class DatasetGenerator:
         info = self.out / INFO_FILE
         if info.is_file():
             previous = json.loads(info.read_text()).get("config")
-            current = json.loads(json.dumps(self.cfg.to_dict()))
-            if previous is not None:  # an option added since that folder was written counts at its default
-                defaults = json.loads(json.dumps(DatasetConfig().to_dict()))
-                previous = {**{k: v for k, v in defaults.items() if k not in previous}, **previous}
-            if previous is not None and previous != current:
+            # an option added since that folder was written counts at its default
+            defaults = json.loads(json.dumps(DatasetConfig().to_dict()))
+            if previous is not None and {**defaults, **previous} != json.loads(json.dumps(self.cfg.to_dict())):
                 raise ValueError(f"dataset: {str(self.out)!r} was generated with a different configuration; "
                                  "use a new --out folder or the same options")
 

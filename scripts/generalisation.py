@@ -5,6 +5,10 @@
 
 Experiments (each writes <out>/<name>.json; finished ones are skipped on a rerun):
 * ``loo_<type>``: train both models without one drone type, test on that type only;
+* ``all_types``: the control for the leave-one-out rows: the same recipe trained on every type, on a
+  random set of whole sequences as large as the mean leave-one-out training set (so the control has
+  no more data), tested on each type alone (``by_type``) and on the ``worlds_weathers`` test slice
+  (``worlds_weathers``); a leave-one-out row minus its control row is what the unseen type costs;
 * ``worlds_weathers``: train on flat+blocks in sunny+rainy, test on landscape+citypark in snowy+foggy;
 * ``flight_camera``: the models trained on the sim camera (82 deg), tested without retraining on
   a test set filmed with the flight camera (62.7 deg) (generated here, seed 3);
@@ -12,6 +16,12 @@ Experiments (each writes <out>/<name>.json; finished ones are skipped on a rerun
   yellow, white; generated here, seed 4);
 * ``hd720_camera``: the same models on a 720p camera (82 deg, fx 736 px: fewer pixels per radian than
   the training camera's 1104, the opposite of the flight camera; generated here, seed 7).
+
+The architectures the loo_* / worlds_weathers / all_types experiments train are set by
+``--payload-backbone``, ``--payload-classes``, ``--distance-input-size``, ``--distance-width``,
+``--distance-blocks`` and ``--aim-weight`` (defaults: the factory defaults; the shipped models are
+``--payload-backbone mobilenet_v3_large --payload-classes 3 --distance-input-size 64
+--distance-width 64 --distance-blocks 4 --aim-weight 20``).
 """
 
 from __future__ import annotations
@@ -22,7 +32,9 @@ import shlex
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
+
+import numpy as np
 
 from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
@@ -51,20 +63,59 @@ def _summary(pm: dict[str, Any], dm: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _train_and_test(train_set: CropSet, test_set: CropSet, out: Path, name: str, epochs: int, seed: int,
-                    payload_classes: int = 2) -> dict[str, Any]:
-    cfg = TrainConfig(epochs=epochs, seed=seed)
-    meta = {"experiment": name, "seed": seed}
-    payload_cfg = ClassifierConfig(num_classes=payload_classes)
-    payload, ps = train(PayloadTask(train_set, payload_cfg), cfg, out / f"{name}_payload.pt", meta,
-                        arch_config=payload_cfg.to_dict())
-    distance, ds = train(DistanceTask(train_set, DistanceConfig()), cfg, out / f"{name}_distance.pt", meta,
-                         arch_config=DistanceConfig().to_dict())
+class Recipe(NamedTuple):
+    """What the retraining experiments train: both architectures and the schedule."""
+
+    payload: ClassifierConfig
+    distance: DistanceConfig
+    train: TrainConfig
+
+
+def _train_both(train_set: CropSet, out: Path, name: str, recipe: Recipe) -> tuple[Any, Any, float]:
+    """Both models trained on ``train_set`` (checkpoints <out>/<name>_payload.pt / _distance.pt), and the minutes."""
+    meta = {"experiment": name, "seed": recipe.train.seed}
+    payload, ps = train(PayloadTask(train_set, recipe.payload), recipe.train, out / f"{name}_payload.pt", meta,
+                        arch_config=recipe.payload.to_dict())
+    distance, ds = train(DistanceTask(train_set, recipe.distance), recipe.train, out / f"{name}_distance.pt", meta,
+                         arch_config=recipe.distance.to_dict())
+    return payload, distance, (ps["train_seconds"] + ds["train_seconds"]) / 60
+
+
+def _test_both(payload: Any, distance: Any, test_set: CropSet) -> dict[str, Any]:
+    if not len(test_set):
+        return {"test_samples": 0}
     pm = payload_metrics(predict_payload(payload, test_set), test_set)
     d, sigma = predict_distance(distance, test_set)
-    dm = distance_metrics(d, test_set, sigma)
-    return {**_summary(pm, dm), "train_samples": len(train_set), "test_samples": len(test_set),
-            "train_minutes": (ps["train_seconds"] + ds["train_seconds"]) / 60}
+    return {**_summary(pm, distance_metrics(d, test_set, sigma)), "test_samples": len(test_set)}
+
+
+def _train_and_test(train_set: CropSet, test_set: CropSet, out: Path, name: str, recipe: Recipe) -> dict[str, Any]:
+    payload, distance, minutes = _train_both(train_set, out, name, recipe)
+    return {**_test_both(payload, distance, test_set), "train_samples": len(train_set), "train_minutes": minutes}
+
+
+def _sequence_sample(data: CropSet, n_samples: int, seed: int) -> CropSet:
+    """Whole sequences of ``data`` drawn at random (seeded) until about ``n_samples`` samples."""
+    by_seq: dict[int, list[int]] = {}
+    for i, r in enumerate(data.rows):
+        by_seq.setdefault(r["sequence"], []).append(i)
+    keep: list[int] = []
+    for q in np.random.default_rng(seed).permutation(sorted(by_seq)):
+        if len(keep) >= n_samples:
+            break
+        keep += by_seq[int(q)]
+    return data.subset(sorted(keep))
+
+
+def _control(train_all: CropSet, test_all: CropSet, out: Path, recipe: Recipe,
+             test_slices: dict[str, Callable[[dict[str, Any]], bool]]) -> dict[str, Any]:
+    """The same recipe on every type, with as many samples as the mean leave-one-out set, tested per slice."""
+    n_loo = int(np.mean([sum(r["model"] != t for r in train_all.rows) for t in TYPES]))
+    train_set = _sequence_sample(train_all, n_loo, recipe.train.seed)
+    payload, distance, minutes = _train_both(train_set, out, "all_types", recipe)
+    by_type = {t: _test_both(payload, distance, _where(test_all, lambda r, t=t: r["model"] == t)) for t in TYPES}
+    slices = {k: _test_both(payload, distance, _where(test_all, keep)) for k, keep in test_slices.items()}
+    return {"by_type": by_type, **slices, "train_samples": len(train_set), "train_minutes": minutes}
 
 
 def _test_shipped(models: Path, test_set: CropSet) -> dict[str, Any]:
@@ -93,6 +144,16 @@ def _test_shipped_on_generated(models: Path, folder: Path, options: dict[str, An
     return _test_shipped(models, load_crops(folder))
 
 
+def ww_train(row: dict[str, Any]) -> bool:
+    """The worlds_weathers experiment's training slice."""
+    return row["world"] in ("flat", "blocks") and row["weather"] in ("sunny", "rainy")
+
+
+def ww_test(row: dict[str, Any]) -> bool:
+    """Its test slice: the other worlds in the other weathers."""
+    return row["world"] in ("landscape", "citypark") and row["weather"] in ("snowy", "foggy")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--train", default="runs/perception/data_train")
@@ -106,7 +167,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--payload-classes", type=int, choices=(2, 3), default=2,
                     help="head of the classifiers the loo_* / worlds_weathers experiments train (3: none / "
                          "attached / hanging, as the shipped one)")
+    ap.add_argument("--payload-backbone", default=ClassifierConfig().backbone)
+    ap.add_argument("--distance-input-size", type=int, default=DistanceConfig().input_size)
+    ap.add_argument("--distance-width", type=int, default=DistanceConfig().width)
+    ap.add_argument("--distance-blocks", type=int, default=DistanceConfig().blocks)
+    ap.add_argument("--aim-weight", type=float, default=DistanceConfig().aim_weight)
+    ap.add_argument("--threads", type=int, default=TrainConfig().threads, help="torch CPU threads of the training")
     args = ap.parse_args(argv)
+    recipe = Recipe(
+        ClassifierConfig.from_dict({"backbone": args.payload_backbone, "num_classes": args.payload_classes}),
+        DistanceConfig.from_dict({"input_size": args.distance_input_size, "width": args.distance_width,
+                                  "blocks": args.distance_blocks, "aim_weight": args.aim_weight}),
+        TrainConfig.from_dict({"epochs": args.epochs, "seed": args.seed, "threads": args.threads}))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     train_all, test_all = load_crops(Path(args.train)), load_crops(Path(args.test))
@@ -114,11 +186,10 @@ def main(argv: list[str] | None = None) -> int:
     for t in TYPES:
         jobs[f"loo_{t}"] = lambda t=t: _train_and_test(_where(train_all, lambda r: r["model"] != t),
                                                       _where(test_all, lambda r: r["model"] == t), out,
-                                                      f"loo_{t}", args.epochs, args.seed, args.payload_classes)
-    jobs["worlds_weathers"] = lambda: _train_and_test(
-        _where(train_all, lambda r: r["world"] in ("flat", "blocks") and r["weather"] in ("sunny", "rainy")),
-        _where(test_all, lambda r: r["world"] in ("landscape", "citypark") and r["weather"] in ("snowy", "foggy")),
-        out, "worlds_weathers", args.epochs, args.seed, args.payload_classes)
+                                                      f"loo_{t}", recipe)
+    jobs["all_types"] = lambda: _control(train_all, test_all, out, recipe, {"worlds_weathers": ww_test})
+    jobs["worlds_weathers"] = lambda: _train_and_test(_where(train_all, ww_train), _where(test_all, ww_test),
+                                                      out, "worlds_weathers", recipe)
     for name, options in SHIPPED_TEST_SETS.items():  # each generated into <out>/data_<name>
         jobs[name] = lambda name=name, options=options: _test_shipped_on_generated(
             Path(args.models), out / f"data_{name}", {"frames": args.frames, **options})

@@ -6,7 +6,7 @@ import json
 
 from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
-from perception.checkpoints import load_payload
+from perception.checkpoints import load_distance, load_payload
 from perception.data import load_crops
 from tests.script_module import load_script
 
@@ -34,3 +34,27 @@ def test_leave_one_type_out_trains_without_it_and_tests_on_it_only(tmp_path):
     stamp = (out / "loo_fpv_payload.pt").stat().st_mtime_ns
     assert generalisation.main(argv) == 0
     assert (out / "loo_fpv_payload.pt").stat().st_mtime_ns == stamp
+
+
+def test_the_control_trains_every_type_on_as_many_samples_and_tests_each_type(tmp_path):
+    data = tmp_path / "data"
+    generate(DatasetConfig.from_dict({"frames": 80, "sequence_length": 2, "seed": 22, "models": ["fpv", "mavic"],
+                                      "weathers": ["sunny"]}), data, progress=False)
+    rows = load_crops(data).rows
+    out = tmp_path / "gen"
+    argv = ["--train", str(data), "--test", str(data), "--out", str(out), "--epochs", "1", "--only", "all_types",
+            "--payload-backbone", "mobilenet_v3_large", "--distance-width", "16", "--distance-blocks", "2",
+            "--threads", "1"]
+    assert generalisation.main(argv) == 0
+    result = json.loads((out / "all_types.json").read_text())
+    n_loo = [sum(r["model"] != t for r in rows) for t in generalisation.TYPES]
+    # whole 2-frame sequences until the mean leave-one-out size is reached: at most one sequence over
+    assert sum(n_loo) / len(n_loo) <= result["train_samples"] <= sum(n_loo) / len(n_loo) + 2
+    assert result["train_samples"] < len(rows)
+    by_type = result["by_type"]
+    assert set(by_type) == set(generalisation.TYPES)
+    assert by_type["fpv"]["test_samples"] == sum(r["model"] == "fpv" for r in rows)
+    assert by_type["phantom"]["test_samples"] == 0
+    assert result["worlds_weathers"]["test_samples"] == 0  # sunny only: no snowy/foggy test frames
+    assert load_payload(out / "all_types_payload.pt").cfg.backbone == "mobilenet_v3_large"
+    assert load_distance(out / "all_types_distance.pt").cfg.width == 16

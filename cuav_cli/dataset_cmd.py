@@ -27,7 +27,7 @@ def _generate(args: argparse.Namespace) -> int:
         options["full_frame_width"] = args.full_frame_width
     cfg = DatasetConfig.from_dict(options)
     out = Path(args.out)
-    summary = generate(cfg, out)
+    summary = generate(cfg, out, workers=args.workers)
     stats = dataset_stats(out)
     plot_stats(out, out / "stats.png")
     print(json.dumps({"run": summary, "dataset": stats}, indent=2))
@@ -66,6 +66,8 @@ def add_dataset_parser(sub: argparse._SubParsersAction) -> None:
     gen.add_argument("--out", required=True)
     gen.add_argument("--frames", type=int, required=True)
     gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--workers", type=int, default=1,
+                     help="processes rendering sequences at once (the folder is the same for any number)")
     gen.add_argument("--sequence-length", type=int, default=8, help="consecutive frames per sequence (30 fps)")
     gen.add_argument("--models", nargs="+", help="drone types (default: all five)")
     gen.add_argument("--payloads", nargs="+", help="none attached hanging")

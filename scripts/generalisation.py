@@ -144,6 +144,33 @@ def _test_shipped_on_generated(models: Path, folder: Path, options: dict[str, An
     return _test_shipped(models, load_crops(folder))
 
 
+def plot_leave_one_out(results: dict[str, Any], path: Path) -> bool:
+    """Bars per type: payload accuracy (>= 12 px) and distance relative RMSE (>= 12 px), left out
+    against the control; written when every loo_* row and the control are there (returns whether)."""
+    if "all_types" not in results or any(f"loo_{t}" not in results for t in TYPES):
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    control = results["all_types"]["by_type"]
+    x = np.arange(len(TYPES))
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), constrained_layout=True)
+    for ax, key, label, target in ((axes[0], "payload_accuracy_ge12px", "payload accuracy, boxes >= 12 px", 0.93),
+                                   (axes[1], "distance_rel_rmse_ge12px", "distance rel. RMSE, boxes >= 12 px", 0.10)):
+        ax.bar(x - 0.2, [control[t].get(key) or 0.0 for t in TYPES], 0.4, label="every type trained (control)")
+        ax.bar(x + 0.2, [results[f"loo_{t}"].get(key) or 0.0 for t in TYPES], 0.4, label="this type left out")
+        ax.axhline(target, color="k", lw=0.8, ls="--", label="issue target")
+        ax.set_xticks(x, TYPES)
+        ax.set_title(label)
+    axes[0].set_ylim(0.5, 1.0)
+    axes[0].legend(loc="lower left", fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
 def ww_train(row: dict[str, Any]) -> bool:
     """The worlds_weathers experiment's training slice."""
     return row["world"] in ("flat", "blocks") and row["weather"] in ("sunny", "rainy")
@@ -206,6 +233,8 @@ def main(argv: list[str] | None = None) -> int:
         path.write_text(json.dumps(results[name], indent=2) + "\n")
         print(name, json.dumps(results[name]), flush=True)
     (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
+    if plot_leave_one_out(results, out / "leave_one_out.png"):
+        print(f"wrote {out / 'leave_one_out.png'}")
     return 0
 
 

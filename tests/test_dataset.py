@@ -91,6 +91,19 @@ def test_resume_skips_done_sequences_and_reproduces_a_lost_one(dataset, tmp_path
         generate(DatasetConfig.from_dict({**SMALL, "seed": 12}), out, progress=False)
 
 
+def test_two_workers_write_the_same_folder_as_one(dataset, tmp_path):
+    out, serial = dataset
+    par = tmp_path / "par"
+    summary = generate(DatasetConfig.from_dict(SMALL), par, progress=False, workers=2)
+    assert summary["workers"] == 2 and summary["frames_written"] == serial["frames_written"]
+    assert (par / "manifest.csv").read_bytes() == (out / "manifest.csv").read_bytes()
+    for r in read_manifest(out):
+        assert (par / r["crop_file"]).read_bytes() == (out / r["crop_file"]).read_bytes(), r["crop_file"]
+    assert sorted(p.name for p in (par / "crops").iterdir()) == sorted(p.name for p in (out / "crops").iterdir())
+    with pytest.raises(ValueError, match="workers: 0 is not allowed"):
+        generate(DatasetConfig.from_dict(SMALL), par, progress=False, workers=0)
+
+
 def test_a_dataset_written_before_the_payload_pixel_column_reads_and_resumes(dataset, tmp_path):
     import csv
     import shutil

@@ -58,3 +58,13 @@ def test_the_control_trains_every_type_on_as_many_samples_and_tests_each_type(tm
     assert result["worlds_weathers"]["test_samples"] == 0  # sunny only: no snowy/foggy test frames
     assert load_payload(out / "all_types_payload.pt").cfg.backbone == "mobilenet_v3_large"
     assert load_distance(out / "all_types_distance.pt").cfg.width == 16
+
+
+def test_the_leave_one_out_figure_needs_every_row_and_the_control(tmp_path):
+    row = {"payload_accuracy_ge12px": 0.9, "distance_rel_rmse_ge12px": 0.2}
+    results = {f"loo_{t}": row for t in generalisation.TYPES}
+    assert not generalisation.plot_leave_one_out(results, tmp_path / "a.png")
+    assert not (tmp_path / "a.png").exists()
+    results["all_types"] = {"by_type": {t: row for t in generalisation.TYPES}}
+    assert generalisation.plot_leave_one_out(results, tmp_path / "b.png")
+    assert (tmp_path / "b.png").stat().st_size > 1000

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing as mp
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -86,8 +88,13 @@ class DatasetGenerator:
         self._target = (world, target)
         return target
 
-    def run(self, progress: bool = True) -> dict[str, Any]:
-        """Generate every missing sequence; returns (and writes to dataset.json) a summary."""
+    def run(self, progress: bool = True, workers: int = 1) -> dict[str, Any]:
+        """Generate every missing sequence; returns (and writes to dataset.json) a summary.
+
+        ``workers`` > 1 renders sequences in that many processes; a sequence depends only on
+        (seed, index), and rows are written in sequence order, so the folder is the same as with one."""
+        if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+            raise ValueError(f"workers: {workers!r} is not allowed; expected an integer >= 1")
         cfg = self.cfg
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "crops").mkdir(exist_ok=True)
@@ -99,27 +106,47 @@ class DatasetGenerator:
         writer = ManifestWriter(self.out)
         t0 = time.perf_counter()
         frames = skipped = 0
-        bar = tqdm(todo, desc="dataset", unit="seq", disable=not progress)
+        bar = tqdm(total=len(todo), desc="dataset", unit="seq", disable=not progress)
         try:
-            for index in bar:
-                rows, missed = self._sequence(plan_sequence(cfg, index))
+            for index, (rows, missed) in self._results(todo, workers):
                 if rows:
                     writer.write(rows)
                 else:
                     mark_empty(self.out, index)
                 frames += len(rows)
                 skipped += missed
+                bar.update(1)
                 bar.set_postfix(frames=frames, skipped=skipped)
         finally:
+            bar.close()
             writer.close()
-            for world, _ in self._worlds.values():
-                world.close()
+            self.close()
         elapsed = time.perf_counter() - t0
         summary = {"sequences_total": cfg.sequences, "sequences_done_before": len(done),
                    "sequences_generated": len(todo), "frames_written": frames, "frames_not_visible": skipped,
-                   "seconds": elapsed, "frames_per_second": frames / elapsed if elapsed > 0 else None}
+                   "seconds": elapsed, "frames_per_second": frames / elapsed if elapsed > 0 else None,
+                   "workers": workers}
         (self.out / INFO_FILE).write_text(json.dumps({"config": self.cfg.to_dict(), "last_run": summary}, indent=2))
         return summary
+
+    def close(self) -> None:
+        """Disconnect the worlds this generator built."""
+        for world, _ in self._worlds.values():
+            world.close()
+        self._worlds.clear()
+        self._target = None
+
+    def _results(self, todo: list[int], workers: int) -> Iterator[tuple[int, tuple[list[dict[str, Any]], int]]]:
+        """(index, (rows, frames not visible)) for each sequence of ``todo``, in that order."""
+        if workers == 1 or len(todo) < 2:
+            for index in todo:
+                yield index, self._sequence(plan_sequence(self.cfg, index))
+            return
+        # spawn, not fork: each worker starts its own pybullet clients (a forked client is not safe)
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(min(workers, len(todo)), initializer=_worker_start, initargs=(self.cfg, str(self.out))
+                      ) as pool:
+            yield from zip(todo, pool.imap(_worker_sequence, todo, chunksize=1), strict=True)
 
     def _sequence(self, plan: SequencePlan) -> tuple[list[dict[str, Any]], int]:
         cfg = self.cfg
@@ -193,6 +220,19 @@ class DatasetGenerator:
         }
 
 
-def generate(cfg: DatasetConfig, out: Path, progress: bool = True) -> dict[str, Any]:
-    """Generate (or finish) the dataset ``cfg`` in ``out``."""
-    return DatasetGenerator(cfg, out).run(progress)
+_WORKER: DatasetGenerator | None = None  # one generator per worker process (its worlds are cached)
+
+
+def _worker_start(cfg: DatasetConfig, out: str) -> None:
+    global _WORKER
+    _WORKER = DatasetGenerator(cfg, Path(out))
+
+
+def _worker_sequence(index: int) -> tuple[list[dict[str, Any]], int]:
+    assert _WORKER is not None
+    return _WORKER._sequence(plan_sequence(_WORKER.cfg, index))
+
+
+def generate(cfg: DatasetConfig, out: Path, progress: bool = True, workers: int = 1) -> dict[str, Any]:
+    """Generate (or finish) the dataset ``cfg`` in ``out``, in ``workers`` processes."""
+    return DatasetGenerator(cfg, out).run(progress, workers)

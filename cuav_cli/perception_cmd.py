@@ -312,7 +312,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         from cuav_env.dataset.generator import generate
 
         data = out / f"data_seed{args.seed}"
-        generate(DatasetConfig.from_dict({"frames": args.generate, "seed": args.seed}), data)
+        generate(DatasetConfig.from_dict({"frames": args.generate, "seed": args.seed}), data, workers=args.workers)
     baseline = None if (args.baseline or "").lower() == "none" else Path(args.baseline or DEFAULT_BASELINE)
     if baseline is not None and not baseline.is_file():
         raise ValueError(f"--baseline: {str(baseline)!r} does not exist; give a published-CNN checkpoint "
@@ -348,6 +348,7 @@ def add_evaluate_perception(evaluations: argparse._SubParsersAction) -> None:
     ev.add_argument("--data", help="dataset folder to evaluate on")
     ev.add_argument("--generate", type=int, help="or generate a fresh test set of N frames ...")
     ev.add_argument("--seed", type=int, default=2, help="... with this seed (never one used for training)")
+    ev.add_argument("--workers", type=int, default=1, help="... in this many processes (the same frames)")
     add_weights_arguments(ev)
     ev.add_argument("--baseline", help="published-CNN checkpoint to compare with, or 'none' (default: the shipped "
                                        "one, perception/weights/published_distance.pt, trained on the 24k-frame "

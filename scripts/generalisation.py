@@ -139,8 +139,9 @@ SHIPPED_TEST_SETS: dict[str, dict[str, Any]] = {
 """The test sets the shipped models are tested on without retraining (generator options)."""
 
 
-def _test_shipped_on_generated(models: Path, folder: Path, options: dict[str, Any]) -> dict[str, Any]:
-    generate(DatasetConfig.from_dict(options), folder)
+def _test_shipped_on_generated(models: Path, folder: Path, options: dict[str, Any], workers: int = 1
+                               ) -> dict[str, Any]:
+    generate(DatasetConfig.from_dict(options), folder, workers=workers)
     return _test_shipped(models, load_crops(folder))
 
 
@@ -200,6 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--distance-blocks", type=int, default=DistanceConfig().blocks)
     ap.add_argument("--aim-weight", type=float, default=DistanceConfig().aim_weight)
     ap.add_argument("--threads", type=int, default=TrainConfig().threads, help="torch CPU threads of the training")
+    ap.add_argument("--workers", type=int, default=1, help="processes generating each test set (the same frames)")
     args = ap.parse_args(argv)
     recipe = Recipe(
         ClassifierConfig.from_dict({"backbone": args.payload_backbone, "num_classes": args.payload_classes}),
@@ -219,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
                                                       out, "worlds_weathers", recipe)
     for name, options in SHIPPED_TEST_SETS.items():  # each generated into <out>/data_<name>
         jobs[name] = lambda name=name, options=options: _test_shipped_on_generated(
-            Path(args.models), out / f"data_{name}", {"frames": args.frames, **options})
+            Path(args.models), out / f"data_{name}", {"frames": args.frames, **options}, args.workers)
     results = {}
     for name, job in jobs.items():
         path = out / f"{name}.json"

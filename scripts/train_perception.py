@@ -41,14 +41,16 @@ MODELS = {"distance": ("distance", "ours", "distance.pt"),
           "payload": ("payload", "ours", "payload.pt")}
 
 
-def _generate(out: Path, frames: int, seed: int, sequence_length: int | None = None, run: bool = True) -> str:
+def _generate(out: Path, frames: int, seed: int, sequence_length: int | None = None, run: bool = True,
+              workers: int = 1) -> str:
     """Run ``cuav dataset generate`` (it resumes a finished or partial folder) unless ``run`` is
-    false; returns its command."""
+    false; returns its command (without ``--workers``: the folder is the same for any count)."""
     args = ["--out", str(out), "--frames", str(frames), "--seed", str(seed)]
     if sequence_length is not None:
         args += ["--sequence-length", str(sequence_length)]
     if run:
-        subprocess.run([sys.executable, "-m", "cuav_cli.main", "dataset", "generate", *args], check=True)
+        subprocess.run([sys.executable, "-m", "cuav_cli.main", "dataset", "generate", *args,
+                        "--workers", str(workers)], check=True)
     return "cuav dataset generate " + " ".join(args)
 
 
@@ -132,6 +134,7 @@ def _card(name: str, kind: str, weights: Path, meta: dict, train_cmd: str, data_
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--train-frames", type=int, default=24000)
+    ap.add_argument("--workers", type=int, default=1, help="processes generating each dataset (the same frames)")
     ap.add_argument("--test-frames", type=int, default=6000)
     ap.add_argument("--train-seed", type=int, default=1)
     ap.add_argument("--test-seed", type=int, default=2)
@@ -174,12 +177,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.test_seed in (args.train_seed, *args.extra_seeds):
         ap.error(f"--test-seed: {args.test_seed} is also a training seed; the test set needs a seed of its own")
     training = bool(args.only)  # with nothing to train, the training sets are only named, not generated
-    data_cmd = _generate(train_dir, args.train_frames, args.train_seed, run=training)
+    data_cmd = _generate(train_dir, args.train_frames, args.train_seed, run=training, workers=args.workers)
     train_dirs = [train_dir]
     for seed in args.extra_seeds:
         train_dirs.append(out / f"data_train_s{seed}")
-        data_cmd += "; " + _generate(train_dirs[-1], args.extra_frames, seed, args.extra_sequence_length, run=training)
-    test_cmd = _generate(test_dir, args.test_frames, args.test_seed)
+        data_cmd += "; " + _generate(train_dirs[-1], args.extra_frames, seed, args.extra_sequence_length,
+                                     run=training, workers=args.workers)
+    test_cmd = _generate(test_dir, args.test_frames, args.test_seed, workers=args.workers)
     from perception.checkpoints import checkpoint_meta
 
     cmds: dict[str, str] = {}

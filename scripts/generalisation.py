@@ -17,6 +17,9 @@ Experiments (each writes <out>/<name>.json; finished ones are skipped on a rerun
 * ``hd720_camera``: the same models on a 720p camera (82 deg, fx 736 px: fewer pixels per radian than
   the training camera's 1104, the opposite of the flight camera; generated here, seed 7).
 
+``--rescore`` recomputes the test figures of finished loo_* / worlds_weathers / all_types experiments
+from the checkpoints they saved (no retraining; their training figures and command are kept).
+
 The architectures the loo_* / worlds_weathers / all_types experiments train are set by
 ``--payload-backbone``, ``--payload-classes``, ``--distance-input-size``, ``--distance-width``,
 ``--distance-blocks`` and ``--aim-weight`` (defaults: the factory defaults; the shipped models are
@@ -59,6 +62,8 @@ def _summary(pm: dict[str, Any], dm: dict[str, Any]) -> dict[str, Any]:
         "payload_accuracy_lt12px": pm["accuracy_lt12px"], "payload_accuracy_20_100m": pm["accuracy_20_100m"],
         "distance_rmse_m": dm["rmse_m"], "distance_rel_rmse": dm["rel_rmse"],
         "distance_rel_rmse_ge12px": dm["rel_rmse_ge12px"], "distance_rel_rmse_lt12px": dm["rel_rmse_lt12px"],
+        # signed: an unseen airframe ranged as a larger drone farther away reads > 0
+        "distance_rel_error_median_ge12px": dm["rel_error_percentiles"].get(">=12 px", {}).get("p50"),
         "distance_within_1sigma": dm.get("within_1sigma"), "n": pm["n"],
     }
 
@@ -69,10 +74,14 @@ class Recipe(NamedTuple):
     payload: ClassifierConfig
     distance: DistanceConfig
     train: TrainConfig
+    rescore: bool = False  # load the checkpoints a finished run saved instead of training
 
 
-def _train_both(train_set: CropSet, out: Path, name: str, recipe: Recipe) -> tuple[Any, Any, float]:
-    """Both models trained on ``train_set`` (checkpoints <out>/<name>_payload.pt / _distance.pt), and the minutes."""
+def _train_both(train_set: CropSet, out: Path, name: str, recipe: Recipe) -> tuple[Any, Any, float | None]:
+    """Both models trained on ``train_set`` (checkpoints <out>/<name>_payload.pt / _distance.pt), and the
+    minutes; with ``recipe.rescore``, the saved checkpoints instead (minutes None)."""
+    if recipe.rescore:
+        return load_payload(out / f"{name}_payload.pt"), load_distance(out / f"{name}_distance.pt"), None
     meta = {"experiment": name, "seed": recipe.train.seed}
     payload, ps = train(PayloadTask(train_set, recipe.payload), recipe.train, out / f"{name}_payload.pt", meta,
                         arch_config=recipe.payload.to_dict())
@@ -91,7 +100,8 @@ def _test_both(payload: Any, distance: Any, test_set: CropSet) -> dict[str, Any]
 
 def _train_and_test(train_set: CropSet, test_set: CropSet, out: Path, name: str, recipe: Recipe) -> dict[str, Any]:
     payload, distance, minutes = _train_both(train_set, out, name, recipe)
-    return {**_test_both(payload, distance, test_set), "train_samples": len(train_set), "train_minutes": minutes}
+    return {**_test_both(payload, distance, test_set), "train_samples": len(train_set),
+            **({} if minutes is None else {"train_minutes": minutes})}
 
 
 def _sequence_sample(data: CropSet, n_samples: int, seed: int) -> CropSet:
@@ -115,7 +125,8 @@ def _control(train_all: CropSet, test_all: CropSet, out: Path, recipe: Recipe,
     payload, distance, minutes = _train_both(train_set, out, "all_types", recipe)
     by_type = {t: _test_both(payload, distance, _where(test_all, lambda r, t=t: r["model"] == t)) for t in TYPES}
     slices = {k: _test_both(payload, distance, _where(test_all, keep)) for k, keep in test_slices.items()}
-    return {"by_type": by_type, **slices, "train_samples": len(train_set), "train_minutes": minutes}
+    return {"by_type": by_type, **slices, "train_samples": len(train_set),
+            **({} if minutes is None else {"train_minutes": minutes})}
 
 
 def _test_shipped(models: Path, test_set: CropSet) -> dict[str, Any]:
@@ -202,12 +213,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--aim-weight", type=float, default=DistanceConfig().aim_weight)
     ap.add_argument("--threads", type=int, default=TrainConfig().threads, help="torch CPU threads of the training")
     ap.add_argument("--workers", type=int, default=1, help="processes generating each test set (the same frames)")
+    ap.add_argument("--rescore", action="store_true",
+                    help="recompute the test figures of finished retraining experiments from their checkpoints")
     args = ap.parse_args(argv)
     recipe = Recipe(
         ClassifierConfig.from_dict({"backbone": args.payload_backbone, "num_classes": args.payload_classes}),
         DistanceConfig.from_dict({"input_size": args.distance_input_size, "width": args.distance_width,
                                   "blocks": args.distance_blocks, "aim_weight": args.aim_weight}),
-        TrainConfig.from_dict({"epochs": args.epochs, "seed": args.seed, "threads": args.threads}))
+        TrainConfig.from_dict({"epochs": args.epochs, "seed": args.seed, "threads": args.threads}), args.rescore)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     train_all, test_all = load_crops(Path(args.train)), load_crops(Path(args.test))
@@ -222,16 +235,24 @@ def main(argv: list[str] | None = None) -> int:
     for name, options in SHIPPED_TEST_SETS.items():  # each generated into <out>/data_<name>
         jobs[name] = lambda name=name, options=options: _test_shipped_on_generated(
             Path(args.models), out / f"data_{name}", {"frames": args.frames, **options}, args.workers)
+    command = shlex.join(["python", "scripts/generalisation.py", *(sys.argv[1:] if argv is None else argv)])
+    selected = [name for name in jobs if not args.only or name in args.only]
+    rescored = [name for name in selected if args.rescore and name not in SHIPPED_TEST_SETS]
+    for name in rescored:
+        missing = [f for f in (f"{name}.json", f"{name}_payload.pt", f"{name}_distance.pt") if not (out / f).is_file()]
+        if missing:
+            ap.error(f"--rescore: {name} has no finished run in {str(out)!r} (missing {', '.join(missing)}); "
+                     "run it without --rescore first")
     results = {}
-    for name, job in jobs.items():
-        path = out / f"{name}.json"
-        if args.only and name not in args.only:
-            continue
-        if path.is_file():
+    for name in selected:
+        path, job = out / f"{name}.json", jobs[name]
+        if path.is_file() and name not in rescored:
             results[name] = json.loads(path.read_text())
             continue
-        results[name] = {**job(), "command": shlex.join(["python", "scripts/generalisation.py",
-                                                        *(sys.argv[1:] if argv is None else argv)])}
+        if name in rescored:  # the training run's figures (samples, minutes, command) stay; the test ones are new
+            results[name] = {**json.loads(path.read_text()), **job(), "rescored_by": command}
+        else:
+            results[name] = {**job(), "command": command}
         path.write_text(json.dumps(results[name], indent=2) + "\n")
         print(name, json.dumps(results[name]), flush=True)
     (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")

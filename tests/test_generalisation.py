@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
 from perception.checkpoints import load_distance, load_payload
@@ -34,6 +36,18 @@ def test_leave_one_type_out_trains_without_it_and_tests_on_it_only(tmp_path):
     stamp = (out / "loo_fpv_payload.pt").stat().st_mtime_ns
     assert generalisation.main(argv) == 0
     assert (out / "loo_fpv_payload.pt").stat().st_mtime_ns == stamp
+    # --rescore tests the saved checkpoints again and keeps what the training run wrote
+    (out / "loo_fpv.json").write_text(json.dumps({**result, "payload_accuracy": -1.0}))
+    assert generalisation.main([*argv, "--rescore"]) == 0
+    rescored = json.loads((out / "loo_fpv.json").read_text())
+    assert (out / "loo_fpv_payload.pt").stat().st_mtime_ns == stamp
+    assert rescored["payload_accuracy"] == result["payload_accuracy"]
+    assert rescored["train_minutes"] == result["train_minutes"] and rescored["command"] == result["command"]
+    assert "--rescore" in rescored["rescored_by"]
+    median = rescored["distance_rel_error_median_ge12px"]
+    assert median is None or -1.0 < median < 10.0
+    with pytest.raises(SystemExit):  # nothing to rescore: an argparse error naming the experiment
+        generalisation.main([*argv[:-3], "loo_mavic", "--rescore"])
 
 
 def test_the_control_trains_every_type_on_as_many_samples_and_tests_each_type(tmp_path):

@@ -100,8 +100,7 @@ def _test_both(payload: Any, distance: Any, test_set: CropSet) -> dict[str, Any]
 
 def _train_and_test(train_set: CropSet, test_set: CropSet, out: Path, name: str, recipe: Recipe) -> dict[str, Any]:
     payload, distance, minutes = _train_both(train_set, out, name, recipe)
-    return {**_test_both(payload, distance, test_set), "train_samples": len(train_set),
-            **({} if minutes is None else {"train_minutes": minutes})}
+    return {**_test_both(payload, distance, test_set), "train_samples": len(train_set), "train_minutes": minutes}
 
 
 def _sequence_sample(data: CropSet, n_samples: int, seed: int) -> CropSet:
@@ -125,8 +124,7 @@ def _control(train_all: CropSet, test_all: CropSet, out: Path, recipe: Recipe,
     payload, distance, minutes = _train_both(train_set, out, "all_types", recipe)
     by_type = {t: _test_both(payload, distance, _where(test_all, lambda r, t=t: r["model"] == t)) for t in TYPES}
     slices = {k: _test_both(payload, distance, _where(test_all, keep)) for k, keep in test_slices.items()}
-    return {"by_type": by_type, **slices, "train_samples": len(train_set),
-            **({} if minutes is None else {"train_minutes": minutes})}
+    return {"by_type": by_type, **slices, "train_samples": len(train_set), "train_minutes": minutes}
 
 
 def _test_shipped(models: Path, test_set: CropSet) -> dict[str, Any]:
@@ -249,8 +247,10 @@ def main(argv: list[str] | None = None) -> int:
         if path.is_file() and name not in rescored:
             results[name] = json.loads(path.read_text())
             continue
-        if name in rescored:  # the training run's figures (samples, minutes, command) stay; the test ones are new
-            results[name] = {**json.loads(path.read_text()), **job(), "rescored_by": command}
+        if name in rescored:  # new test figures; the training run's minutes and command stay
+            old = json.loads(path.read_text())
+            results[name] = {**job(), "train_minutes": old.get("train_minutes"), "command": old.get("command"),
+                             "rescored_by": command}
         else:
             results[name] = {**job(), "command": command}
         path.write_text(json.dumps(results[name], indent=2) + "\n")

@@ -71,7 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="closed-loop pursuit demo: MP4, trajectory PNG, metrics JSON")
     demo.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
     demo.add_argument("--config", default=None, help="YAML file of env options (read with yaml.safe_load)")
-    demo.add_argument("--scenario", default=None, help="scenario preset (chase, hover, evasive, approach_retreat)")
+    demo.add_argument("--scenario", default=None, help="scenario preset (chase, hover, evasive, approach_retreat, "
+                      "up_down, left_right, turn_in_place)")
     demo.add_argument("--world", default=None, help="flat, blocks, landscape, citypark")
     demo.add_argument("--weather", default=None, nargs="+", help="sunny rainy snowy foggy clear (one per episode)")
     demo.add_argument("--perception", default=None, help="oracle, classical or learned")

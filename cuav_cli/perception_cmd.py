@@ -26,7 +26,7 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
                 seed: int = 0, log: Path | None = None, progress: bool = True, command: str | None = None,
                 init: Path | None = None, hue_p: float = 0.0, mixup: float = 0.0, threads: int = 2,
                 rescale_p: float = 0.0, rescale_min: float = 0.5, pixel_scale: bool | None = None,
-                quantize: str = "none", mirror_p: float = 0.0) -> dict[str, Any]:
+                quantize: str = "none", mirror_p: float = 0.0, type_weight: float | None = None) -> dict[str, Any]:
     """Train one model on the dataset folder ``data`` (or several, joined with
     :func:`~perception.data.join_crops`); returns the training summary.
 
@@ -45,6 +45,9 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     is then the float classifier to start from.
     ``mirror_p`` (distance): the chance of mirroring a training scene left-right, its geometry and aim
     point with it (``TrainConfig.mirror_p``; the classifier flips its crops always).
+    ``type_weight`` (payload, distance ours): the weight of an auxiliary drone-type loss, which adds a
+    type head (``ClassifierConfig.type_weight``, ``DistanceConfig.type_weight``); a payload ``init``
+    without one gains it, freshly initialised.
     ``threads``: torch CPU threads (``TrainConfig.threads``); ``weight_decay``: AdamW's decoupled
     weight decay (``TrainConfig.weight_decay`` when None)."""
     from dataclasses import replace
@@ -64,7 +67,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     crops = join_crops([load_crops(d) for d in folders])
     published = task == "distance" and arch == "published"
     misplaced = [k for k, v in (("width", width), ("blocks", blocks), ("pixel_scale", pixel_scale),
-                                ("input_size", input_size if published else None))
+                                ("input_size", input_size if published else None),
+                                ("type_weight", type_weight if task == "distance" else None))
                  if v is not None and not (task == "distance" and arch == "ours")]
     if misplaced:
         raise ValueError(f"{', '.join(misplaced)}: options of our distance regressor (cuav train distance --arch "
@@ -75,12 +79,13 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed, hue_p=hue_p, mixup=mixup, threads=threads,
                       rescale_p=rescale_p, rescale_min=rescale_min, mirror_p=mirror_p, **decay)
     if task == "payload":
-        sized = {} if input_size is None else {"input_size": input_size}
+        sized = {k: v for k, v in (("input_size", input_size), ("type_weight", type_weight)) if v is not None}
         arch_cfg = ClassifierConfig(backbone=backbone, num_classes=classes, quantize=quantize, **sized)
         job, arch_dict = PayloadTask(crops, arch_cfg), arch_cfg.to_dict()
     elif task == "distance" and arch == "ours":
         options = {k: v for k, v in (("loss", loss), ("aim_weight", aim_weight), ("input_size", input_size),
-                                     ("width", width), ("blocks", blocks), ("pixel_scale", pixel_scale))
+                                     ("width", width), ("blocks", blocks), ("pixel_scale", pixel_scale),
+                                     ("type_weight", type_weight))
                    if v is not None}
         arch_cfg = DistanceConfig.from_dict(options)
         fx = shared_fx(crops.rows)  # the net learns at this camera's pixels per radian (DistanceNet.canonical_fx)
@@ -98,13 +103,20 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     init_state = None
     if init is not None:  # the loaders name a mismatch between the checkpoint and the requested architecture
         if task == "payload":
-            start = load_payload(Path(init), expect=replace(arch_cfg, quantize="none"), any_input_size=True)
+            from perception.checkpoints import read_checkpoint
+            from perception.payload.models import PayloadNet, add_type_outputs
+            gains_types = arch_cfg.n_types > 0 and not ClassifierConfig.from_dict(
+                read_checkpoint(Path(init), "payload")["config"]).n_types
+            base = replace(arch_cfg, quantize="none", **({"type_weight": 0.0} if gains_types else {}))
+            start = load_payload(Path(init), expect=base, any_input_size=True)
             kind = "payload"
         elif arch == "ours":
             start, kind = _load_distance_init(Path(init), arch_cfg), "distance"
         else:
             start, kind = load_published_distance(Path(init)), "published_distance"
         init_state = start.state_dict()
+        if task == "payload" and gains_types:
+            init_state = add_type_outputs(init_state, PayloadNet(replace(arch_cfg, quantize="none")))
         if kind == "distance" and arch_cfg.pixel_scale and not start.cfg.pixel_scale:
             from perception.distance.models import DistanceNet
             init_state = DistanceNet.add_pixel_scale_input(init_state)
@@ -237,7 +249,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                           init=Path(args.init) if args.init else None, hue_p=args.hue_p,
                           mixup=args.mixup, threads=args.threads, rescale_p=args.rescale_p,
                           rescale_min=args.rescale_min, pixel_scale=True if args.pixel_scale else None,
-                          quantize=args.quantize, mirror_p=args.mirror_p,
+                          quantize=args.quantize, mirror_p=args.mirror_p, type_weight=args.type_weight,
                           command=_command(args))
     print(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=2))
     print(f"wrote {args.out}")
@@ -284,6 +296,9 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--pixel-scale", action="store_true",
                     help="distance (ours): also feed the crop's pixels per radian, so that with --rescale-p the net "
                          "learns what a lower-resolution camera's blur means (DistanceConfig.pixel_scale)")
+    tr.add_argument("--type-weight", type=float, default=None,
+                    help="payload, distance (ours): weight of an auxiliary drone-type loss, which adds a type head "
+                         "(default: none; a payload --init without one gains it)")
     tr.add_argument("--mixup", type=float, default=0.0,
                     help="payload: mixup's Beta(a, a) parameter a, blending each training batch with a shuffled "
                          "copy of itself (default 0: off)")

@@ -206,8 +206,8 @@ class EnvConfig(Config):
     control_hz: float = option(30.0, ge=5.0, le=240.0, doc="env steps per simulated second")
     physics_hz: float = option(240.0, ge=60.0, le=2000.0, doc="physics steps per simulated second")
     attitude_hz: float = option(120.0, ge=30.0, le=2000.0, doc="rate of the attitude and body-rate loops")
-    lost_timeout_s: float | None = option(None, gt=0.0, doc="terminate when the target is unseen this long")
-    max_range: float = option(500.0, gt=1.0, doc="beyond this range the target counts as not in view (m)")
+    lost_timeout_s: float | None = option(None, gt=0.0, doc="terminate when the target has not been seen (oracle: in "
+                                          "the image; other modes: detected) this long (s)")
 
     def validate(self) -> None:
         substeps = self.physics_hz / self.control_hz

@@ -99,9 +99,12 @@ def load_payload(path: Path, expect: ClassifierConfig | None = None, *,
         expect = dataclasses.replace(expect, flip_average=cfg.flip_average)
     if expect is not None and any_input_size:
         expect = dataclasses.replace(expect, input_size=cfg.input_size)
+    if expect is not None and expect.n_types == cfg.n_types:  # the type loss's weight is not the architecture
+        expect = dataclasses.replace(expect, type_weight=cfg.type_weight)
     if expect is not None and cfg != expect:
         def name(c: ClassifierConfig) -> str:
             return (f"{c.backbone} at {c.input_size} px with {c.num_classes} classes"
+                    + (" and a drone-type head" if c.n_types else "")
                     + ("" if c.quantize == "none" else f", int8 ({c.quantize})"))
         raise ValueError(f"weights: {str(path)!r} is a {name(cfg)}; the requested architecture is {name(expect)}")
     net = PayloadNet.int8(cfg) if cfg.quantize != "none" else PayloadNet(cfg)

@@ -11,9 +11,10 @@ import torch
 from torch import nn
 
 from perception.data import Augment, CropSet, aim_pixels, resampled_fx
-from perception.distance.models import DRONE_TYPES, DistanceConfig, DistanceNet, PublishedDistanceCNN
+from perception.distance.models import DistanceConfig, DistanceNet, PublishedDistanceCNN
 from perception.inputs import distance_patch, geometry_tensor, images_to_tensor, payload_patch, published_patch
 from perception.payload.models import ClassifierConfig, PayloadNet
+from perception.types import DRONE_TYPES
 
 Batch = dict[str, torch.Tensor]
 
@@ -121,7 +122,11 @@ class PayloadTask(Task):
         images, boxes, _, _ = self._boxes(idx, rng, augment)
         x = images_to_tensor([payload_patch(im, b, self.cfg) for im, b in zip(images, boxes, strict=True)])
         y = torch.tensor([self.label(self.data.rows[i]) for i in idx])
-        return {"x": x, "y": y}
+        out = {"x": x, "y": y}
+        if self.cfg.n_types:  # a type this head does not know (another dataset's) is left out of its loss
+            out["type"] = torch.tensor([DRONE_TYPES.index(self.data.rows[i]["model"])
+                                        if self.data.rows[i]["model"] in DRONE_TYPES else -100 for i in idx])
+        return out
 
     def model(self):
         return PayloadNet(self.cfg)
@@ -138,10 +143,24 @@ class PayloadTask(Task):
         lam = float(rng.beta(alpha, alpha))
         perm = torch.from_numpy(rng.permutation(len(b["y"])))
         onehot = nn.functional.one_hot(b["y"], self.cfg.num_classes).float()
-        return {"x": lam * b["x"] + (1.0 - lam) * b["x"][perm], "y": lam * onehot + (1.0 - lam) * onehot[perm]}
+        out = {"x": lam * b["x"] + (1.0 - lam) * b["x"][perm], "y": lam * onehot + (1.0 - lam) * onehot[perm]}
+        if "type" in b:  # soft type targets; a sample of unknown type contributes none
+            known = (b["type"] >= 0).float()[:, None]
+            t = nn.functional.one_hot(b["type"].clamp(min=0), self.cfg.n_types).float() * known
+            out["type"] = lam * t + (1.0 - lam) * t[perm]
+        return out
 
     def loss(self, model, b):
-        return nn.functional.cross_entropy(model(b["x"]), b["y"])  # y: class indices, or soft targets (mixup)
+        logits, types = model.forward_all(b["x"])
+        loss = nn.functional.cross_entropy(logits, b["y"])  # y: class indices, or soft targets (mixup)
+        if types is None or "type" not in b:
+            return loss
+        t = b["type"]
+        if t.dtype.is_floating_point:  # mixup's soft targets; rows of unknown type are all zero
+            return loss + self.cfg.type_weight * -(t * torch.log_softmax(types, dim=1)).sum(dim=1).mean()
+        if bool((t >= 0).any()):
+            loss = loss + self.cfg.type_weight * nn.functional.cross_entropy(types, t, ignore_index=-100)
+        return loss
 
     def predict(self, model, b):
         logits = model(b["x"])

@@ -8,6 +8,9 @@ from typing import Any
 Box = tuple[float, float, float, float]
 """Axis-aligned pixel box (x0, y0, x1, y1) in full-resolution image pixels, x0 < x1, y0 < y1."""
 
+DRONE_TYPES = ("phantom", "quadrotor", "inspire", "mavic", "fpv")
+"""The SPEC's five target types: the classes of the models' optional auxiliary type heads."""
+
 
 @dataclass(frozen=True, slots=True)
 class Detection:

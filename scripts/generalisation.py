@@ -43,13 +43,13 @@ from cuav_env.dataset.config import DatasetConfig
 from cuav_env.dataset.generator import generate
 from perception.checkpoints import load_distance, load_payload
 from perception.data import CropSet, load_crops
-from perception.distance.models import DRONE_TYPES as TYPES
 from perception.distance.models import DistanceConfig
 from perception.evaluate import distance_metrics, payload_metrics, predict_distance, predict_payload
 from perception.evaluate_aim import aim_metrics, eval_boxes, predict_aim
 from perception.payload.models import ClassifierConfig
 from perception.tasks import DistanceTask, PayloadTask
 from perception.train import TrainConfig, train
+from perception.types import DRONE_TYPES as TYPES
 
 
 def _where(data: CropSet, keep: Callable[[dict[str, Any]], bool]) -> CropSet:

@@ -224,6 +224,16 @@ def test_cuav_train_init_fine_tunes_a_matching_checkpoint_and_names_a_mismatch(d
     torch.testing.assert_close(after[first_conv], before[first_conv])
     assert main([*base, "--out", str(tmp_path / "y.pt"), "--init", str(start), "--backbone", "resnet18"]) != 0
     assert "the requested architecture is resnet18" in capsys.readouterr().err
+    # a drone-type head is added to a classifier trained without one; its trunk carries over
+    typed = tmp_path / "typed.pt"
+    assert main([*base, "--out", str(typed), "--init", str(start), "--type-weight", "0.5", "--lr", "1e-9"]) == 0
+    assert load_payload(typed).cfg.n_types == 5
+    torch.testing.assert_close(load_payload(typed).state_dict()[first_conv], before[first_conv])
+    assert main([*base, "--out", str(tmp_path / "z.pt"), "--init", str(typed)]) != 0
+    assert "with 2 classes and a drone-type head; the requested architecture is" in capsys.readouterr().err
+    assert main(["train", "distance", "--arch", "published", "--data", str(first), "--out", str(tmp_path / "z.pt"),
+                 "--type-weight", "0.5"]) != 0
+    assert "type_weight: options of our distance regressor" in capsys.readouterr().err
     assert not (tmp_path / "x.pt").exists()
 
 

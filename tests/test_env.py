@@ -164,16 +164,17 @@ def test_crash_into_ground_terminates_with_penalty():
     assert term and info["crash"] == "ground" and info["reward_terms"]["crash"] == -100.0
 
 
-def test_lost_target_timeout_terminates():
-    e = PursuitEnv(lost_timeout_s=1.0)
+@pytest.mark.parametrize("timeout_s", [1.0, 11.0])  # 11 s: longer than the observation's 10 s cap
+def test_lost_target_timeout_terminates(timeout_s):
+    e = PursuitEnv(lost_timeout_s=timeout_s, world="flat")
     e.reset(seed=0, options={"observer_start": (0, 0, 30, 0.0), "target_start": (-30, 0, 30, 0.0)})  # behind
     steps = 0
     term = False
-    while not term and steps < 100:
+    while not term and steps < 30 * timeout_s + 30:
         _, _, term, trunc, info = e.step(np.zeros(4, dtype=np.float32))
         steps += 1
     e.close()
-    assert term and info["crash"] is None and 28 <= steps <= 32  # 1 s at 30 Hz
+    assert term and info["crash"] is None and abs(steps - 30 * timeout_s) <= 2  # at 30 Hz
 
 
 def test_time_limit_truncates():

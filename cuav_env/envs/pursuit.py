@@ -148,7 +148,8 @@ class PursuitEnv(gym.Env):
         self._prev_action = act
         terminated = crashed is not None
         estimate = self._estimate_now(truth)
-        if cfg.lost_timeout_s is not None and self._time_since_seen(truth.t) >= cfg.lost_timeout_s:
+        # uncapped: the observation's time since seen stops at TIME_SINCE_SEEN_CAP, a timeout may be longer
+        if cfg.lost_timeout_s is not None and truth.t - self._last_seen_t >= cfg.lost_timeout_s:
             terminated = True
         obs = self._observation(truth, estimate)
         return obs, float(reward), terminated, False, self._info(truth, estimate, terms, crashed)

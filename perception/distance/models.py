@@ -32,6 +32,7 @@ import torch
 from torch import nn
 
 from perception.distance.sigma_scale import SigmaScale
+from perception.types import DRONE_TYPES
 from perception.validation import Config, option
 
 PUBLISHED_INPUT = (80, 150)  # rows x cols
@@ -43,8 +44,6 @@ PIXEL_SCALE_COLUMN = 7
 PIXEL_SCALE_REFERENCE = 1000.0
 GEOMETRY_COLUMNS = 8
 """Width of the :func:`geometry_features` tensor; a net reads the columns its config asks for."""
-DRONE_TYPES = ("phantom", "quadrotor", "inspire", "mavic", "fpv")
-"""Classes of the optional auxiliary type head (the SPEC's five target types)."""
 
 
 class PublishedDistanceCNN(nn.Module):

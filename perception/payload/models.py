@@ -22,6 +22,7 @@ from perception.payload.quantized import (
     prepare_qat,
     quantizable_backbone,
 )
+from perception.types import DRONE_TYPES
 from perception.validation import Config, ConfigError, option
 
 BACKBONES = ("resnet18", "resnet34", "resnet50", "resnet101", "efficientnet_b0", "efficientnet_b2",
@@ -42,6 +43,14 @@ class ClassifierConfig(Config):
                            "(perception/payload/quantized.py); none: float32")
     flip_average: bool = option(False, doc="at inference, the mean of the class probabilities of the crop and "
                                 "of its mirror image (training already flips crops; the weights are unchanged)")
+    type_weight: float = option(0.0, ge=0.0, le=10.0, doc="weight of an auxiliary drone-type loss (0: no type "
+                                "head): the last layer also scores the five types, so the features must tell an "
+                                "Inspire's own pod from an attached box; inference reads only the payload classes")
+
+    @property
+    def n_types(self) -> int:
+        """Outputs of the auxiliary type head (0 without one)."""
+        return len(DRONE_TYPES) if self.type_weight > 0 else 0
 
     def validate(self) -> None:
         if self.width_mult != 1.0 and not self.backbone.startswith("mobilenet"):
@@ -52,14 +61,15 @@ class ClassifierConfig(Config):
 
 
 def build_classifier(cfg: ClassifierConfig) -> nn.Module:
-    """An untrained float network of ``cfg``'s architecture (N, 3, S, S) -> (N, num_classes) logits;
-    with ``cfg.quantize``, torchvision's quantizable version (the same state-dict names), not yet
-    fused or converted (:mod:`perception.payload.quantized`)."""
+    """An untrained float network of ``cfg``'s architecture (N, 3, S, S) -> (N, num_classes + n_types)
+    logits (the payload classes first); with ``cfg.quantize``, torchvision's quantizable version (the
+    same state-dict names), not yet fused or converted (:mod:`perception.payload.quantized`)."""
+    outputs = cfg.num_classes + cfg.n_types
     if cfg.quantize != "none":
-        net = quantizable_backbone(cfg.backbone, cfg.num_classes)
+        net = quantizable_backbone(cfg.backbone, outputs)
     else:
         ctor = getattr(models, cfg.backbone)
-        kwargs: dict[str, Any] = {"weights": None, "num_classes": cfg.num_classes}
+        kwargs: dict[str, Any] = {"weights": None, "num_classes": outputs}
         if cfg.backbone.startswith("mobilenet"):
             kwargs["width_mult"] = cfg.width_mult
         net = ctor(**kwargs)
@@ -101,8 +111,15 @@ class PayloadNet(nn.Module):
         return self
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Raw logits for images in [0, 1], shape (N, 3, S, S)."""
-        return self.backbone((x - self.mean) / self.std)
+        """Raw payload logits for images in [0, 1], shape (N, 3, S, S)."""
+        return self.forward_all(x)[0]
+
+    def forward_all(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Raw payload logits and, with a type head (``cfg.type_weight``), the drone-type logits
+        (classes :data:`~perception.types.DRONE_TYPES`), else None."""
+        out = self.backbone((x - self.mean) / self.std)
+        k = self.cfg.num_classes
+        return (out[:, :k], out[:, k:]) if self.cfg.n_types else (out, None)
 
     def probabilities(self, x: torch.Tensor) -> torch.Tensor:
         """Calibrated class probabilities (softmax of logits / temperature); with
@@ -116,3 +133,21 @@ class PayloadNet(nn.Module):
         """P(loaded) per image: the loaded class, or attached + hanging for three classes."""
         probs = self.probabilities(x)
         return probs[:, 1] if self.cfg.num_classes == 2 else probs[:, 1:].sum(dim=1)
+
+
+def add_type_outputs(state: dict[str, torch.Tensor], net: PayloadNet) -> dict[str, torch.Tensor]:
+    """A state dict of a classifier without a type head, fitted to ``net`` (one with it): every
+    tensor as it was, and the last layer's rows for the type outputs taken from ``net``'s fresh
+    initialisation, so that fine-tuning starts from the trained payload classes."""
+    fresh = net.state_dict()
+    out = {}
+    for key, value in fresh.items():
+        old = state.get(key)
+        if old is not None and old.shape == value.shape:
+            out[key] = old
+        elif old is not None and old.shape[1:] == value.shape[1:] and old.shape[0] == net.cfg.num_classes:
+            out[key] = torch.cat([old, value[old.shape[0]:]])
+        else:
+            raise ValueError(f"init: the state's {key!r} has shape {tuple(old.shape) if old is not None else None}; "
+                             f"the classifier with a type head needs {tuple(value.shape)}")
+    return out

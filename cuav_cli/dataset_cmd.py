@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from perception.validation import check_output
+
 
 def _generate(args: argparse.Namespace) -> int:
     from cuav_env.dataset.config import DatasetConfig
@@ -23,10 +25,10 @@ def _generate(args: argparse.Namespace) -> int:
         options["border_p"] = args.border_p
     if args.camera:
         options["camera"] = {"preset": args.camera}
-    if args.full_frame_width:
+    if args.full_frame_width is not None:
         options["full_frame_width"] = args.full_frame_width
     cfg = DatasetConfig.from_dict(options)
-    out = Path(args.out)
+    out = check_output("out", args.out, folder=True)
     summary = generate(cfg, out, workers=args.workers)
     stats = dataset_stats(out)
     plot_stats(out, out / "stats.png")
@@ -38,9 +40,10 @@ def _generate(args: argparse.Namespace) -> int:
 def _stats(args: argparse.Namespace) -> int:
     from cuav_env.dataset.stats import dataset_stats, plot_stats
 
-    out = Path(args.out) if args.out else Path(args.dir) / "stats.png"
+    out = check_output("out", args.out, folder=False) if args.out else Path(args.dir) / "stats.png"
+    stats = dataset_stats(Path(args.dir))
     plot_stats(Path(args.dir), out)
-    print(json.dumps(dataset_stats(Path(args.dir)), indent=2))
+    print(json.dumps(stats, indent=2))
     print(f"wrote {out}")
     return 0
 

@@ -10,6 +10,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from perception.validation import check_number, check_output
+
 NAVIGATIONS = ("consumer", "ideal", "rtk")
 
 
@@ -62,6 +64,11 @@ def _cmd_tracking(args: argparse.Namespace) -> int:
     from cuav_env.recording import write_json
     from policies.scripted import PurePursuit
 
+    check_number("seed", args.seed, ge=0, integer=True)
+    if args.seconds is not None:
+        check_number("seconds", args.seconds, gt=0.0, le=3600.0)
+    check_output("json", args.json, folder=False)
+    check_output("out", args.out, folder=True)
     patterns = tuple(p.strip() for p in args.patterns.split(",") if p.strip()) if args.patterns else PATTERNS
     compare = () if args.no_compare else tuple(n for n in ("ideal",) if n != args.navigation)
     result, records = evaluate_tracking(seed=args.seed, episodes=args.episodes, navigation=args.navigation,

@@ -5,33 +5,40 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from cuav_cli.dataset_cmd import add_dataset_parser
 from cuav_cli.evaluate_tracking import add_evaluate_parser
 from cuav_cli.perception_cmd import add_evaluate_perception, add_train_parser
 from cuav_cli.speed_cmd import add_evaluate_speed
-from perception.validation import ConfigError
+from perception.validation import ConfigError, check_number, check_output
+
+MAX_DEMO_SECONDS = 3600.0
+"""The longest demo episode (s) the command accepts: an hour at 30 Hz is 108,000 steps."""
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from cuav_cli.demo import DEMO_DEFAULTS, run_demo
     from cuav_env.config import load_env_config
 
+    check_number("seed", args.seed, ge=0, integer=True)
+    check_number("seconds", args.seconds, gt=0.0, le=MAX_DEMO_SECONDS)
     # the built-in showcase unless a config file says otherwise; command-line options win over both
+    # (a config file's target options are merged with --target / --payload, not replaced)
     overrides = {} if args.config else json.loads(json.dumps(DEMO_DEFAULTS))
     for name in ("scenario", "world", "perception"):
         if getattr(args, name):
             overrides[name] = getattr(args, name)
     if args.weather:
         overrides["weather"] = args.weather
-    target = overrides.setdefault("target", {})
-    if args.target:
-        target["model"] = args.target
-    if args.payload:
-        target["payload"] = args.payload
+    if args.target or args.payload:
+        target = overrides.setdefault("target", {})
+        if args.target:
+            target["model"] = args.target
+        if args.payload:
+            target["payload"] = args.payload
     config = load_env_config(args.config, **overrides)
-    metrics = run_demo(Path(args.out), config, seed=args.seed, seconds=args.seconds, video=not args.no_video)
+    out = check_output("out", args.out, folder=True)
+    metrics = run_demo(out, config, seed=args.seed, seconds=args.seconds, video=not args.no_video)
     print(json.dumps({k: metrics.get(k) for k in ("steps", "crash", "in_view_fraction", "in_standoff_fraction",
                                                   "range_m", "track_fraction", "position_error_m",
                                                   "final_payload_prob", "sim_steps_per_s")}, indent=2))
@@ -43,6 +50,11 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     from cuav_env.benchmark import run
     from cuav_env.recording import write_json
 
+    check_number("steps", args.steps, ge=10, integer=True)
+    check_number("rounds", args.rounds, ge=1, integer=True)
+    check_number("seed", args.seed, ge=0, integer=True)
+    if args.json:
+        check_output("json", args.json, folder=False)
     result = run(steps=args.steps, rounds=args.rounds, seed=args.seed)
     sp = result["speed"]
     print(f"env (oracle, no render):            {sp['env_steps_per_s']:6.0f} steps/s")

@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from perception.validation import check_output
+
 
 def _command(args: argparse.Namespace) -> str:
     """The command line of this run (``main(argv)`` called from Python records ``argv``, not the caller's)."""
@@ -64,6 +66,9 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
         raise ValueError(f"mirror_p: {mirror_p} given for the {task} task; it mirrors a range task's scene and "
                          "geometry (cuav train distance); the payload classifier flips its crops always")
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
+    twice = sorted({str(d) for d in folders if sum(d.resolve() == e.resolve() for e in folders) > 1})
+    if twice:
+        raise ValueError(f"data: {', '.join(map(repr, twice))} given more than once; each folder is read once")
     crops = join_crops([load_crops(d) for d in folders])
     published = task == "distance" and arch == "published"
     misplaced = [k for k, v in (("width", width), ("blocks", blocks), ("pixel_scale", pixel_scale),
@@ -241,8 +246,21 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    summary = train_model(args.task, [Path(d) for d in args.data], Path(args.out), backbone=args.backbone,
-                          input_size=args.input_size, classes=args.classes, arch=args.arch, loss=args.loss,
+    given = {"--backbone": args.backbone, "--classes": args.classes, "--loss": args.loss,
+             "--aim-weight": args.aim_weight, "--arch": args.arch}
+    foreign = ("--backbone", "--classes") if args.task == "distance" else ("--loss", "--aim-weight", "--arch")
+    if args.task == "distance" and args.arch == "published":
+        foreign += ("--loss", "--aim-weight")
+    wrong = [name for name in foreign if given[name] is not None]
+    if wrong:
+        what = "the published CNN" if args.task == "distance" and args.arch == "published" else f"the {args.task} task"
+        raise ValueError(f"{', '.join(wrong)}: not an option of {what} (cuav train {args.task} --help)")
+    check_output("out", args.out, folder=False)  # before the training, not after it
+    if args.log:
+        check_output("log", args.log, folder=False)
+    summary = train_model(args.task, [Path(d) for d in args.data], Path(args.out),
+                          backbone=args.backbone or "mobilenet_v3_small", input_size=args.input_size,
+                          classes=args.classes or 2, arch=args.arch or "ours", loss=args.loss,
                           aim_weight=args.aim_weight, width=args.width, blocks=args.blocks,
                           epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                           weight_decay=args.weight_decay, seed=args.seed, log=Path(args.log) if args.log else None,
@@ -262,12 +280,13 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--data", required=True, nargs="+", help="dataset folder(s) (cuav dataset generate); "
                                                                "several are joined, each sequence kept whole")
     tr.add_argument("--out", required=True, help="checkpoint file to write")
-    tr.add_argument("--backbone", default="mobilenet_v3_small", help="payload: torchvision backbone")
+    tr.add_argument("--backbone", default=None, help="payload: torchvision backbone (default mobilenet_v3_small)")
     tr.add_argument("--input-size", type=int, default=None,
                     help="square input side (px); default: payload 64, distance (ours) 48")
-    tr.add_argument("--classes", type=int, default=2, choices=(2, 3), help="payload: 2 or 3 (none/attached/hanging)")
-    tr.add_argument("--arch", default="ours", choices=("ours", "published"), help="distance: our model or the "
-                                                                                  "published CNN")
+    tr.add_argument("--classes", type=int, default=None, choices=(2, 3),
+                    help="payload: 2 or 3 (none/attached/hanging; default 2)")
+    tr.add_argument("--arch", default=None, choices=("ours", "published"),
+                    help="distance: our model (default) or the published CNN")
     tr.add_argument("--loss", default=None, choices=("nll", "beta_nll", "huber", "mse"),
                     help="distance (ours) loss (default: the DistanceConfig default)")
     tr.add_argument("--aim-weight", type=float, default=None,
@@ -317,8 +336,11 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from perception.learned import DEFAULT_BASELINE, DEFAULT_DISTANCE, default_payload
 
-    out = Path(args.out)
+    check_output("json", args.json, folder=False)
+    out = check_output("out", args.out, folder=True)
     if args.data:
+        if args.generate is not None:
+            raise ValueError(f"--generate: {args.generate} given with --data {args.data!r}; give one of them")
         data = Path(args.data)
     else:
         if args.generate is None:

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from cuav_cli.perception_cmd import add_weights_arguments
+from perception.validation import check_output
 
 
 def measure_speed(payload_weights: Path, distance_weights: Path, rounds: int = 5, repeats: int = 200,
@@ -27,8 +28,8 @@ def measure_speed(payload_weights: Path, distance_weights: Path, rounds: int = 5
 
     if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 1:
         raise ValueError(f"rounds: {rounds!r} is not allowed; expected an integer >= 1")
-    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 5:
-        raise ValueError(f"repeats: {repeats!r} is not allowed; expected an integer >= 5")
+    if isinstance(repeats, bool) or not isinstance(repeats, int) or not 5 <= repeats <= 100_000:
+        raise ValueError(f"repeats: {repeats!r} is not allowed; expected an integer from 5 to 100000")
     payload, distance = load_payload(Path(payload_weights)), load_distance(Path(distance_weights))
     baseline = load_payload(Path(baseline_payload)) if baseline_payload is not None else None
     runs = []
@@ -52,6 +53,7 @@ def measure_speed(payload_weights: Path, distance_weights: Path, rounds: int = 5
 def _cmd_speed(args: argparse.Namespace) -> int:
     from perception.learned import DEFAULT_DISTANCE, default_payload
 
+    check_output("json", args.json, folder=False)
     result = measure_speed(Path(args.weights_payload or default_payload()),
                            Path(args.weights_distance or DEFAULT_DISTANCE), rounds=args.rounds, repeats=args.repeats,
                            baseline_payload=Path(args.baseline_payload) if args.baseline_payload else None)

@@ -225,7 +225,8 @@ class EnvConfig(Config):
 
 
 def load_env_config(source: str | Path | Mapping[str, Any] | None = None, **overrides: Any) -> EnvConfig:
-    """An :class:`EnvConfig` from a YAML file, a mapping, or kwargs (kwargs win).
+    """An :class:`EnvConfig` from a YAML file, a mapping, or kwargs (kwargs win; a mapping kwarg
+    such as ``target={"model": "fpv"}`` is merged into the source's mapping of that name).
 
     YAML is read with ``yaml.safe_load``: loading a scenario file never executes code.
     """
@@ -235,9 +236,11 @@ def load_env_config(source: str | Path | Mapping[str, Any] | None = None, **over
         if not path.is_file():
             raise ConfigError("config", f"{str(path)!r} is not a file")
         try:
-            loaded = yaml.safe_load(path.read_text())
+            loaded = yaml.safe_load(path.read_text(encoding="utf-8"))
         except yaml.YAMLError as err:
             raise ConfigError("config", f"{str(path)!r} is not valid YAML for safe loading: {err}") from None
+        except UnicodeDecodeError as err:
+            raise ConfigError("config", f"{str(path)!r} is not UTF-8 text ({err.reason} at byte {err.start})") from None
         if not isinstance(loaded, dict):
             raise ConfigError("config", f"{str(path)!r} does not hold a mapping of options")
         data.update(loaded)
@@ -245,5 +248,7 @@ def load_env_config(source: str | Path | Mapping[str, Any] | None = None, **over
         data.update(source)
     elif source is not None:
         raise ConfigError("config", f"{source!r} is not a path or a mapping")
-    data.update(overrides)
+    for key, value in overrides.items():
+        base = data.get(key)
+        data[key] = {**base, **value} if isinstance(base, Mapping) and isinstance(value, Mapping) else value
     return EnvConfig.from_dict(data)

@@ -61,7 +61,8 @@ def read_checkpoint(path: Path, kind: str) -> dict[str, Any]:
     """The checkpoint dict, checked to be a ``kind`` checkpoint of our format."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"weights: {str(path)!r} does not exist")
+        raise ValueError(f"weights: {str(path)!r} " + ("is a folder; expected a checkpoint file" if path.is_dir()
+                                                        else "does not exist"))
     try:
         # int8 tensors (perception/payload/quantized.py) are rebuilt through torch APIs it marks deprecated for
         # later releases; they work in the pinned torch, and the warnings would only alarm a user loading weights
@@ -70,12 +71,23 @@ def read_checkpoint(path: Path, kind: str) -> dict[str, Any]:
             warnings.filterwarnings("ignore", message=".*quantized tensor creation functions", category=UserWarning)
             ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
     except Exception as err:  # pickle/format errors: not a checkpoint we can trust
-        raise ValueError(f"weights: {str(path)!r} is not a loadable checkpoint ({type(err).__name__}: {err})") from None
+        raise ValueError(f"weights: {str(path)!r} is not a loadable checkpoint ({_load_failure(err)}); checkpoints "
+                         "are read as plain tensors (torch.load with weights_only=True), never as code") from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise ValueError(f"weights: {str(path)!r} is not a {FORMAT} checkpoint")
     if ckpt.get("kind") != kind:
         raise ValueError(f"weights: {str(path)!r} holds a {ckpt.get('kind')!r} model; expected a {kind!r} model")
     return ckpt
+
+
+def _load_failure(err: Exception) -> str:
+    """The reason of a failed ``torch.load``, without torch's advice to retry with weights_only=False
+    (which would run whatever code the file holds)."""
+    text = str(err)
+    if "WeightsUnpickler error:" in text:  # torch's message wraps the reason in paragraphs of advice
+        reason = text.split("WeightsUnpickler error:", 1)[1].strip().split("\n\n")[0].split(". Please")[0].strip()
+        return f"not a file of plain tensors: {reason}" if reason else "not a file of plain tensors"
+    return f"{type(err).__name__}: {text.splitlines()[0] if text else ''}"
 
 
 def _load_state(model: nn.Module, ckpt: dict[str, Any], path: Path) -> nn.Module:

@@ -37,25 +37,67 @@ _NUMERIC = {"sequence": int, "loaded": int, "image_width": int, "image_height": 
 def read_rows(path: Path, required: Sequence[str], convert: Callable[[str, str], Any], what: str = "data"
               ) -> list[dict[str, Any]]:
     """Rows of the CSV ``path`` with values converted by ``convert(column, text)``; ValueError
-    naming the file when it is missing or lacks one of the ``required`` columns."""
+    naming the file when it is missing, not UTF-8 text or lacks one of the ``required`` columns,
+    and naming the row and column of a value ``convert`` refuses."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"{what}: {str(path)!r} does not exist; generate a dataset first (cuav dataset generate)")
-    with open(path, newline="") as fh:
-        reader = csv.DictReader(fh)
-        missing = set(required) - set(reader.fieldnames or ())
-        if missing:
-            raise ValueError(f"{what}: {str(path)!r} lacks the columns {sorted(missing)}")
-        return [{k: convert(k, v) for k, v in row.items()} for row in reader]
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.DictReader(fh)
+            missing = set(required) - set(reader.fieldnames or ())
+            if missing:
+                raise ValueError(f"{what}: {str(path)!r} lacks the columns {sorted(missing)}")
+            rows = []
+            for line, row in enumerate(reader, start=2):  # line 1 is the header
+                converted = {}
+                for k, v in row.items():
+                    try:
+                        converted[k] = convert(k, v)
+                    except (TypeError, ValueError):
+                        raise ValueError(f"{what}: {str(path)!r} line {line}, column {k}: {v!r} is not "
+                                         f"{_EXPECTED.get(k, 'a valid value')}") from None
+                rows.append(converted)
+            return rows
+    except UnicodeDecodeError as err:
+        raise ValueError(f"{what}: {str(path)!r} is not UTF-8 CSV text ({err.reason} at byte {err.start})") from None
+
+
+_FLOATS = ("box_x0", "box_y0", "box_x1", "box_y1", "distance_m", "fx")
+"""Required columns that must hold numbers (other columns that do not parse as numbers stay text)."""
+_EXPECTED = {**{k: "an integer" for k in _NUMERIC}, **{k: "a number" for k in _FLOATS}}
+PAYLOADS = ("none", "attached", "hanging")
 
 
 def _convert(key: str, value: str) -> Any:
     if key in _NUMERIC:
         return _NUMERIC[key](value)
+    if key in _FLOATS:
+        return float(value)
     try:
         return float(value) if key not in ("sample_id", "crop_file", "frame_file") else value
     except ValueError:
         return value
+
+
+def check_row(path: Path, line: int, r: dict[str, Any]) -> None:
+    """ValueError naming the file, line and column of a value no model can learn from or be scored
+    on: a range or focal length that is not a finite positive number, a ``loaded`` other than 0/1,
+    a ``payload`` outside :data:`PAYLOADS`, an empty box."""
+    where = f"data: {str(path)!r} line {line}"
+    for key in ("distance_m", "fx"):
+        if not (math.isfinite(r[key]) and r[key] > 0):
+            raise ValueError(f"{where}, column {key}: {r[key]!r} is not allowed; expected a finite number > 0")
+    if r["loaded"] not in (0, 1):
+        raise ValueError(f"{where}, column loaded: {r['loaded']!r} is not allowed; expected 0 or 1")
+    if r["payload"] not in PAYLOADS:
+        raise ValueError(f"{where}, column payload: {r['payload']!r} is not allowed; choose one of {list(PAYLOADS)}")
+    if r["loaded"] != (r["payload"] != "none"):
+        raise ValueError(f"{where}: loaded {r['loaded']} contradicts payload {r['payload']!r} (loaded is 1 exactly "
+                         "when the payload is attached or hanging)")
+    if not (r["box_x1"] > r["box_x0"] and r["box_y1"] > r["box_y0"]):
+        raise ValueError(f"{where}: the box ({r['box_x0']}, {r['box_y0']}, {r['box_x1']}, {r['box_y1']}) is empty; "
+                         "expected x0 < x1 and y0 < y1")
 
 
 @dataclass
@@ -86,6 +128,8 @@ def load_crops(root: Path, limit: int | None = None) -> CropSet:
     root = Path(root)
     path = root / "manifest.csv"
     rows = read_rows(path, REQUIRED, _convert)
+    for line, r in enumerate(rows, start=2):
+        check_row(path, line, r)
     if limit is not None:
         rows = rows[:limit]
     if not rows:

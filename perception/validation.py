@@ -14,6 +14,7 @@ import math
 import types
 import typing
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
 C = TypeVar("C", bound="Config")
@@ -75,6 +76,34 @@ def _check_number(name: str, value: Any, meta: Mapping[str, Any]) -> None:
           and (meta.get("le") is None or value <= meta["le"]) and (meta.get("lt") is None or value < meta["lt"]))
     if not ok:
         raise ConfigError(name, f"{value!r} is out of range; allowed: {_describe_bounds(meta)}")
+
+
+def check_number(name: str, value: Any, *, ge: float | None = None, gt: float | None = None,
+                 le: float | None = None, lt: float | None = None, integer: bool = False) -> None:
+    """ConfigError naming ``name`` unless ``value`` is a finite number (an integer with ``integer``)
+    within the bounds: the check of :func:`option` fields, for plain arguments."""
+    if integer and (isinstance(value, bool) or not isinstance(value, int)):
+        raise ConfigError(name, f"{value!r} is not an integer")
+    _check_number(name, value, {"ge": ge, "gt": gt, "le": le, "lt": lt})
+
+
+def check_output(name: str, path: str | Path, *, folder: bool) -> Path:
+    """``path`` as a :class:`Path`, with its folder (``folder``: the path itself) created; ConfigError
+    naming ``name`` when that cannot be done or when a folder is asked for and a file is there
+    (or a file and a folder), so that a run fails before its work, not after it."""
+    if not str(path).strip():
+        raise ConfigError(name, f"{str(path)!r} is not allowed; give an output {'folder' if folder else 'file'}")
+    path = Path(path)
+    target = path if folder else path.parent
+    if folder and path.is_file():
+        raise ConfigError(name, f"{str(path)!r} is a file; expected a folder (new or existing)")
+    if not folder and path.is_dir():
+        raise ConfigError(name, f"{str(path)!r} is a folder; expected a file name")
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ConfigError(name, f"{str(target)!r} cannot be created ({err.strerror or err})") from None
+    return path
 
 
 def _strip_optional(tp: Any) -> tuple[Any, bool]:

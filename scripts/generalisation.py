@@ -214,6 +214,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rescore", action="store_true",
                     help="recompute the test figures of finished retraining experiments from their checkpoints")
     args = ap.parse_args(argv)
+    try:
+        return _run(ap, args, argv)
+    except ValueError as err:  # bad options or input files (ConfigError is one): named, no traceback
+        ap.error(str(err))
+
+
+def _run(ap: argparse.ArgumentParser, args: argparse.Namespace, argv: list[str] | None) -> int:
+    names = [f"loo_{t}" for t in TYPES] + ["all_types", "worlds_weathers", *SHIPPED_TEST_SETS]
+    unknown = [name for name in args.only or () if name not in names]
+    if unknown:
+        ap.error(f"--only: {', '.join(map(repr, unknown))} not allowed; choose from {names}")
     recipe = Recipe(
         ClassifierConfig.from_dict({"backbone": args.payload_backbone, "num_classes": args.payload_classes}),
         DistanceConfig.from_dict({"input_size": args.distance_input_size, "width": args.distance_width,

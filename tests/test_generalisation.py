@@ -82,3 +82,13 @@ def test_the_leave_one_out_figure_needs_every_row_and_the_control(tmp_path):
     results["all_types"] = {"by_type": {t: row for t in generalisation.TYPES}}
     assert generalisation.plot_leave_one_out(results, tmp_path / "b.png")
     assert (tmp_path / "b.png").stat().st_size > 1000
+
+
+def test_bad_options_and_missing_sets_are_argparse_errors_not_tracebacks(tmp_path, capsys):
+    for argv, message in ((["--only", "loo_drone"], "--only: 'loo_drone' not allowed; choose from ['loo_phantom'"),
+                          (["--train", str(tmp_path / "none"), "--test", str(tmp_path / "none")],
+                           "manifest.csv' does not exist"),
+                          (["--epochs", "0"], "epochs: 0 is out of range")):
+        with pytest.raises(SystemExit) as stop:
+            generalisation.main([*argv, "--out", str(tmp_path / "out")])
+        assert stop.value.code == 2 and message in capsys.readouterr().err

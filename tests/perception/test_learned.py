@@ -292,8 +292,12 @@ def test_checkpoints_round_trip_and_fail_clearly(tmp_path):
         load_payload(bad)
     evil = tmp_path / "evil.pt"
     torch.save({"format": "cuav-perception/1", "kind": "payload", "obj": Path(".")}, str(evil))
-    with pytest.raises(ValueError, match="is not a loadable checkpoint"):  # weights_only refuses arbitrary objects
+    with pytest.raises(ValueError, match="is not a loadable checkpoint") as refused:  # weights_only refuses objects
         load_payload(evil)
+    # the reason is named; torch's advice to load with weights_only=False (running the file's code) is not passed on
+    assert "not a file of plain tensors" in str(refused.value) and "weights_only=True), never as code" in str(
+        refused.value)
+    assert "weights_only` set to `False`" not in str(refused.value) and "Please" not in str(refused.value)
     with pytest.raises(ValueError, match="does not exist"):
         load_payload(tmp_path / "missing.pt")
 

@@ -65,6 +65,9 @@ def _cmd_tracking(args: argparse.Namespace) -> int:
     from policies.scripted import PurePursuit
 
     check_number("seed", args.seed, ge=0, integer=True)
+    if args.distance == "classical" and args.weights_distance:
+        raise ValueError(f"--weights-distance: {args.weights_distance!r} given with --distance classical, which uses "
+                         "no weights; leave one out")
     if args.seconds is not None:
         check_number("seconds", args.seconds, gt=0.0, le=3600.0)
     check_output("json", args.json, folder=False)

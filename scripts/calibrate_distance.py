@@ -88,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"weights: {str(args.weights)!r} is already calibrated; give the uncalibrated checkpoint")
         used = training_seeds(checkpoint_meta(args.weights, "distance"))
         for folder in args.data:
+            if not (Path(folder) / "manifest.csv").is_file():
+                raise ValueError(f"--data: {str(Path(folder) / 'manifest.csv')!r} does not exist; give a dataset "
+                                 "folder (cuav dataset generate)")
             seed = data_seed(folder)
             if seed is None or seed in used:
                 raise ValueError(f"--data: {str(folder)!r} has generator seed {seed!r}; a calibration set needs a "

@@ -49,7 +49,8 @@ def test_calibration_reaches_the_target_on_its_data_and_refuses_training_seeds(t
     assert "sigma scale" in capsys.readouterr().out
     # fitting on a training set, or calibrating twice, is refused with the reason
     for argv, message in (([str(ens), "--data", str(train)], "has generator seed 61; a calibration set needs"),
-                          ([str(out), "--data", str(held_out)], "is already calibrated")):
+                          ([str(out), "--data", str(held_out)], "is already calibrated"),
+                          ([str(ens), "--data", str(tmp_path)], "manifest.csv' does not exist; give a dataset")):
         with pytest.raises(SystemExit):
             calibrate.main([*argv, "--out", str(tmp_path / "x.pt")])
         assert message in capsys.readouterr().err

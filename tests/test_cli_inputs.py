@@ -20,6 +20,8 @@ from cuav_cli.main import main
     (["evaluate", "tracking", "--json", "t.json", "--seconds", "inf"], "seconds: inf is not finite"),
     (["evaluate", "tracking", "--json", "t.json", "--seed", "-2"], "seed: -2 is out of range"),
     (["evaluate", "speed", "--json", "/proc/cuav_x/s.json"], "json: '/proc/cuav_x' cannot be created"),
+    (["evaluate", "tracking", "--json", "t.json", "--distance", "classical", "--weights-distance", "w.pt"],
+     "--weights-distance: 'w.pt' given with --distance classical, which uses no weights"),
     (["dataset", "generate", "--out", "/proc/cuav_x", "--frames", "2"], "out: '/proc/cuav_x' cannot be created"),
     (["dataset", "generate", "--out", "", "--frames", "2"], "out: '' is not allowed; give an output folder"),
     (["dataset", "generate", "--out", "d", "--frames", "2", "--full-frame-width", "0"],

@@ -52,10 +52,14 @@ def _export(args: argparse.Namespace) -> int:
     from cuav_env.dataset.exporters import export_coco, export_published, export_yolo
 
     d = Path(args.dir)
+    if args.format == "published" and args.classes is not None:
+        raise ValueError(f"--classes: {args.classes!r} given with --format published, whose layout has no classes "
+                         "(YOLO and COCO have)")
+    classes = args.classes or "drone"
     if args.format == "yolo":
-        where = export_yolo(d, args.classes)
+        where = export_yolo(d, classes)
     elif args.format == "coco":
-        where = export_coco(d, args.classes)
+        where = export_coco(d, classes)
     else:
         where = export_published(d)
     print(f"wrote {where}")
@@ -94,6 +98,6 @@ def add_dataset_parser(sub: argparse._SubParsersAction) -> None:
     ex = dsub.add_parser("export", help="YOLO labels, COCO JSON or the published annotation lines")
     ex.add_argument("dir")
     ex.add_argument("--format", choices=("yolo", "coco", "published"), required=True)
-    ex.add_argument("--classes", choices=("drone", "payload"), default="drone",
-                    help="one class, or unloaded/loaded (YOLO, COCO)")
+    ex.add_argument("--classes", choices=("drone", "payload"), default=None,
+                    help="one class (drone, the default), or unloaded/loaded (YOLO, COCO)")
     ex.set_defaults(func=_export)

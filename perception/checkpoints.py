@@ -69,6 +69,8 @@ def read_checkpoint(path: Path, kind: str) -> dict[str, Any]:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="TypedStorage is deprecated", category=UserWarning)
             warnings.filterwarnings("ignore", message=".*quantized tensor creation functions", category=UserWarning)
+            # a plain pickle (not torch.save) is refused below with the reason; torch's note on its protocol is noise
+            warnings.filterwarnings("ignore", message="Detected pickle protocol", category=UserWarning)
             ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
     except Exception as err:  # pickle/format errors: not a checkpoint we can trust
         raise ValueError(f"weights: {str(path)!r} is not a loadable checkpoint ({_load_failure(err)}); checkpoints "

@@ -33,6 +33,8 @@ from cuav_cli.main import main
     (["train", "distance", "--arch", "published", "--data", "d", "--out", "p.pt", "--aim-weight", "2"],
      "--aim-weight: not an option of the published CNN"),
     (["train", "payload", "--data", "d", "--out", "/proc/cuav_x/p.pt"], "out: '/proc/cuav_x' cannot be created"),
+    (["dataset", "export", "d", "--format", "published", "--classes", "payload"],
+     "--classes: 'payload' given with --format published"),
     (["evaluate", "perception", "--json", "e.json", "--data", "d", "--generate", "5"],
      "--generate: 5 given with --data 'd'; give one of them"),
 ])

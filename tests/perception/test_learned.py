@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import pickle
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -298,6 +300,12 @@ def test_checkpoints_round_trip_and_fail_clearly(tmp_path):
     assert "not a file of plain tensors" in str(refused.value) and "weights_only=True), never as code" in str(
         refused.value)
     assert "weights_only` set to `False`" not in str(refused.value) and "Please" not in str(refused.value)
+    plain = tmp_path / "plain.pt"  # a pickle written without torch.save: refused with the reason and no warning
+    plain.write_bytes(pickle.dumps({"a": 1}, protocol=4))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="not a file of plain tensors"):
+            load_payload(plain)
     with pytest.raises(ValueError, match="does not exist"):
         load_payload(tmp_path / "missing.pt")
 

@@ -66,7 +66,8 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
         raise ValueError(f"mirror_p: {mirror_p} given for the {task} task; it mirrors a range task's scene and "
                          "geometry (cuav train distance); the payload classifier flips its crops always")
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
-    twice = sorted({str(d) for d in folders if sum(d.resolve() == e.resolve() for e in folders) > 1})
+    resolved = [d.resolve() for d in folders]
+    twice = sorted({str(d) for d, r in zip(folders, resolved, strict=True) if resolved.count(r) > 1})
     if twice:
         raise ValueError(f"data: {', '.join(map(repr, twice))} given more than once; each folder is read once")
     crops = join_crops([load_crops(d) for d in folders])
@@ -108,12 +109,10 @@ def train_model(task: str, data: Path | Sequence[Path], out: Path, *, backbone: 
     init_state = None
     if init is not None:  # the loaders name a mismatch between the checkpoint and the requested architecture
         if task == "payload":
-            from perception.checkpoints import read_checkpoint
             from perception.payload.models import PayloadNet, add_type_outputs
-            gains_types = arch_cfg.n_types > 0 and not ClassifierConfig.from_dict(
-                read_checkpoint(Path(init), "payload")["config"]).n_types
-            base = replace(arch_cfg, quantize="none", **({"type_weight": 0.0} if gains_types else {}))
-            start = load_payload(Path(init), expect=base, any_input_size=True)
+            start = load_payload(Path(init), expect=replace(arch_cfg, quantize="none"), any_input_size=True,
+                                 without_type_head=True)
+            gains_types = arch_cfg.n_types > 0 and not start.cfg.n_types
             kind = "payload"
         elif arch == "ours":
             start, kind = _load_distance_init(Path(init), arch_cfg), "distance"

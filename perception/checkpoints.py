@@ -102,18 +102,21 @@ def _load_state(model: nn.Module, ckpt: dict[str, Any], path: Path) -> nn.Module
 
 
 def load_payload(path: Path, expect: ClassifierConfig | None = None, *,
-                 any_input_size: bool = False) -> PayloadNet:
+                 any_input_size: bool = False, without_type_head: bool = False) -> PayloadNet:
     """A trained :class:`PayloadNet`; with ``expect``, ValueError unless the checkpoint's
     architecture is exactly that one. ``any_input_size``: the input side may differ from
     ``expect``'s (every factory backbone ends in adaptive pooling, so the weights fit any input
-    size); the network returned keeps the checkpoint's own ``input_size``."""
+    size); the network returned keeps the checkpoint's own ``input_size``. ``without_type_head``:
+    the checkpoint may lack the drone-type head ``expect`` has (fine-tuning adds it,
+    :func:`~perception.payload.models.add_type_outputs`)."""
     ckpt = read_checkpoint(path, "payload")
     cfg = ClassifierConfig.from_dict(ckpt["config"])
     if expect is not None:  # flip averaging is how the weights are read, not what they are
         expect = dataclasses.replace(expect, flip_average=cfg.flip_average)
     if expect is not None and any_input_size:
         expect = dataclasses.replace(expect, input_size=cfg.input_size)
-    if expect is not None and expect.n_types == cfg.n_types:  # the type loss's weight is not the architecture
+    # the type loss's weight is not the architecture; ``without_type_head``: the head ``expect`` has may be missing
+    if expect is not None and (expect.n_types == cfg.n_types or (without_type_head and not cfg.n_types)):
         expect = dataclasses.replace(expect, type_weight=cfg.type_weight)
     if expect is not None and cfg != expect:
         def name(c: ClassifierConfig) -> str:

@@ -123,9 +123,8 @@ class PayloadTask(Task):
         x = images_to_tensor([payload_patch(im, b, self.cfg) for im, b in zip(images, boxes, strict=True)])
         y = torch.tensor([self.label(self.data.rows[i]) for i in idx])
         out = {"x": x, "y": y}
-        if self.cfg.n_types:  # a type this head does not know (another dataset's) is left out of its loss
-            out["type"] = torch.tensor([DRONE_TYPES.index(self.data.rows[i]["model"])
-                                        if self.data.rows[i]["model"] in DRONE_TYPES else -100 for i in idx])
+        if self.cfg.n_types:
+            out["type"] = type_labels([self.data.rows[i] for i in idx])
         return out
 
     def model(self):
@@ -144,9 +143,8 @@ class PayloadTask(Task):
         perm = torch.from_numpy(rng.permutation(len(b["y"])))
         onehot = nn.functional.one_hot(b["y"], self.cfg.num_classes).float()
         out = {"x": lam * b["x"] + (1.0 - lam) * b["x"][perm], "y": lam * onehot + (1.0 - lam) * onehot[perm]}
-        if "type" in b:  # soft type targets; a sample of unknown type contributes none
-            known = (b["type"] >= 0).float()[:, None]
-            t = nn.functional.one_hot(b["type"].clamp(min=0), self.cfg.n_types).float() * known
+        if "type" in b:
+            t = soft_types(b["type"], self.cfg.n_types)
             out["type"] = lam * t + (1.0 - lam) * t[perm]
         return out
 
@@ -155,11 +153,10 @@ class PayloadTask(Task):
         loss = nn.functional.cross_entropy(logits, b["y"])  # y: class indices, or soft targets (mixup)
         if types is None or "type" not in b:
             return loss
-        t = b["type"]
-        if t.dtype.is_floating_point:  # mixup's soft targets; rows of unknown type are all zero
-            return loss + self.cfg.type_weight * -(t * torch.log_softmax(types, dim=1)).sum(dim=1).mean()
-        if bool((t >= 0).any()):
-            loss = loss + self.cfg.type_weight * nn.functional.cross_entropy(types, t, ignore_index=-100)
+        t = b["type"] if b["type"].dtype.is_floating_point else soft_types(b["type"], self.cfg.n_types)
+        known = t.sum(dim=1) > 0  # a sample of unknown type (both, after mixup) is left out of the type loss
+        if bool(known.any()):
+            loss = loss + self.cfg.type_weight * -(t[known] * torch.log_softmax(types[known], dim=1)).sum(dim=1).mean()
         return loss
 
     def predict(self, model, b):
@@ -184,8 +181,7 @@ class DistanceTask(Task):
         g = geometry_tensor(full, [r["fx"] for r in rows], [r["image_width"] for r in rows],
                             [r["image_height"] for r in rows], crop_fx)
         d = torch.tensor([r["distance_m"] for r in rows], dtype=torch.float32)
-        kind = torch.tensor([DRONE_TYPES.index(r["model"]) if r["model"] in DRONE_TYPES else -100 for r in rows])
-        out = {"x": x, "g": g, "d": d, "type": kind}
+        out = {"x": x, "g": g, "d": d, "type": type_labels(rows)}
         if self.aim_px is not None:
             aim_px = self.aim_px[idx].copy()
             widths = np.array([r["image_width"] for r in rows], dtype=float)
@@ -213,6 +209,16 @@ class DistanceTask(Task):
         if out.aim is not None:
             pred["aim"], pred["aim_true"] = out.aim, b["aim"]
         return pred
+
+
+def type_labels(rows: list[dict[str, Any]]) -> torch.Tensor:
+    """Each row's index in :data:`DRONE_TYPES`, or -100 (left out of a type loss) for a type outside it."""
+    return torch.tensor([DRONE_TYPES.index(r["model"]) if r["model"] in DRONE_TYPES else -100 for r in rows])
+
+
+def soft_types(labels: torch.Tensor, n_types: int) -> torch.Tensor:
+    """One-hot rows of :func:`type_labels`; a row of unknown type (-100) is all zero."""
+    return nn.functional.one_hot(labels.clamp(min=0), n_types).float() * (labels >= 0).float()[:, None]
 
 
 def log_distance_loss(err: torch.Tensor, log_var: torch.Tensor, kind: str, beta: float = 0.5) -> torch.Tensor:

@@ -173,7 +173,7 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
                         baseline_weights: Path | None = None) -> dict[str, Any]:
     """All perception metrics on the dataset ``data``: JSON-ready dict, and PNGs in ``out_dir``."""
     from perception.checkpoints import checkpoint_meta, load_distance, load_payload, load_published_distance
-    from perception.data import load_crops
+    from perception.data import AIM_COLUMNS, load_crops
     from perception.distance.calibration import plot_coverage
     from perception.evaluate import (
         distance_metrics,
@@ -215,7 +215,11 @@ def evaluate_perception(data: Path, out_dir: Path, payload_weights: Path, distan
         result["distance"]["baseline"] = bm
         result["weights"]["baseline"] = str(baseline_weights)
         preds["published CNN"] = base
-    if distance_model.has_aim:  # angles: the aim head against the box centre (exact and detector-like boxes)
+    has_angles = all(isinstance(r.get(k), float) for r in crops.rows for k in AIM_COLUMNS)
+    if distance_model.has_aim and not has_angles:  # real data often lacks them: the aim figures are left out
+        result["distance"]["aim"] = {"skipped": f"the data lacks the columns {list(AIM_COLUMNS)} in some rows"}
+        print(f"aim head: not evaluated (the data lacks {', '.join(AIM_COLUMNS)} in some rows)")
+    elif distance_model.has_aim:  # angles: the aim head against the box centre (exact and detector-like boxes)
         from perception.evaluate_aim import aim_metrics, eval_boxes, predict_aim
 
         result["distance"]["aim"] = {}
@@ -361,7 +365,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     for line in summary_lines(result):
         print(line)
     d = result["distance"]
-    if "aim" in d:
+    if "detector_boxes" in d.get("aim", {}):
         a = d["aim"]["detector_boxes"]
         print(f"aim point (detector-like boxes): RMS {a['aim_rmse_deg_u']:.3f} deg az / "
               f"{a['aim_rmse_deg_v']:.3f} deg el; "

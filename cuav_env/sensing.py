@@ -46,7 +46,7 @@ from cuav_env.sensors.gnss_imu import NavigationConfig, NavigationSensors
 from cuav_env.sensors.radar import Radar, RadarConfig
 from cuav_env.truth import Truth
 from perception.camera_model import Intrinsics
-from perception.data import patch_region
+from perception.data import clipped_patch_region
 from perception.geometry import R_FLU_FROM_OPTICAL, Mount, matrix_to_euler, quat_to_matrix
 from perception.pipeline import (
     DistanceEstimator,
@@ -236,9 +236,7 @@ class SensorEstimator:
         k = camera.intrinsics
         out = []
         for det in dets:
-            x0, y0, x1, y1 = patch_region(det.box)
-            x0, y0 = max(0, x0), max(0, y0)
-            x1, y1 = min(k.width, max(x1, x0 + 1)), min(k.height, max(y1, y0 + 1))
+            x0, y0, x1, y1 = clipped_patch_region(det.box, k.width, k.height)
             pixels = camera.render_roi(cam_pose, (x0, y0, x1, y1), effects=effects).rgb
             out.append(ImagePatch(pixels, float(x0), float(y0), det.box))
         return out

@@ -217,6 +217,14 @@ def patch_region(box: tuple[float, float, float, float], context: float = 2.0, m
     return int(np.floor(x0)) - 1, int(np.floor(y0)) - 1, int(np.ceil(x1)) + 1, int(np.ceil(y1)) + 1
 
 
+def clipped_patch_region(box: tuple[float, float, float, float], width: int, height: int
+                         ) -> tuple[int, int, int, int]:
+    """:func:`patch_region` clipped to a ``width`` x ``height`` frame (at least one pixel each way)."""
+    x0, y0, x1, y1 = patch_region(box)
+    x0, y0 = min(max(0, x0), width - 1), min(max(0, y0), height - 1)
+    return x0, y0, min(width, max(x1, x0 + 1)), min(height, max(y1, y0 + 1))
+
+
 def cut(image: np.ndarray, region: Sequence[float], size: tuple[int, int], interpolation: int = cv2.INTER_LINEAR
         ) -> np.ndarray:
     """``region`` of ``image`` (sub-pixel, edges replicated outside) resampled to ``size`` = (w, h)."""

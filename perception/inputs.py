@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import torch
 
-from perception.data import cut, resample_crop, resampled_fx, square_region, to_tensor_layout
+from perception.data import clipped_patch_region, cut, resample_crop, resampled_fx, square_region, to_tensor_layout
 from perception.distance.models import PUBLISHED_INPUT, DistanceConfig, geometry_features
 from perception.payload.models import ClassifierConfig
 
@@ -54,6 +54,11 @@ def ranging_patch(image: np.ndarray, box: Box, fx: float, net: RangeNet) -> tupl
     """The patch ``net`` ranges for ``box`` in ``image`` of a camera with focal length ``fx`` (px):
     :func:`canonical_crop` to the net's training camera, then :func:`distance_patch`; and the pixels
     per radian of the crop it was cut from (``crop_fx`` of :func:`geometry_tensor`)."""
+    if net.canonical_fx is not None and fx > net.canonical_fx * CANONICAL_SLACK:
+        # the resampling grid starts at the image's corner: cut the image to the box's own region
+        # first, so that the pixels do not depend on how much margin the crop came with
+        x0, y0, x1, y1 = clipped_patch_region(box, image.shape[1], image.shape[0])
+        image, box = image[y0:y1, x0:x1], (box[0] - x0, box[1] - y0, box[2] - x0, box[3] - y0)
     resampled, box_out = canonical_crop(image, box, fx, net.canonical_fx)
     return distance_patch(resampled, box_out, net.cfg), resampled_fx(fx, image, resampled)
 
@@ -70,15 +75,21 @@ def images_to_tensor(patches: Sequence[np.ndarray]) -> torch.Tensor:
 
 
 def geometry_tensor(boxes_full: Sequence[Box], fx: Sequence[float], width: Sequence[float],
-                    height: Sequence[float], crop_fx: Sequence[float] | None = None) -> torch.Tensor:
-    """:func:`geometry_features` for full-resolution boxes of cameras (fx, W, H); cx = W/2, cy = H/2.
+                    height: Sequence[float], crop_fx: Sequence[float] | None = None,
+                    cx: Sequence[float] | None = None, cy: Sequence[float] | None = None) -> torch.Tensor:
+    """:func:`geometry_features` for full-resolution boxes of cameras (fx, W, H) with their principal
+    points (``cx``, ``cy``; default the image centre, W/2 and H/2, as in every simulated camera).
     ``crop_fx``: pixels per radian of each crop the net sees, when it was resampled (default: fx)."""
-    b = torch.tensor(np.asarray(boxes_full, dtype=np.float32))
-    f = torch.tensor(np.asarray(fx, dtype=np.float32))
-    cx = torch.tensor(np.asarray(width, dtype=np.float32)) / 2
-    cy = torch.tensor(np.asarray(height, dtype=np.float32)) / 2
-    cf = None if crop_fx is None else torch.tensor(np.asarray(crop_fx, dtype=np.float32))
-    return geometry_features(b, f, cx, cy, cf)
+    def t(values: Sequence[float]) -> torch.Tensor:
+        return torch.tensor(np.asarray(values, dtype=np.float32))
+
+    b, f, w, h = t(boxes_full), t(fx), t(width), t(height)
+    cf = None if crop_fx is None else t(crop_fx)
+    if cx is None and cy is None:  # the features as the nets were trained: edges at 2 cx, 2 cy
+        return geometry_features(b, f, w / 2, h / 2, cf)
+    px = w / 2 if cx is None else t(cx)
+    py = h / 2 if cy is None else t(cy)
+    return geometry_features(b, f, px, py, cf, w, h)
 
 
 def aim_from_offsets(boxes_full: Sequence[Box], offsets: np.ndarray) -> np.ndarray:

@@ -2,14 +2,37 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from numbers import Real
 from typing import Any
+
+import numpy as np
 
 Box = tuple[float, float, float, float]
 """Axis-aligned pixel box (x0, y0, x1, y1) in full-resolution image pixels, x0 < x1, y0 < y1."""
 
 DRONE_TYPES = ("phantom", "quadrotor", "inspire", "mavic", "fpv")
 """The SPEC's five target types: the classes of the models' optional auxiliary type heads."""
+
+
+def _finite(value: object) -> bool:
+    return isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def check_box(name: str, box: object) -> Box:
+    """``box`` as a :data:`Box` of floats; ValueError naming ``name`` unless it is four finite numbers
+    with x0 < x1 and y0 < y1 (a detector's box has a size)."""
+    try:
+        values = tuple(box)  # type: ignore[arg-type]
+    except TypeError:
+        values = ()
+    if len(values) != 4 or not all(_finite(v) for v in values):
+        raise ValueError(f"{name}: {box!r} is not allowed; expected four finite numbers (x0, y0, x1, y1) in pixels")
+    x0, y0, x1, y1 = (float(v) for v in values)
+    if not (x0 < x1 and y0 < y1):
+        raise ValueError(f"{name}: {box!r} is not allowed; expected x0 < x1 and y0 < y1 (a box with a size)")
+    return (x0, y0, x1, y1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -24,6 +47,13 @@ class Detection:
     confidence: float
     t: float
     truth_id: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "box", check_box("detection.box", self.box))
+        if not _finite(self.confidence) or not 0.0 <= self.confidence <= 1.0:
+            raise ValueError(f"detection.confidence: {self.confidence!r} is not allowed; expected a number in [0, 1]")
+        if not _finite(self.t):
+            raise ValueError(f"detection.t: {self.t!r} is not allowed; expected a finite time stamp in seconds")
 
     @property
     def center(self) -> tuple[float, float]:
@@ -41,14 +71,37 @@ class Detection:
 
 @dataclass(frozen=True, slots=True)
 class ImagePatch:
-    """A region of a camera frame handed to a learned model: its pixels (RGB uint8, at the
-    frame's full resolution), where it sits in the frame, and the detection box it is for
-    (full-frame pixels)."""
+    """A region of a camera frame handed to a learned model: its pixels (an RGB, not BGR, uint8 array
+    (H, W, 3) at the frame's full resolution), where its top-left pixel sits in the frame, and the
+    detection box it is for (full-frame pixels; it must overlap the region).
+    :func:`perception.learned.patch_from_frame` makes one from a whole frame and a box."""
 
     pixels: Any
     x0: float
     y0: float
     box: Box
+
+    def __post_init__(self) -> None:
+        px = self.pixels
+        if not isinstance(px, np.ndarray):
+            raise ValueError(f"patch.pixels: {type(px).__name__} is not allowed; expected a numpy uint8 array "
+                             "(H, W, 3), RGB")
+        if px.ndim != 3 or px.shape[2] != 3 or px.shape[0] == 0 or px.shape[1] == 0:
+            raise ValueError(f"patch.pixels: shape {px.shape} is not allowed; expected (H, W, 3) with H, W >= 1, "
+                             "RGB (convert grey or RGBA images first)")
+        if px.dtype != np.uint8:
+            raise ValueError(f"patch.pixels: dtype {px.dtype} is not allowed; expected uint8 (0-255), as the "
+                             "models were trained (e.g. (img * 255).round().astype(np.uint8) for floats in [0, 1])")
+        for field in ("x0", "y0"):
+            if not _finite(getattr(self, field)):
+                raise ValueError(f"patch.{field}: {getattr(self, field)!r} is not allowed; expected a finite "
+                                 "pixel coordinate of the region's top-left corner in the frame")
+        box = check_box("patch.box", self.box)
+        object.__setattr__(self, "box", box)
+        h, w = px.shape[:2]
+        if box[2] <= self.x0 or box[0] >= self.x0 + w or box[3] <= self.y0 or box[1] >= self.y0 + h:
+            raise ValueError(f"patch.box: {box!r} is not allowed; it lies outside the region the patch covers "
+                             f"(x {self.x0}..{self.x0 + w}, y {self.y0}..{self.y0 + h} in frame pixels)")
 
     @property
     def box_in_patch(self) -> Box:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import numbers
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -67,7 +68,15 @@ def _describe_bounds(meta: Mapping[str, Any]) -> str:
     return " and ".join(parts)
 
 
+def _plain(value: Any) -> Any:
+    """A numpy (or other library's) scalar number as the Python int / float it stands for; anything else as it is."""
+    if isinstance(value, bool | int | float) or not isinstance(value, numbers.Real):
+        return value
+    return int(value) if isinstance(value, numbers.Integral) else float(value)
+
+
 def _check_number(name: str, value: Any, meta: Mapping[str, Any]) -> None:
+    value = _plain(value)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(name, f"{value!r} is not a number")
     if not math.isfinite(value):
@@ -82,6 +91,7 @@ def check_number(name: str, value: Any, *, ge: float | None = None, gt: float | 
                  le: float | None = None, lt: float | None = None, integer: bool = False) -> None:
     """ConfigError naming ``name`` unless ``value`` is a finite number (an integer with ``integer``)
     within the bounds: the check of :func:`option` fields, for plain arguments."""
+    value = _plain(value)
     if integer and (isinstance(value, bool) or not isinstance(value, int)):
         raise ConfigError(name, f"{value!r} is not an integer")
     _check_number(name, value, {"ge": ge, "gt": gt, "le": le, "lt": lt})
@@ -121,6 +131,7 @@ def _strip_optional(tp: Any) -> tuple[Any, bool]:
 def _coerce(name: str, value: Any, tp: Any) -> Any:
     """Convert plain-data ``value`` (from YAML/JSON/kwargs) to the annotated type ``tp``."""
     inner, allows_none = _strip_optional(tp)
+    value = _plain(value)
     if value is None:
         if allows_none:
             return None
@@ -192,6 +203,10 @@ class Config:
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             value = getattr(self, f.name)
             meta = f.metadata
+            items = value if isinstance(value, tuple) else (value,)
+            if any(_plain(v) is not v for v in items):  # numpy scalars stored as Python numbers
+                value = tuple(_plain(v) for v in value) if isinstance(value, tuple) else _plain(value)
+                object.__setattr__(self, f.name, value)
             if meta.get("convert") is not None:  # direct construction gets the same conversion
                 value = meta["convert"](f.name, value)
                 object.__setattr__(self, f.name, value)

@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
                                              "nll_log_range", "rmse_by_bin", "rel_rmse_by_model",
                                              "rel_rmse_ge12px_by")}
     dm["within_1sigma_by_width"] = {k: v["within_1sigma"] for k, v in result["distance"]["by_width"].items()}
-    if "aim" in result["distance"]:  # angles at the aim point vs the box centre, detector-like boxes
+    if "detector_boxes" in result["distance"].get("aim", {}):  # aim point vs box centre, detector-like boxes
         dm["aim_detector_boxes"] = {k: v for k, v in result["distance"]["aim"]["detector_boxes"].items()
                                     if k not in ("by_width", "by_payload", "note")}
     three_way = load_payload(out / "payload.pt").cfg.num_classes == 3

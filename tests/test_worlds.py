@@ -3,6 +3,7 @@ far tiles, a reset never rebuilds them, they are deterministic, ROI renders stay
 
 from __future__ import annotations
 
+import gc
 import math
 
 import numpy as np
@@ -224,6 +225,28 @@ def test_deterministic_by_seed(worlds):
     assert np.array_equal(t0.coarse.z, t1.coarse.z)
     seam = [t0.fine.height(INNER, y) for y in np.linspace(-INNER, INNER, 9)]
     assert seam == [t0.coarse.height(INNER, y) for y in np.linspace(-INNER, INNER, 9)] == [0.0] * 9
+
+
+def test_building_worlds_does_not_keep_their_mesh_lists():
+    """pybullet 3.2.7 keeps the lists a mesh is made from (cuav_env/worlds/mesh_lists.py); a second
+    and third build of the same world in one process must not keep more of them."""
+    def lists() -> int:
+        gc.collect()
+        return sum(type(o) is list for o in gc.get_objects())
+
+    clients = [p.connect(p.DIRECT) for _ in range(3)]
+    try:
+        base = lists()
+        counts = []
+        for cid in clients:
+            build_scene("citypark", cid, 0)
+            counts.append(lists() - base)
+    finally:
+        for cid in clients:
+            p.disconnect(cid)
+    # (the first build may find its lists made already by another test); before, each build kept
+    # another ~490,000 lists (one per vertex, uv and normal)
+    assert counts[2] - counts[1] < 1_000 and counts[1] - counts[0] < 1_000
 
 
 def test_roi_equals_crop_of_the_full_frame_with_a_world(worlds):

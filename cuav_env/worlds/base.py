@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pybullet as p
 
+from cuav_env.worlds.mesh_lists import mesh_list
 from cuav_env.worlds.obstacles import ObstacleMap
 
 if TYPE_CHECKING:
@@ -164,8 +165,8 @@ class Scene:
         without a visual, PyBullet does not draw it, and one body for many triangles keeps
         the body count (which every render pays for) low."""
         cid = self.client
-        shape = p.createCollisionShape(p.GEOM_MESH, vertices=np.asarray(vertices, dtype=float).tolist(),
-                                       indices=np.asarray(faces, dtype=np.int64).ravel().tolist(),
+        shape = p.createCollisionShape(p.GEOM_MESH, vertices=mesh_list(np.asarray(vertices, dtype=float)),
+                                       indices=mesh_list(np.asarray(faces, dtype=np.int64).ravel()),
                                        physicsClientId=cid)
         body = static_body(cid, shape, -1)
         self.collision_bodies.append(body)

@@ -17,6 +17,7 @@ import pybullet as p
 
 from cuav_env.textures import write_png
 from cuav_env.worlds.base import Scene, Tile, static_body
+from cuav_env.worlds.mesh_lists import mesh_list
 
 UV = tuple[float, float]
 
@@ -215,8 +216,8 @@ class MeshBuilder:
                     ) -> tuple[int, tuple, tuple, int]:
         """One static visual-only body; returns (body id, box lo, box hi, triangles)."""
         v, n, t, f = self.arrays()
-        shape = p.createVisualShape(p.GEOM_MESH, vertices=v.tolist(), indices=f.ravel().tolist(),
-                                    uvs=t.tolist(), normals=n.tolist(), rgbaColor=list(rgba),
+        shape = p.createVisualShape(p.GEOM_MESH, vertices=mesh_list(v), indices=mesh_list(f.ravel()),
+                                    uvs=mesh_list(t), normals=mesh_list(n), rgbaColor=list(rgba),
                                     physicsClientId=client)
         body = static_body(client, -1, shape)
         p.changeVisualShape(body, -1, textureUniqueId=texture, rgbaColor=list(rgba), physicsClientId=client)

@@ -58,11 +58,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from numbers import Real
 
 import numpy as np
 
 from perception.camera_model import Intrinsics
-from perception.types import Box, Detection
+from perception.types import Box, Detection, ImagePatch
 from perception.validation import Config, ConfigError, option
 
 __all__ = [
@@ -78,7 +79,7 @@ __all__ = [
 
 
 def _positive(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating) or not value > 0 \
+    if isinstance(value, bool) or not isinstance(value, Real) or not value > 0 \
             or not math.isfinite(value):
         raise ValueError(f"{name}: {value!r} is not allowed; expected a finite number > 0")
     return float(value)
@@ -203,7 +204,7 @@ class ClassicalDistance:
         x0, y0, x1, y1 = box
         return x0 <= b or y0 <= b or x1 >= intr.width - b or y1 >= intr.height - b
 
-    def estimate(self, det: Detection, crop: np.ndarray | None, intr: Intrinsics) -> tuple[float, float]:
+    def estimate(self, det: Detection, crop: ImagePatch | None, intr: Intrinsics) -> tuple[float, float]:
         """(range_m, sigma_m) of a detection from its box width."""
         del crop
         c = self.config

@@ -99,18 +99,21 @@ class DistanceConfig(Config):
 
 
 def geometry_features(box: torch.Tensor, fx: torch.Tensor, cx: torch.Tensor, cy: torch.Tensor,
-                      crop_fx: torch.Tensor | None = None) -> torch.Tensor:
+                      crop_fx: torch.Tensor | None = None, width: torch.Tensor | None = None,
+                      height: torch.Tensor | None = None) -> torch.Tensor:
     """(N, 8) box geometry from boxes (N, 4) px and intrinsics (N,): log(fx/w), log(fx/h), h/w, the
     centre's offset from the principal point / fx (u, v), the gap to the nearer image edge in box
     widths (left/right) and heights (top/bottom), capped at 1 (0: the box touches the border), and
     log(crop_fx / 1000): the pixels per radian of the crop the net sees (default ``fx``; fewer when
-    the crop was resampled). The image is taken as 2 cx by 2 cy pixels."""
+    the crop was resampled). ``width`` / ``height``: the image's size in pixels (default 2 cx by 2 cy)."""
     w = (box[:, 2] - box[:, 0]).clamp(min=0.5)
     h = (box[:, 3] - box[:, 1]).clamp(min=0.5)
     u = 0.5 * (box[:, 0] + box[:, 2])
     v = 0.5 * (box[:, 1] + box[:, 3])
-    gap_u = (torch.minimum(box[:, 0], 2 * cx - box[:, 2]) / w).clamp(0.0, 1.0)
-    gap_v = (torch.minimum(box[:, 1], 2 * cy - box[:, 3]) / h).clamp(0.0, 1.0)
+    right = 2 * cx if width is None else width
+    bottom = 2 * cy if height is None else height
+    gap_u = (torch.minimum(box[:, 0], right - box[:, 2]) / w).clamp(0.0, 1.0)
+    gap_v = (torch.minimum(box[:, 1], bottom - box[:, 3]) / h).clamp(0.0, 1.0)
     density = torch.log((fx if crop_fx is None else crop_fx) / PIXEL_SCALE_REFERENCE)
     return torch.stack([torch.log(fx / w), torch.log(fx / h), h / w, (u - cx) / fx, (v - cy) / fx, gap_u, gap_v,
                         density], dim=1)

@@ -28,10 +28,23 @@ class GeodeticOrigin(Config):
     alt_m: float = option(488.0, ge=-1000.0, le=100000.0, doc="ellipsoidal altitude (m)")
 
 
+def _check_geodetic(lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike) -> None:
+    """ValueError naming the field unless every latitude is in [-90, 90] deg and all values are finite
+    (pymap3d would return millions of metres, or NaN, for them without a word)."""
+    for name, value, limit in (("lat_deg", lat_deg, 90.0), ("lon_deg", lon_deg, None), ("alt_m", alt_m, None)):
+        a = np.asarray(value, dtype=float)
+        bad = ~np.isfinite(a) if limit is None else ~(np.abs(a) <= limit)
+        if np.any(bad):
+            first = float(a[bad].reshape(-1)[0])
+            allowed = "finite numbers" if limit is None else f"numbers in [-{limit:g}, {limit:g}]"
+            raise ValueError(f"{name}: {first!r} is not allowed; expected {allowed}")
+
+
 def geodetic_to_enu(
     lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike, origin: GeodeticOrigin
 ) -> np.ndarray:
     """WGS-84 lat/lon (deg)/altitude (m) to local ENU (..., 3) around ``origin`` (pymap3d, exact)."""
+    _check_geodetic(lat_deg, lon_deg, alt_m)
     e, n, u = pymap3d.geodetic2enu(lat_deg, lon_deg, alt_m, origin.lat_deg, origin.lon_deg, origin.alt_m)
     return np.stack(np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (e, n, u))), axis=-1)
 

@@ -26,7 +26,7 @@ from perception.pipeline.interfaces import AimingDistanceEstimator, DistanceEsti
 from perception.pipeline.records import CameraObservation, NavSample
 from perception.pipeline.track_info import TrackInfo
 from perception.tracking import PositionMeasurement, Track, camera_measurement
-from perception.types import Detection
+from perception.types import Detection, ImagePatch
 
 OwnState = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -49,7 +49,7 @@ def angle_variances(det: Detection, intr: Intrinsics, config: PerceptionConfig,
 
 def convert_detection(det: Detection, nav: NavSample, intr: Intrinsics, mount: Mount, *, config: PerceptionConfig,
                       distance: DistanceEstimator, own_state: Callable[[float, NavSample], OwnState | None],
-                      tracks: Iterable[Track], info: Mapping[int, TrackInfo], crop: np.ndarray | None = None,
+                      tracks: Iterable[Track], info: Mapping[int, TrackInfo], crop: ImagePatch | None = None,
                       cam: Pose | None = None, aimer: AimingDistanceEstimator | None = None
                       ) -> CameraObservation | None:
     """One detection -> :class:`CameraObservation` (None when its range is unusable).

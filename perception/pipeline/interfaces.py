@@ -6,17 +6,16 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-import numpy as np
-
 from perception.camera_model import Intrinsics
-from perception.types import Detection
+from perception.types import Detection, ImagePatch
 
 
 @runtime_checkable
 class DistanceEstimator(Protocol):
-    """Range to a detected target: ``estimate(det, crop or None, intrinsics) -> (range_m, sigma_m)``."""
+    """Range to a detected target: ``estimate(det, crop or None, intrinsics) -> (range_m, sigma_m)``; the crop
+    is the detection's :class:`~perception.types.ImagePatch` (a method that needs none may ignore it)."""
 
-    def estimate(self, det: Detection, crop: np.ndarray | None, intr: Intrinsics) -> tuple[float, float]: ...
+    def estimate(self, det: Detection, crop: ImagePatch | None, intr: Intrinsics) -> tuple[float, float]: ...
 
 
 @runtime_checkable
@@ -25,12 +24,13 @@ class AimingDistanceEstimator(DistanceEstimator, Protocol):
     ``estimate_aimed(det, crop or None, intrinsics) -> (range_m, sigma_m, (u, v))``; the pipeline
     then measures azimuth and elevation at (u, v) instead of at the box centre."""
 
-    def estimate_aimed(self, det: Detection, crop: np.ndarray | None, intr: Intrinsics
+    def estimate_aimed(self, det: Detection, crop: ImagePatch | None, intr: Intrinsics
                        ) -> tuple[float, float, tuple[float, float]]: ...
 
 
 @runtime_checkable
 class PayloadClassifier(Protocol):
-    """Loaded/unloaded classifier on a detection crop: ``prob_loaded(crop) -> P(loaded)`` in [0, 1]."""
+    """Loaded/unloaded classifier on a detection's :class:`~perception.types.ImagePatch`:
+    ``prob_loaded(crop) -> P(loaded)`` in [0, 1]."""
 
-    def prob_loaded(self, crop: np.ndarray) -> float: ...
+    def prob_loaded(self, crop: ImagePatch) -> float: ...

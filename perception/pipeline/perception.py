@@ -8,6 +8,7 @@ import dataclasses
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
+from numbers import Real
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from perception.pipeline.payload_belief import fuse_payload, payload_probability
 from perception.pipeline.records import CameraObservation, NavSample, PerceptionResult, TargetEstimate
 from perception.pipeline.track_info import TrackInfo
 from perception.tracking import PositionMeasurement, Track, TrackManager
-from perception.types import Detection
+from perception.types import Detection, ImagePatch
 
 
 class Perception:
@@ -105,7 +106,7 @@ class Perception:
         return mount.camera_pose(Pose.from_euler(own[0], nav.roll, nav.pitch, nav.yaw))
 
     def convert(self, det: Detection, nav: NavSample, intr: Intrinsics, mount: Mount,
-                crop: np.ndarray | None = None, cam: Pose | None = None) -> CameraObservation | None:
+                crop: ImagePatch | None = None, cam: Pose | None = None) -> CameraObservation | None:
         """One detection -> :class:`CameraObservation` (None when its range is unusable); ``cam`` is
         :meth:`camera_pose` when the caller has it already."""
         return convert_detection(det, nav, intr, mount, config=self.config, distance=self.distance,
@@ -115,9 +116,14 @@ class Perception:
     # ---- the scans -----------------------------------------------------------------------
     def update(self, t: float, detections: Sequence[Detection], nav: NavSample | None, intrinsics: Intrinsics,
                mount: Mount, radar: Sequence[PositionMeasurement] | None = None,
-               crops: Sequence[np.ndarray | None] | None = None,
+               crops: Sequence[ImagePatch | None] | None = None,
                radar_coverage: Callable[[np.ndarray], bool] | None = None) -> PerceptionResult:
-        """One camera frame at ``t`` (and the radar detections that came with it); returns the trusted tracks."""
+        """One camera frame at ``t`` (and the radar detections that came with it); returns the trusted tracks.
+        ``crops``: the :class:`ImagePatch` of each detection (or None), which the learned models need."""
+        if isinstance(t, bool) or not isinstance(t, Real) or not math.isfinite(t):
+            raise ValueError(f"t: {t!r} is not allowed; expected the frame's finite time stamp in seconds")
+        if detections is None:
+            raise ValueError("detections: None is not allowed; pass [] for a frame without detections")
         if not isinstance(intrinsics, Intrinsics):
             raise ValueError(f"intrinsics: {intrinsics!r} is not allowed; expected an Intrinsics")
         if not isinstance(mount, Mount):
@@ -141,11 +147,11 @@ class Perception:
         return result
 
     def _camera_scan(self, t: float, detections: Sequence[Detection], nav: NavSample, intr: Intrinsics,
-                     mount: Mount, crops: Sequence[np.ndarray | None] | None, result: PerceptionResult) -> None:
+                     mount: Mount, crops: Sequence[ImagePatch | None] | None, result: PerceptionResult) -> None:
         self._last_nav = nav
         cam = self.camera_pose(nav, mount)
         obs: list[CameraObservation] = []
-        crop_of: list[np.ndarray | None] = []
+        crop_of: list[ImagePatch | None] = []
         for i, det in enumerate(detections):
             if not isinstance(det, Detection):
                 raise ValueError(f"detections[{i}]: {type(det).__name__} is not allowed; expected a Detection")

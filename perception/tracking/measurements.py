@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from numbers import Real
 
 import numpy as np
 
@@ -45,7 +46,7 @@ class PositionMeasurement:
     def __post_init__(self) -> None:
         if (
             isinstance(self.t, bool)
-            or not isinstance(self.t, int | float | np.floating)
+            or not isinstance(self.t, Real)
             or not math.isfinite(self.t)
         ):
             raise ValueError(f"PositionMeasurement.t: {self.t!r} is not allowed; expected a finite time (s)")

@@ -29,6 +29,7 @@ import math
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from numbers import Real
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -191,6 +192,10 @@ class TrackManager:
         seen a track at its predicted position; only such tracks count a miss.
         """
         cfg = self.config
+        if isinstance(t, bool) or not isinstance(t, Real) or not math.isfinite(t):
+            raise ValueError(f"t: {t!r} is not allowed; expected a finite scan time in seconds")
+        if measurements is None:
+            raise ValueError("measurements: None is not allowed; pass [] for a scan without measurements")
         ms = list(measurements)
         for i, m in enumerate(ms):
             if not isinstance(m, PositionMeasurement):

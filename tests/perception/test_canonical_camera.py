@@ -27,11 +27,13 @@ def _scene(scale: int) -> tuple[np.ndarray, tuple[float, float, float, float]]:
     crop, imaged with ``scale`` times the pixels per radian: rendered at 4x and area-averaged."""
     hi = np.full((48 * 4, 48 * 4, 3), 190, np.uint8)
     yy, xx = np.mgrid[0:32, 0:48]
-    hi[80:112, 72:120] = np.where(((yy // 8) + (xx // 8)) % 2 == 0, 20, 120)[..., None]
+    # placed so that at scale 2 the box's patch_region starts on an even pixel: the region the
+    # resampling starts from then lies on the scale-1 camera's pixel grid
+    hi[82:114, 74:122] = np.where(((yy // 8) + (xx // 8)) % 2 == 0, 20, 120)[..., None]
     side = 48 * scale
     img = cv2.resize(hi, (side, side), interpolation=cv2.INTER_AREA)
     f = scale / 4
-    return img, (72 * f, 80 * f, 120 * f, 112 * f)
+    return img, (74 * f, 82 * f, 122 * f, 114 * f)
 
 
 def _net(seed: int = 0, canonical_fx: float | None = None) -> DistanceNet:
@@ -55,6 +57,10 @@ def test_a_longer_focal_length_is_resampled_to_the_training_cameras_pixels():
     assert crop_fx == pytest.approx(F0)  # the pixel density the net sees, for its pixel_scale input
     assert ranging_patch(sim, sim_box, F0, net)[1] == F0
     assert np.abs(distance_patch(fine, fine_box, CFG).astype(int) - as_trained).mean() > 2.0  # without it: sharper
+    # the resampled pixels follow the box, not the margin the crop came with
+    wide = cv2.copyMakeBorder(fine, 7, 3, 5, 11, cv2.BORDER_CONSTANT, value=(190, 190, 190))
+    wide_box = (fine_box[0] + 5, fine_box[1] + 7, fine_box[2] + 5, fine_box[3] + 7)
+    assert np.array_equal(ranging_patch(wide, wide_box, 2 * F0, net)[0], patch)
     # the training camera itself, one within 1 %, a shorter focal length and no canonical_fx: left alone
     for fx, canonical in ((F0, F0), (1.005 * F0, F0), (0.7 * F0, F0), (2 * F0, None)):
         img, b = canonical_crop(fine, fine_box, fx, canonical)

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from cuav_env.config import EnvConfig
+from cuav_env.config import ConfigError, EnvConfig
 from cuav_env.envs.pursuit import PursuitEnv
 from cuav_env.envs.views import demo_frame
 from cuav_env.plotting import plot_episode
@@ -29,6 +29,9 @@ def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0,
              video_size: tuple[int, int] = (640, 360)) -> dict[str, Any]:
     """Chase with :class:`PurePursuit`; write ``onboard.mp4``, ``trajectory.png``,
     ``episode.csv`` and ``metrics.json`` into ``out``. Returns the metrics."""
+    if config.obs_mode != "vector":
+        raise ConfigError("obs_mode", f"{config.obs_mode!r} is not allowed for the demo; its PurePursuit policy "
+                          "flies from the 'vector' observation")
     out.mkdir(parents=True, exist_ok=True)
     env = PursuitEnv(config)
     policy = PurePursuit(standoff=float(np.mean(config.reward.standoff)) - 2.5)

@@ -186,7 +186,8 @@ class EnvConfig(Config):
     obs_mode: str = option("vector", choices=OBS_MODES,
                            doc="vector; image (low-res onboard RGB); dict (vector + target crop)")
     image_size: tuple[int, int] = option((128, 72), ge=36, le=1920, doc="obs_mode=image: width, height (px)")
-    crop_size: int = option(64, ge=16, le=512, doc="obs_mode=dict: side of the square target crop (px)")
+    crop_size: int = option(64, ge=16, le=512, doc="obs_mode=dict: side of the square target crop (px; SB3's "
+                            "default image extractor, NatureCNN, needs >= 36: smaller crops need your own)")
     perception: str = option("oracle", choices=("oracle", "classical", "learned"),
                              doc="oracle = truth; classical = detector model + focal-length range + tracker "
                                  "(cuav_env/sensing.py); learned = the same with the trained CNNs")
@@ -210,6 +211,10 @@ class EnvConfig(Config):
                                           "the image; other modes: detected) this long (s)")
 
     def validate(self) -> None:
+        for name in ("payload_weights", "distance_weights"):
+            if getattr(self, name) is not None and self.perception != "learned":
+                raise ConfigError(name, f"{getattr(self, name)!r} is not allowed with perception="
+                                  f"{self.perception!r}; only perception='learned' runs the learned models")
         substeps = self.physics_hz / self.control_hz
         if abs(substeps - round(substeps)) > 1e-9:
             raise ConfigError("physics_hz", f"{self.physics_hz!r} must be a whole multiple of control_hz "

@@ -20,6 +20,7 @@ from cuav_env.truth import Truth
 
 Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
+UNKNOWN3: Vec3 = (math.inf, math.inf, math.inf)  # the 1-sigma of a target without a track
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,7 +37,7 @@ class Estimate:
     in_view: bool  # the target was detected in the current frame
     rel_pos_heading: Vec3 = ZERO3
     rel_vel_heading: Vec3 = ZERO3
-    pos_std_heading: Vec3 = ZERO3
+    pos_std_heading: Vec3 = ZERO3  # (inf, inf, inf) without a track: nothing is known
     vel_std_heading: Vec3 = ZERO3
     box: Box | None = None  # detection box in full-resolution pixels (current frame)
     payload_prob: float = 0.5
@@ -47,6 +48,11 @@ class Estimate:
     azimuth: float | None = None  # rad, camera frame
     elevation: float | None = None
     source: str = "none"  # oracle | camera | radar | fused | none
+    # the observer's own velocity (heading frame) and attitude as its navigation estimates them (sensor
+    # modes); None: the observation takes the truth (oracle)
+    own_vel_heading: Vec3 | None = None
+    own_roll: float | None = None
+    own_pitch: float | None = None
 
     def as_info(self) -> dict[str, Any]:
         """Plain-data form for ``info["estimate"]`` (degrees for angles)."""

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from cuav_env.config import EnvConfig
-from cuav_env.estimation import Estimate, Estimator, OracleEstimator, heading_std, world_to_heading
+from cuav_env.estimation import UNKNOWN3, Estimate, Estimator, OracleEstimator, heading_std, world_to_heading
 from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
 from cuav_env.sensors.detector import DetectorConfig, DetectorModel, TruthBox
 from cuav_env.sensors.gnss_imu import NavigationConfig, NavigationSensors
@@ -59,6 +59,7 @@ from perception.pipeline import (
 )
 from perception.tracking import PositionMeasurement
 from perception.types import Detection, ImagePatch
+from perception.validation import ConfigError
 
 __all__ = ["TARGET_RCS_M2", "CameraFrame", "SensorEstimator", "SensorInputs", "make_estimator",
            "navigation_noise"]
@@ -289,12 +290,17 @@ class SensorEstimator:
     def estimate(self, t: float) -> Estimate:
         """The pipeline's belief at ``t`` as an :class:`Estimate` (heading frame from the *estimated* pose)."""
         est = self.perception.estimate(t)
-        if est is None:
-            return Estimate(t=t, has_track=False, in_view=False, source="none")
         own = self.perception.own_state(t)
         reading = self.nav.interpolated(t, t_now=t)
         yaw = float(reading.yaw) if reading is not None else 0.0
         own_pos, own_vel = (own[0], own[1]) if own is not None else (np.zeros(3), np.zeros(3))
+        # the observer's own part as the navigation believes it, in the same (estimated) heading frame
+        own_part = {} if reading is None or own is None else {
+            "own_vel_heading": world_to_heading(tuple(own_vel.tolist()), yaw),
+            "own_roll": float(reading.roll), "own_pitch": float(reading.pitch)}
+        if est is None:
+            return Estimate(t=t, has_track=False, in_view=False, pos_std_heading=UNKNOWN3, vel_std_heading=UNKNOWN3,
+                            source="none", **own_part)
         rel = est.position - own_pos
         rel_v = est.velocity - own_vel
         P = est.covariance
@@ -308,7 +314,7 @@ class SensorEstimator:
             position_world=tuple(est.position.tolist()), velocity_world=tuple(est.velocity.tolist()),
             covariance=P, distance=float(cam.rae[0]) if cam is not None else None,
             azimuth=float(cam.rae[1]) if cam is not None else None,
-            elevation=float(cam.rae[2]) if cam is not None else None, source=est.source)
+            elevation=float(cam.rae[2]) if cam is not None else None, source=est.source, **own_part)
 
 
 def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
@@ -325,8 +331,14 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
     if mode == "learned":
         from perception.learned import DEFAULT_DISTANCE, LearnedDistance, LearnedPayload
 
-        distance = LearnedDistance(config.distance_weights or DEFAULT_DISTANCE)
-        payload = LearnedPayload(config.payload_weights)
+        try:
+            distance = LearnedDistance(config.distance_weights or DEFAULT_DISTANCE)
+        except ValueError as err:
+            raise ConfigError("distance_weights", str(err).removeprefix("weights: ")) from None
+        try:
+            payload = LearnedPayload(config.payload_weights)
+        except ValueError as err:
+            raise ConfigError("payload_weights", str(err).removeprefix("weights: ")) from None
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
                                target_rcs=rcs, distance=distance, payload=payload)
     raise ValueError(f"perception: {mode!r} is not allowed here; choose one of ['oracle', 'classical', 'learned']")

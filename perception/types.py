@@ -56,6 +56,11 @@ class Detection:
             raise ValueError(f"detection.t: {self.t!r} is not allowed; expected a finite time stamp in seconds")
 
     @property
+    def time(self) -> float:
+        """The frame's time stamp (s): ``t`` under the name DESIGN.md gives it."""
+        return self.t
+
+    @property
     def center(self) -> tuple[float, float]:
         x0, y0, x1, y1 = self.box
         return (0.5 * (x0 + x1), 0.5 * (y0 + y1))

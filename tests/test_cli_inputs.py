@@ -81,3 +81,12 @@ def test_a_folder_given_twice_or_a_folder_as_weights_is_named(tmp_path, capsys):
     assert main(["evaluate", "speed", "--json", str(tmp_path / "s.json"), "--repeats", str(10**20)]) == 2
     assert "repeats: 100000000000000000000 is not allowed; expected an integer from 5 to 100000" in (
         capsys.readouterr().err)
+
+
+def test_the_demo_refuses_an_observation_its_policy_cannot_fly_from(tmp_path, capsys):
+    path = tmp_path / "img.yaml"
+    path.write_text(yaml.safe_dump({"obs_mode": "image", "world": "flat", "perception": "oracle"}))
+    assert main(["demo", "--config", str(path), "--out", str(tmp_path / "o"), "--no-video"]) == 2
+    err = capsys.readouterr().err
+    assert "obs_mode: 'image' is not allowed for the demo" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())

@@ -14,6 +14,7 @@ from cuav_env.config import EnvConfig, RewardConfig
 from cuav_env.envs.pursuit import PursuitEnv
 from cuav_env.envs.rewards import pursuit_reward
 from cuav_env.envs.spaces import OBS_INDEX, OBS_NAMES, unscale_observation
+from cuav_env.estimation import world_to_heading
 
 
 @pytest.fixture
@@ -161,7 +162,27 @@ def test_crash_into_ground_terminates_with_penalty():
         if term:
             break
     e.close()
-    assert term and info["crash"] == "ground" and info["reward_terms"]["crash"] == -100.0
+    assert term and info["crash"] == "ground" and info["reward_terms"]["crash"] == -100.0 and not info["lost"]
+
+
+def test_the_crash_penalty_is_charged_once_and_a_closed_env_says_so():
+    e = PursuitEnv(observer={"start_altitude": 6.0})
+    e.reset(seed=0)
+    charged = []
+    for _ in range(300):
+        *_, term, _, info = e.step(np.array([0.0, 0.0, -1.0, 0.0], dtype=np.float32))
+        charged.append(info["reward_terms"]["crash"])
+        if term:
+            break
+    for _ in range(3):  # stepping on past the crash (Gymnasium leaves it undefined): no second charge
+        *_, term, _, info = e.step(np.zeros(4, dtype=np.float32))
+        charged.append(info["reward_terms"]["crash"])
+    assert term and charged.count(-100.0) == 1 and charged[-1] == 0.0
+    e.close()
+    with pytest.raises(ValueError, match="reset: this env was closed; make a new one"):
+        e.reset(seed=0)
+    with pytest.raises(ValueError, match="step: this env was closed"):
+        e.step(np.zeros(4, dtype=np.float32))
 
 
 @pytest.mark.parametrize("timeout_s", [1.0, 11.0])  # 11 s: longer than the observation's 10 s cap
@@ -174,7 +195,7 @@ def test_lost_target_timeout_terminates(timeout_s):
         _, _, term, trunc, info = e.step(np.zeros(4, dtype=np.float32))
         steps += 1
     e.close()
-    assert term and info["crash"] is None and abs(steps - 30 * timeout_s) <= 2  # at 30 Hz
+    assert term and info["crash"] is None and info["lost"] and abs(steps - 30 * timeout_s) <= 2  # at 30 Hz
 
 
 def test_time_limit_truncates():
@@ -201,12 +222,36 @@ def test_bad_actions_and_options_are_rejected(env):
         env.step(np.array([np.nan, 0, 0, 0]))
     with pytest.raises(ValueError, match="action"):
         env.step(np.zeros(3))
+    with pytest.raises(ValueError, match=r"action: .* expected 4 finite values"):
+        env.step(np.zeros((2, 2)))  # four numbers, but not an action
+    env.step(np.zeros((1, 4)))  # a batch of one is one action
     with pytest.raises(ValueError, match=r"reset options: \['teleport'\] not allowed"):
         env.reset(options={"teleport": True})
     with pytest.raises(ValueError, match=r"reset options.target_start: .* expected \(x, y, z, yaw\)"):
         env.reset(options={"target_start": (1, 2)})
     with pytest.raises(ValueError, match="either config or keyword"):
         PursuitEnv(EnvConfig(), scenario="hover")
+    with pytest.raises(ValueError, match="payload_weights: 'x.pt' is not allowed with perception='classical'"):
+        PursuitEnv(perception="classical", payload_weights="x.pt")
+
+
+def test_learned_mode_names_the_weights_option_it_could_not_load(tmp_path):
+    with pytest.raises(ValueError, match=r"^distance_weights: '.*missing.pt' does not exist"):
+        PursuitEnv(perception="learned", distance_weights=str(tmp_path / "missing.pt"))
+    (tmp_path / "text.pt").write_text("not a checkpoint")
+    with pytest.raises(ValueError, match=r"^payload_weights: .*text.pt"):
+        PursuitEnv(perception="learned", payload_weights=str(tmp_path / "text.pt"))
+
+
+def test_without_a_track_the_target_is_unknown_not_at_the_observer():
+    e = PursuitEnv(perception="classical", world="flat")
+    obs, info = e.reset(seed=0)  # nothing has been detected yet
+    e.close()
+    v = dict(zip(OBS_NAMES, obs.tolist(), strict=True))
+    assert not info["estimate"]["has_track"] and v["target_has_track"] == 0.0
+    assert all(v[f"target_{k}_std_{a}"] == 10.0 for k in ("pos", "vel") for a in ("fwd", "left", "up"))  # the clip
+    oracle, _ = PursuitEnv().reset(seed=0)
+    assert oracle[OBS_INDEX["target_pos_std_fwd"]] == 0.0 and oracle[OBS_INDEX["target_has_track"]] == 1.0
 
 
 def test_trains_with_sb3_ppo_on_subprocess_vec_env():
@@ -289,3 +334,31 @@ def test_world_list_draws_one_per_episode_and_builds_each_once():
         again.append(e.stage.name)
     e.close()
     assert set(seen) == {"flat", "blocks"} and seen == again
+
+
+def test_in_sensor_modes_the_own_state_is_the_navigations_in_the_targets_frame():
+    from policies.scripted import PurePursuit
+
+    e = PursuitEnv(perception="classical", world="flat")
+    obs, _ = e.reset(seed=0)
+    policy = PurePursuit()
+    for _ in range(90):
+        obs, *_, info = e.step(policy(obs))
+    est, truth = e.estimate, e.truth
+    e.close()
+    v = unscale_observation(obs)
+    own = [v[f"own_vel_{a}"] for a in ("fwd", "left", "up")]
+    assert est.has_track and own == pytest.approx(list(est.own_vel_heading), abs=1e-4)
+    true_own = world_to_heading(truth.observer.velocity, truth.observer_yaw)
+    assert own != pytest.approx(list(true_own), abs=1e-6) and own == pytest.approx(list(true_own), abs=1.0)
+    assert v["own_roll"] == pytest.approx(est.own_roll, abs=1e-6)
+    # target velocity + own velocity is the tracker's target velocity, in one heading frame
+    yaw = e.estimator.nav.interpolated(truth.t, t_now=truth.t).yaw
+    tv = [v[f"target_vel_{a}"] + o for a, o in zip(("fwd", "left", "up"), own, strict=True)]
+    assert tv == pytest.approx(list(world_to_heading(est.velocity_world, yaw)), abs=1e-3)
+    oracle = PursuitEnv()
+    obs, _ = oracle.reset(seed=0)
+    t = oracle.truth
+    oracle.close()
+    assert unscale_observation(obs)["own_vel_fwd"] == pytest.approx(
+        world_to_heading(t.observer.velocity, t.observer_yaw)[0], abs=1e-4)

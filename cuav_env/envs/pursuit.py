@@ -67,6 +67,7 @@ class PursuitEnv(gym.Env):
         self.target_payload = Payload(kind=tc.payload, color=tc.payload_color, size=tc.payload_size,
                                       mass=tc.payload_mass, tether_length=tc.tether_length)
         self._stages: dict[str, Stage] = {}
+        self._closed = False
         self._use_stage(cfg.world[0])  # the first world is built now, others when first drawn
         self._max_yaw_rate = math.radians(self.observer.spec.max_yaw_rate_deg)
         self.estimator = make_estimator(cfg, self.target_payload.loaded)
@@ -86,6 +87,8 @@ class PursuitEnv(gym.Env):
               ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode. ``options`` may fix ``observer_start`` / ``target_start`` as
         (x, y, z, yaw) instead of drawing them from the scenario."""
+        if self._closed:
+            raise ValueError("reset: this env was closed; make a new one (gym.make) to run more episodes")
         super().reset(seed=seed)
         options = dict(options or {})
         unknown = set(options) - {"observer_start", "target_start"}
@@ -109,6 +112,7 @@ class PursuitEnv(gym.Env):
         self.target.reset(tuple(tgt_pos), tgt_yaw)
         self.behaviour.reset(self.np_random, tgt_pos, obs_pos)
         self._prev_action = (0.0, 0.0, 0.0, 0.0)
+        self._crash_charged = False
         self._last_seen_t = 0.0  # a target never seen counts as lost since the episode start
         self._steps = 0
         self._last_uv: tuple[float, float] | None = None
@@ -128,6 +132,8 @@ class PursuitEnv(gym.Env):
         return x, y, z, yaw
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._closed:
+            raise ValueError("step: this env was closed; make a new one (gym.make) to run more episodes")
         cfg = self.config
         act = parse_action(action)
         spec = self.observer.spec
@@ -144,15 +150,18 @@ class PursuitEnv(gym.Env):
         box_u, box_v = self._box_uv(truth.box)
         reward, terms = pursuit_reward(cfg.reward, in_view=truth.in_view, box_u=box_u, box_v=box_v,
                                        distance=truth.distance, action=act, prev_action=self._prev_action,
-                                       crashed=crashed is not None)
+                                       crashed=crashed is not None and not self._crash_charged)
+        self._crash_charged = self._crash_charged or crashed is not None  # stepping on after it: charged once
         self._prev_action = act
         terminated = crashed is not None
         estimate = self._estimate_now(truth)
         # uncapped: the observation's time since seen stops at TIME_SINCE_SEEN_CAP, a timeout may be longer
-        if cfg.lost_timeout_s is not None and truth.t - self._last_seen_t >= cfg.lost_timeout_s:
-            terminated = True
+        lost = cfg.lost_timeout_s is not None and truth.t - self._last_seen_t >= cfg.lost_timeout_s
+        terminated = terminated or lost
         obs = self._observation(truth, estimate)
-        return obs, float(reward), terminated, False, self._info(truth, estimate, terms, crashed)
+        info = self._info(truth, estimate, terms, crashed)
+        info["lost"] = lost
+        return obs, float(reward), terminated, False, info
 
     # ---------------------------------------------------------------------------------
     def _observe_truth(self) -> Truth:
@@ -229,13 +238,20 @@ class PursuitEnv(gym.Env):
         return None
 
     def _vector(self, truth: Truth, est: Estimate) -> np.ndarray:
-        """Target part from the estimate, observer part from the observer's own state."""
+        """Target part from the estimate; observer part from the navigation's estimate where the estimate
+        carries one (sensor modes: velocity and attitude), else, and for the yaw rate and the height above
+        ground (the flight controller's gyro and altimeter, taken as exact), from the truth."""
         box_u, box_v = self._box_uv(est.box)
         width = (est.box[2] - est.box[0]) if est.box is not None else 0.0
         obs_state = truth.observer
         q = obs_state.quaternion
         roll = math.atan2(2 * (q[3] * q[0] + q[1] * q[2]), 1 - 2 * (q[0] * q[0] + q[1] * q[1]))
         pitch = math.asin(max(-1.0, min(1.0, 2 * (q[3] * q[1] - q[2] * q[0]))))
+        own_vel = world_to_heading(obs_state.velocity, truth.observer_yaw)
+        if est.own_vel_heading is not None:
+            own_vel = est.own_vel_heading
+            roll = est.own_roll if est.own_roll is not None else roll
+            pitch = est.own_pitch if est.own_pitch is not None else pitch
         ox, oy, oz = obs_state.position
         values = [
             *est.rel_pos_heading, *est.rel_vel_heading, *est.pos_std_heading, *est.vel_std_heading,
@@ -243,7 +259,7 @@ class PursuitEnv(gym.Env):
             self._time_since_seen(est.t),
             est.payload_prob,
             1.0 if est.has_track else 0.0,
-            *world_to_heading(obs_state.velocity, truth.observer_yaw),
+            *own_vel,
             roll, pitch, obs_state.angular_velocity[2],
             oz - self.world.ground_height(ox, oy),
             *self._prev_action,
@@ -295,6 +311,8 @@ class PursuitEnv(gym.Env):
     def close(self) -> None:
         for stage in self._stages.values():
             stage.close()
+        self._stages.clear()
+        self._closed = True
 
     def __del__(self) -> None:
         try:

@@ -110,9 +110,12 @@ def action_to_setpoint(action: tuple[float, float, float, float], yaw: float, ma
 def parse_action(action: object) -> tuple[float, float, float, float]:
     """A 4-vector of finite numbers, clipped to [-1, 1]; ValueError naming it otherwise."""
     try:
-        values = np.asarray(action, dtype=np.float64).reshape(-1).tolist()
+        arr = np.asarray(action, dtype=np.float64)
+        values = arr.reshape(-1).tolist() if arr.shape in ((4,), (1, 4)) else []  # not (2, 2) read as 4
     except (TypeError, ValueError):
         values = []
     if len(values) != 4 or not all(math.isfinite(v) for v in values):
-        raise ValueError(f"action: {action!r} is not allowed; expected 4 finite values in [-1, 1]")
+        many = isinstance(action, np.ndarray) and action.ndim > 1
+        shown = f"an array of shape {action.shape}" if many else repr(action)
+        raise ValueError(f"action: {shown} is not allowed; expected 4 finite values in [-1, 1]")
     return tuple(max(-1.0, min(1.0, v)) for v in values)  # type: ignore[return-value]

@@ -19,7 +19,7 @@ import torch
 
 from perception.camera_model import Intrinsics
 from perception.checkpoints import load_distance, load_payload, read_checkpoint
-from perception.data import clipped_patch_region
+from perception.data import clipped_patch_region, patch_region  # noqa: F401  (patch_region: re-exported, part of this API)
 from perception.frozen import freeze_distance, freeze_payload
 from perception.inputs import aim_from_offsets, geometry_tensor, images_to_tensor, payload_patch, ranging_patch
 from perception.payload.quantized import engine_available
@@ -58,7 +58,7 @@ def patch_from_frame(frame: np.ndarray, box: Box) -> ImagePatch:
     return ImagePatch(frame[y0:y1, x0:x1], float(x0), float(y0), box)
 
 
-def _check_patch(name: str, patch: object) -> ImagePatch:
+def _model_patch(name: str, patch: object) -> ImagePatch:
     """``patch`` cut to :func:`patch_region` of its box, so that the models see the same pixels however
     much margin the caller gave (a whole frame, say) and the resampling grid of a long-focal camera
     does not move with it."""
@@ -91,7 +91,7 @@ class LearnedPayload:
 
     def prob_loaded(self, crop: ImagePatch) -> float:
         """P(loaded) in [0, 1] for the target in ``crop`` (an :class:`ImagePatch` around its box)."""
-        patch = _check_patch("crop", crop)
+        patch = _model_patch("crop", crop)
         x = images_to_tensor([payload_patch(patch.pixels, patch.box_in_patch, self.model.cfg)])
         with torch.no_grad():
             return float(self._prob_loaded(x)[0])
@@ -124,7 +124,7 @@ class LearnedDistance:
             raise ValueError(f"det: {type(det).__name__} is not allowed; expected a Detection")
         if not isinstance(intr, Intrinsics):
             raise ValueError(f"intr: {type(intr).__name__} is not allowed; expected an Intrinsics")
-        patch = _check_patch("crop", crop)
+        patch = _model_patch("crop", crop)
         if max(abs(a - b) for a, b in zip(det.box, patch.box, strict=True)) > 1e-3:
             raise ValueError(f"crop.box: {patch.box} is not allowed; it must be the detection's box {det.box} "
                              "(the crop is cut around the box the range is for)")

@@ -88,3 +88,12 @@ def test_flight_test_behaviours():
         run_episode("chase", 0)
     with pytest.raises(ValueError, match="pattern"):
         run_episode("spiral", 0)
+
+
+def test_each_pattern_flies_its_own_behaviour_through_the_episodes_resets():
+    # before: the env's reset put the scenario's approach/retreat back, so up/down and left/right
+    # episodes flew towards and away from the observer instead
+    up = np.asarray(run_episode("up_down", 0, "ideal", seconds=6.0, distance="classical").target)
+    side = np.asarray(run_episode("left_right", 0, "ideal", seconds=6.0, distance="classical").target)
+    assert np.ptp(up[:, 0]) < 0.5 and np.ptp(up[:, 2]) > 8.0  # holds its range, climbs towards +10 m
+    assert np.ptp(side[:, 0]) < 0.5 and np.ptp(side[:, 1]) > 8.0 and np.ptp(side[:, 2]) < 0.5

@@ -36,6 +36,7 @@ from cuav_env.envs.spaces import (
 from cuav_env.envs.stage import Stage, build_stage
 from cuav_env.envs.views import chase_view, crop_around, draw_overlay
 from cuav_env.estimation import Estimate, world_to_heading
+from cuav_env.scenarios.behaviours import Behaviour
 from cuav_env.scenarios.presets import SCENARIOS, sample_start
 from cuav_env.sensing import make_estimator
 from cuav_env.sensors.camera import CameraPose, ImageEffects
@@ -68,6 +69,7 @@ class PursuitEnv(gym.Env):
                                       mass=tc.payload_mass, tether_length=tc.tether_length)
         self._stages: dict[str, Stage] = {}
         self._closed = False
+        self._behaviour_override: Behaviour | None = None
         self._use_stage(cfg.world[0])  # the first world is built now, others when first drawn
         self._max_yaw_rate = math.radians(self.observer.spec.max_yaw_rate_deg)
         self.estimator = make_estimator(cfg, self.target_payload.loaded)
@@ -80,7 +82,17 @@ class PursuitEnv(gym.Env):
         stage = self._stages[name]
         self.stage = stage
         self.world, self.observer, self.target = stage.world, stage.observer, stage.target
-        self.behaviour, self.camera = stage.behaviour, stage.camera
+        self._behaviour = self._behaviour_override or stage.behaviour
+        self.camera = stage.camera
+
+    @property
+    def behaviour(self) -> Behaviour:
+        """The target's behaviour: the scenario's, or one you set (kept through resets and world changes)."""
+        return self._behaviour
+
+    @behaviour.setter
+    def behaviour(self, value: Behaviour) -> None:
+        self._behaviour = self._behaviour_override = value
 
     # ---------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None

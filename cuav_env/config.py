@@ -17,6 +17,7 @@ import yaml
 from cuav_env.drones.catalog import DRONES, TARGET_MODELS
 from cuav_env.scenarios.presets import SCENARIOS
 from cuav_env.sensors.detector import DetectorConfig
+from cuav_env.sensors.radar import RadarConfig
 from perception.validation import Config, ConfigError, option
 
 NAMED_COLORS: dict[str, tuple[float, float, float]] = {
@@ -72,6 +73,18 @@ def to_rgb(field: str, value: Any) -> tuple[float, float, float]:
     if len(rgb) != 3 or not all(0.0 <= c <= 1.0 for c in rgb):
         raise ConfigError(field, f"{value!r} is not a colour; use a name or [r, g, b] with each in [0, 1]")
     return rgb  # type: ignore[return-value]
+
+
+def to_radar(field: str, value: Any) -> RadarConfig | None:
+    """None (no radar), a preset name, a mapping of RadarConfig fields, or a RadarConfig -> the config."""
+    if value is None or isinstance(value, RadarConfig):
+        return value
+    if isinstance(value, str):
+        return RadarConfig.preset(value, field=field)
+    if isinstance(value, Mapping):
+        return RadarConfig.from_dict(value, path=field)
+    raise ConfigError(field, f"{value!r} is not allowed; give a preset name {sorted(RadarConfig.PRESETS)}, a mapping "
+                             "of RadarConfig fields, or None (no radar)")
 
 
 def to_detectors(field: str, value: Any) -> tuple[DetectorConfig, ...]:
@@ -199,8 +212,9 @@ class EnvConfig(Config):
                                                  doc="detector model (cuav_env/sensors/detector.py): a preset "
                                                      "name, a mapping of its fields, or a list (one drawn per "
                                                      "episode); non-oracle modes")
-    radar: str | None = option("default", choices=(None, "default", "perfect"),
-                               doc="ground radar preset (cuav_env/sensors/radar.py), None = no radar")
+    radar: RadarConfig | None = option("default", convert=lambda field, value: to_radar(field, value),
+                                       doc="ground radar (cuav_env/sensors/radar.py): a preset name ('default', "
+                                           "'perfect'), a mapping of RadarConfig fields, or None (no radar)")
     render_mode: str | None = option(None, choices=(None, "rgb_array"))
     render_view: str = option("onboard", choices=("onboard", "chase"))
     render_size: tuple[int, int] = option((640, 360), ge=16, le=4096, doc="render() width, height (px)")

@@ -124,7 +124,16 @@ def test_make_estimator_and_config_choices():
         assert EnvConfig(detector=name).detector == (DetectorConfig.preset(name),)
     with pytest.raises(ValueError, match=r"detector: 'great' is not a known preset"):
         EnvConfig(detector="great")
-    assert set(fields["radar"].metadata["choices"]) - {None} == set(RadarConfig.PRESETS)
+    for name in RadarConfig.PRESETS:  # every radar preset by name, a mapping of fields, or None
+        assert EnvConfig(radar=name).radar == RadarConfig.preset(name)
+    moved = EnvConfig(radar={"mounting_location": [0.0, -200.0, 2.0], "boresight_azimuth_deg": 90.0})
+    assert moved.radar.mounting_location == (0.0, -200.0, 2.0) and moved.radar.boresight_azimuth_deg == 90.0
+    assert EnvConfig.from_dict({"radar": {"update_rate": 2.0}}).radar.update_rate == 2.0
+    assert EnvConfig(radar=None).radar is None
+    with pytest.raises(ValueError, match=r"radar: 'great' is not a known preset"):
+        EnvConfig(radar="great")
+    with pytest.raises(ValueError, match=r"radar.update_rat: unknown option"):
+        EnvConfig(radar={"update_rat": 2.0})
     with pytest.raises(ValueError, match="navigation"):
         EnvConfig(perception="classical", navigation="military")
     with pytest.raises(ValueError, match="time_alignment"):

@@ -79,19 +79,28 @@ class RandomWaypoints:
 
 class Evasive(RandomWaypoints):
     """Random waypoints until the observer comes within ``trigger`` m; then break away
-    (full speed, away from the observer, with a random sideways and vertical jink)."""
+    (full speed, away from the observer, with a random sideways and vertical jink drawn once per break)."""
 
     def __init__(self, speed: float, trigger: float = 30.0, **kwargs: Any):
         super().__init__(speed, **kwargs)
         self.trigger = trigger
+        self._jink: tuple[float, float] | None = None  # this break's (sideways, vertical) offset, m
+
+    def reset(self, rng: np.random.Generator, start: np.ndarray, observer_start: np.ndarray) -> None:
+        super().reset(rng, start, observer_start)
+        self._jink = None
 
     def update(self, t: float, drone: Drone, target: DroneState, observer: DroneState) -> None:
         pos, obs = np.asarray(target.position), np.asarray(observer.position)
         away = pos - obs
         dist = float(np.linalg.norm(away))
+        if dist >= self.trigger:
+            self._jink = None  # the break is over; the next one draws its own
         if dist < self.trigger and dist > 1e-6:
+            if self._jink is None:  # drawn per step, the offsets averaged out to a straight escape
+                self._jink = (float(self.rng.uniform(-15.0, 15.0)), float(self.rng.uniform(-8.0, 8.0)))
             side = np.array([-away[1], away[0], 0.0]) / max(math.hypot(away[0], away[1]), 1e-6)
-            jink = side * self.rng.uniform(-15.0, 15.0) + np.array([0.0, 0.0, self.rng.uniform(-8.0, 8.0)])
+            jink = side * self._jink[0] + np.array([0.0, 0.0, self._jink[1]])
             wx, wy, wz = (pos + away / dist * 40.0 + jink).tolist()
             floor = self.clearance(wx, wy) if self.clearance is not None else 0.0
             self.waypoint = (wx, wy, max(wz, floor + MIN_ALTITUDE + 5.0))

@@ -50,11 +50,13 @@ Target = tuple[int, np.ndarray, float]
 class RadarConfig(Config):
     """A data-level radar; see the module docstring for the models and MATLAB's names."""
 
+    # 150 m west of the scenarios' start area, looking east over it: the targets of every preset start
+    # inside its beam (at the origin, under the observer, the beam passed below them)
     mounting_location: tuple[float, float, float] = option(
-        (0.0, 0.0, 2.0), doc="radar position, world ENU (m)"
+        (-150.0, 0.0, 2.0), doc="radar position, world ENU (m)"
     )
     boresight_azimuth_deg: float = option(0.0, ge=-180, le=360, doc="boresight azimuth from east to north")
-    boresight_elevation_deg: float = option(20.0, ge=-90, le=90, doc="boresight elevation above horizontal")
+    boresight_elevation_deg: float = option(10.0, ge=-90, le=90, doc="boresight elevation above horizontal")
     update_rate: float = option(5.0, gt=0, doc="scans per second (Hz)")
     field_of_view_deg: tuple[float, float] = option(
         (120.0, 40.0), gt=0, le=360, length=2, doc="[azimuth, elevation] coverage extent (deg)"

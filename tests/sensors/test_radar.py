@@ -194,3 +194,14 @@ def test_radar_feeds_the_tracker() -> None:
     assert len(conf) == 1 and conf[0].majority_truth_id == 1
     assert np.linalg.norm(conf[0].position - truth(conf[0].t)) < 5.0
     np.testing.assert_allclose(conf[0].velocity, [-8.0, 3.0, 0.0], atol=1.5)
+
+
+def test_the_default_radar_sees_every_scenarios_start_area() -> None:
+    """At the origin (under the observer) its beam passed below the targets: the cue never came."""
+    from cuav_env.scenarios.presets import SCENARIOS, sample_start
+
+    radar = Radar(RadarConfig(), np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    for name, preset in SCENARIOS.items():
+        starts = [sample_start(preset, rng, 30.0)[2] for _ in range(200)]
+        assert all(radar.in_coverage(p) for p in starts), name

@@ -122,6 +122,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:  # bad input files, folders, ...
         print(f"cuav {args.command}: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C: no traceback; long jobs resume (dataset generate) or start again
+        print(f"cuav {args.command}: interrupted (dataset generate resumes where it stopped when run again with "
+              "the same options)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -6,7 +6,6 @@ reported against box width, where the information limit of small targets shows.
 
 from __future__ import annotations
 
-import math
 from collections import defaultdict
 from collections.abc import Sequence
 from typing import Any
@@ -306,7 +305,7 @@ def distance_metrics(pred: np.ndarray, data: CropSet, sigma: np.ndarray | None =
     ss_res, ss_tot = float(np.sum(err**2)), float(np.sum((true - true.mean()) ** 2))
     out: dict[str, Any] = {
         **summary(np.ones_like(true, dtype=bool)),
-        "r2": 1.0 - ss_res / ss_tot if ss_tot > 0 else math.nan,
+        "r2": 1.0 - ss_res / ss_tot if ss_tot > 0 else None,  # None: every true range the same (one sample)
         "rmse_20_100m": summary(in_range)["rmse_m"] if in_range.any() else None,
         "rel_rmse_ge12px": rel_rmse(width >= 12),
         "rel_rmse_lt12px": rel_rmse(width < 12),

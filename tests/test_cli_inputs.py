@@ -90,3 +90,13 @@ def test_the_demo_refuses_an_observation_its_policy_cannot_fly_from(tmp_path, ca
     err = capsys.readouterr().err
     assert "obs_mode: 'image' is not allowed for the demo" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_ctrl_c_ends_a_command_without_a_traceback(tmp_path, monkeypatch, capsys):
+    def interrupted(out, config, **kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cuav_cli.demo, "run_demo", interrupted)
+    assert main(["demo", "--out", str(tmp_path / "o"), "--world", "flat"]) == 130
+    err = capsys.readouterr().err
+    assert "cuav demo: interrupted" in err and "Traceback" not in err

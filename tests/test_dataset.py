@@ -69,8 +69,10 @@ def test_generated_samples_are_consistent(dataset):
 
 def test_resume_skips_done_sequences_and_reproduces_a_lost_one(dataset, tmp_path):
     out, _ = dataset
+    first_run = json.loads((out / INFO_FILE).read_text())["last_run"]
     again = generate(DatasetConfig.from_dict(SMALL), out, progress=False)
     assert again["sequences_generated"] == 0
+    assert json.loads((out / INFO_FILE).read_text())["last_run"] == first_run  # the run that wrote it is kept
     # copy, drop the last sequence from the manifest, regenerate: identical pixels
     import shutil
 
@@ -89,6 +91,28 @@ def test_resume_skips_done_sequences_and_reproduces_a_lost_one(dataset, tmp_path
         assert (copy / r["crop_file"]).read_bytes() == (out / r["crop_file"]).read_bytes()
     with pytest.raises(ValueError, match="different configuration"):
         generate(DatasetConfig.from_dict({**SMALL, "seed": 12}), out, progress=False)
+
+
+def test_an_interrupted_folder_is_resumed_only_with_the_same_options(tmp_path, monkeypatch):
+    from cuav_env.dataset import generator as gen
+
+    real = gen.DatasetGenerator._results
+
+    def interrupted(self, todo, workers):  # the first sequence is written, then Ctrl-C
+        for k, item in enumerate(real(self, todo, workers)):
+            if k == 1:
+                raise KeyboardInterrupt
+            yield item
+
+    monkeypatch.setattr(gen.DatasetGenerator, "_results", interrupted)
+    out = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        generate(DatasetConfig.from_dict(SMALL), out, progress=False)
+    monkeypatch.setattr(gen.DatasetGenerator, "_results", real)
+    assert read_manifest(out)  # some rows, no final summary yet
+    with pytest.raises(ValueError, match="different configuration"):  # before: mixed the two silently
+        generate(DatasetConfig.from_dict({**SMALL, "seed": 12}), out, progress=False)
+    assert generate(DatasetConfig.from_dict(SMALL), out, progress=False)["sequences_done_before"] == 1
 
 
 def test_two_workers_write_the_same_folder_as_one(dataset, tmp_path):

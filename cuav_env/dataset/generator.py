@@ -101,6 +101,10 @@ class DatasetGenerator:
         if cfg.full_frames:
             (self.out / "frames").mkdir(exist_ok=True)
         self._check_resume()
+        info_file = self.out / INFO_FILE
+        before = json.loads(info_file.read_text()).get("last_run") if info_file.is_file() else None
+        # the configuration goes in first, so that an interrupted run is resumed only with the same options
+        info_file.write_text(json.dumps({"config": self.cfg.to_dict(), "last_run": before}, indent=2))
         done = done_sequences(self.out)
         todo = [i for i in range(cfg.sequences) if i not in done]
         writer = ManifestWriter(self.out)
@@ -126,7 +130,9 @@ class DatasetGenerator:
                    "sequences_generated": len(todo), "frames_written": frames, "frames_not_visible": skipped,
                    "seconds": elapsed, "frames_per_second": frames / elapsed if elapsed > 0 else None,
                    "workers": workers}
-        (self.out / INFO_FILE).write_text(json.dumps({"config": self.cfg.to_dict(), "last_run": summary}, indent=2))
+        # a run with nothing left to do keeps the record of the run that wrote the folder
+        last_run = summary if todo or before is None else before
+        info_file.write_text(json.dumps({"config": self.cfg.to_dict(), "last_run": last_run}, indent=2))
         return summary
 
     def close(self) -> None:

@@ -152,9 +152,22 @@ def test_a_dataset_written_before_the_payload_pixel_column_reads_and_resumes(dat
 def test_exporters_and_stats(dataset):
     out, _ = dataset
     rows = read_manifest(out)
-    labels = export_yolo(out, classes="payload")
+    yolo = export_yolo(out, classes="payload")
     r = rows[0]
-    cls, cx, cy, w, h = (float(v) for v in (labels / f"{r['sample_id']}.txt").read_text().split())
+    # the layout YOLO trainers read: each image's label at the same path with images/ -> labels/
+    images = sorted(yolo.glob("images/*/*.png"))
+    assert len(images) == len(rows) and all((yolo / "labels" / i.parent.name / f"{i.stem}.txt").is_file()
+                                            for i in images)
+    split_of = {i.stem: i.parent.name for i in images}
+    by_seq: dict[int, set[str]] = {}
+    for row in rows:
+        by_seq.setdefault(row["sequence"], set()).add(split_of[row["sample_id"]])
+    assert all(len(v) == 1 for v in by_seq.values())  # every sequence wholly in one split
+    assert (yolo / "images" / split_of[r["sample_id"]] / f"{r['sample_id']}.png").read_bytes() == \
+        (out / r["crop_file"]).read_bytes()
+    assert "train: images/train\nval: images/val" in (yolo / "data.yaml").read_text()
+    label = yolo / "labels" / split_of[r["sample_id"]] / f"{r['sample_id']}.txt"
+    cls, cx, cy, w, h = (float(v) for v in label.read_text().split())
     side = r["crop_x1"] - r["crop_x0"]
     assert cls == r["loaded"] and w == pytest.approx((r["box_x1"] - r["box_x0"]) / side, abs=1e-5)
     assert cx == pytest.approx(((r["box_x0"] + r["box_x1"]) / 2 - r["crop_x0"]) / side, abs=1e-5)

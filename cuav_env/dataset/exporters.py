@@ -1,7 +1,8 @@
 """Exporters: YOLO and COCO labels, and the published per-frame annotation line.
 
 YOLO/COCO describe the images actually saved: the full frames when the dataset has them,
-otherwise the crops (boxes then in crop pixels). The published line (SPEC §2) is
+otherwise the crops (boxes then in crop pixels); YOLO's copy of them is hard links under ``yolo/``.
+The published line (SPEC §2) is
 ``Frame Flag Xtl Ytl Xbr Ybr Xcam Ycam Zcam Xdrone Ydrone Zdrone`` per sequence, boxes in
 full-resolution pixels and positions in the NED convention of the published (AirSim) data:
 x = north, y = east, z = down, metres, from our ENU world frame.
@@ -10,6 +11,8 @@ x = north, y = east, z = down, metres, from our ENU world frame.
 from __future__ import annotations
 
 import json
+import os
+import shutil
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -33,29 +36,52 @@ def _class_id(row: dict[str, Any], classes: str) -> int:
     return 0 if classes == "drone" else int(row["loaded"])
 
 
-def export_yolo(directory: Path, classes: str = "drone") -> Path:
-    """``labels/<image>.txt`` (class cx cy w h, normalised) and ``data.yaml``; returns the labels folder.
+YOLO_SPLITS = ("train", "val", "test")
+
+
+def _link_or_copy(src: Path, dst: Path) -> None:
+    """``dst`` as a hard link to ``src`` (no second copy of the pixels), or a copy across file systems."""
+    if dst.exists():
+        dst.unlink()
+    try:
+        os.link(src, dst)
+    except OSError:
+        shutil.copy2(src, dst)
+
+
+def export_yolo(directory: Path, classes: str = "drone", seed: int = 0) -> Path:
+    """``yolo/`` in the layout YOLO trainers (Ultralytics, YOLOv5/v7) read: ``images/<split>/<image>`` (hard
+    links to the dataset's images), ``labels/<split>/<image>.txt`` (class cx cy w h, normalised) beside
+    them, and ``data.yaml``; the train / val / test split is 70/15/15 by *sequence* (``seed``: the split's,
+    as ``cuav train`` draws it), so no sequence's near-identical frames sit on both sides. Returns ``yolo/``.
 
     Note: full frames are written downscaled when ``full_frame_width`` was set; YOLO's
     normalised coordinates are unaffected by that.
     """
+    from perception.data import split_by_sequence
+
     if classes not in CLASS_SETS:
         raise ValueError(f"classes: {classes!r} is not allowed; choose one of {sorted(CLASS_SETS)}")
+    directory = Path(directory)
     rows = read_manifest(directory)
     use_frames = bool(rows) and all(r["frame_file"] for r in rows)
-    labels = Path(directory) / "labels"
-    labels.mkdir(exist_ok=True)
-    for row in rows:
-        file, w, h, (x0, y0, x1, y1) = _image_geometry(row, use_frames)
-        line = f"{_class_id(row, classes)} {(x0 + x1) / 2 / w:.6f} {(y0 + y1) / 2 / h:.6f} {(x1 - x0) / w:.6f} " \
-               f"{(y1 - y0) / h:.6f}\n"
-        (labels / (Path(file).stem + ".txt")).write_text(line)
+    root = directory / "yolo"
+    for part in ("images", "labels"):
+        for split in YOLO_SPLITS:
+            (root / part / split).mkdir(parents=True, exist_ok=True)
+    for split, indices in zip(YOLO_SPLITS, split_by_sequence(rows, seed=seed), strict=True):
+        for i in indices:
+            row = rows[i]
+            file, w, h, (x0, y0, x1, y1) = _image_geometry(row, use_frames)
+            _link_or_copy(directory / file, root / "images" / split / Path(file).name)
+            line = f"{_class_id(row, classes)} {(x0 + x1) / 2 / w:.6f} {(y0 + y1) / 2 / h:.6f} " \
+                   f"{(x1 - x0) / w:.6f} {(y1 - y0) / h:.6f}\n"
+            (root / "labels" / split / (Path(file).stem + ".txt")).write_text(line)
     names = CLASS_SETS[classes]
-    images = "frames" if use_frames else "crops"
-    (Path(directory) / "data.yaml").write_text(
-        f"# written by cuav dataset export --format yolo\npath: {Path(directory).resolve()}\ntrain: {images}\n"
-        f"val: {images}\nnc: {len(names)}\nnames: {list(names)}\n")
-    return labels
+    (root / "data.yaml").write_text(
+        f"# written by cuav dataset export --format yolo (split by sequence, seed {seed})\npath: {root.resolve()}\n"
+        f"train: images/train\nval: images/val\ntest: images/test\nnc: {len(names)}\nnames: {list(names)}\n")
+    return root
 
 
 def export_coco(directory: Path, classes: str = "drone") -> Path:

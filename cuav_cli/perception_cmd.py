@@ -162,6 +162,24 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
             f"published CNN {published}"]
 
 
+def training_seeds(meta: Any) -> set[int]:
+    """The generator seeds of every dataset a checkpoint's metadata says it (or a checkpoint it was
+    fine-tuned or combined from) was trained on: each ``data_info`` / ``data_info_all`` entry, at any depth."""
+    seeds: set[int] = set()
+    if isinstance(meta, dict):
+        for key, value in meta.items():
+            if key == "data_info" and isinstance(value, dict) and isinstance(value.get("seed"), int):
+                seeds.add(value["seed"])
+            elif key == "data_info_all" and isinstance(value, dict):
+                seeds |= {v["seed"] for v in value.values() if isinstance(v, dict) and isinstance(v.get("seed"), int)}
+            else:
+                seeds |= training_seeds(value)
+    elif isinstance(meta, list):
+        for value in meta:
+            seeds |= training_seeds(value)
+    return seeds
+
+
 def _data_info(data: Path) -> dict[str, Any]:
     info = Path(data) / "dataset.json"
     if info.is_file():
@@ -350,7 +368,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             raise ValueError("evaluate perception: give --data DIR or --generate N (with --seed S)")
         from cuav_env.dataset.config import DatasetConfig
         from cuav_env.dataset.generator import generate
+        from perception.checkpoints import checkpoint_meta
 
+        for name, path, kind in (("--weights-payload", args.weights_payload or default_payload(), "payload"),
+                                 ("--weights-distance", args.weights_distance or DEFAULT_DISTANCE, "distance")):
+            used = training_seeds(checkpoint_meta(Path(path), kind))
+            if args.seed in used:  # a test set must be new to the models
+                raise ValueError(f"--seed: {args.seed} generated data the {kind} model ({name} {str(path)!r}) was "
+                                 f"trained on (its training seeds: {sorted(used)}); choose another")
         data = out / f"data_seed{args.seed}"
         generate(DatasetConfig.from_dict({"frames": args.generate, "seed": args.seed}), data, workers=args.workers)
     baseline = None if (args.baseline or "").lower() == "none" else Path(args.baseline or DEFAULT_BASELINE)

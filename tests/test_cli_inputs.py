@@ -10,6 +10,8 @@ from cuav_cli.main import main
 
 
 @pytest.mark.parametrize(("argv", "message"), [
+    (["evaluate", "perception", "--json", "e.json", "--generate", "8", "--seed", "1"],
+     "--seed: 1 generated data the payload model"),  # the shipped classifier's first training set
     (["demo", "--seed", "-1"], "seed: -1 is out of range; allowed: >= 0"),
     (["demo", "--seconds", "inf"], "seconds: inf is not finite"),
     (["demo", "--seconds", "0"], "seconds: 0.0 is out of range; allowed: > 0.0 and <= 3600.0"),
@@ -100,3 +102,11 @@ def test_ctrl_c_ends_a_command_without_a_traceback(tmp_path, monkeypatch, capsys
     assert main(["demo", "--out", str(tmp_path / "o"), "--world", "flat"]) == 130
     err = capsys.readouterr().err
     assert "cuav demo: interrupted" in err and "Traceback" not in err
+
+
+def test_training_seeds_are_found_at_any_depth_of_a_checkpoints_metadata():
+    from cuav_cli.perception_cmd import training_seeds
+
+    meta = {"data_info": {"seed": 61}, "data_info_all": {"a": {"seed": 61}, "b": {"seed": 62}},
+            "init": {"data_info_all": {"c": {"seed": 1}}}, "members": [{"data_info": {"seed": 51}}, "x"]}
+    assert training_seeds(meta) == {1, 51, 61, 62} and training_seeds({"command": "real data"}) == set()

@@ -212,7 +212,7 @@ class EnvConfig(Config):
                                                  doc="detector model (cuav_env/sensors/detector.py): a preset "
                                                      "name, a mapping of its fields, or a list (one drawn per "
                                                      "episode); non-oracle modes")
-    radar: RadarConfig | None = option("default", convert=lambda field, value: to_radar(field, value),
+    radar: RadarConfig | None = option("default", convert=to_radar,
                                        doc="ground radar (cuav_env/sensors/radar.py): a preset name ('default', "
                                            "'perfect'), a mapping of RadarConfig fields, or None (no radar)")
     render_mode: str | None = option(None, choices=(None, "rgb_array"))

@@ -2,22 +2,18 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from numbers import Real
 from typing import Any
 
 import numpy as np
+
+from perception.validation import is_finite_number
 
 Box = tuple[float, float, float, float]
 """Axis-aligned pixel box (x0, y0, x1, y1) in full-resolution image pixels, x0 < x1, y0 < y1."""
 
 DRONE_TYPES = ("phantom", "quadrotor", "inspire", "mavic", "fpv")
 """The SPEC's five target types: the classes of the models' optional auxiliary type heads."""
-
-
-def _finite(value: object) -> bool:
-    return isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def check_box(name: str, box: object) -> Box:
@@ -27,7 +23,7 @@ def check_box(name: str, box: object) -> Box:
         values = tuple(box)  # type: ignore[arg-type]
     except TypeError:
         values = ()
-    if len(values) != 4 or not all(_finite(v) for v in values):
+    if len(values) != 4 or not all(is_finite_number(v) for v in values):
         raise ValueError(f"{name}: {box!r} is not allowed; expected four finite numbers (x0, y0, x1, y1) in pixels")
     x0, y0, x1, y1 = (float(v) for v in values)
     if not (x0 < x1 and y0 < y1):
@@ -50,9 +46,9 @@ class Detection:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "box", check_box("detection.box", self.box))
-        if not _finite(self.confidence) or not 0.0 <= self.confidence <= 1.0:
+        if not is_finite_number(self.confidence) or not 0.0 <= self.confidence <= 1.0:
             raise ValueError(f"detection.confidence: {self.confidence!r} is not allowed; expected a number in [0, 1]")
-        if not _finite(self.t):
+        if not is_finite_number(self.t):
             raise ValueError(f"detection.t: {self.t!r} is not allowed; expected a finite time stamp in seconds")
 
     @property
@@ -98,7 +94,7 @@ class ImagePatch:
             raise ValueError(f"patch.pixels: dtype {px.dtype} is not allowed; expected uint8 (0-255), as the "
                              "models were trained (e.g. (img * 255).round().astype(np.uint8) for floats in [0, 1])")
         for field in ("x0", "y0"):
-            if not _finite(getattr(self, field)):
+            if not is_finite_number(getattr(self, field)):
                 raise ValueError(f"patch.{field}: {getattr(self, field)!r} is not allowed; expected a finite "
                                  "pixel coordinate of the region's top-left corner in the frame")
         box = check_box("patch.box", self.box)

@@ -68,6 +68,11 @@ def _describe_bounds(meta: Mapping[str, Any]) -> str:
     return " and ".join(parts)
 
 
+def is_finite_number(value: Any) -> bool:
+    """Whether ``value`` is a finite real number (Python's or numpy's; a bool is not one)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def _plain(value: Any) -> Any:
     """A numpy (or other library's) scalar number as the Python int / float it stands for; anything else as it is."""
     if isinstance(value, bool | int | float) or not isinstance(value, numbers.Real):

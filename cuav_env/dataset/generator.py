@@ -61,15 +61,19 @@ class DatasetGenerator:
         self._worlds: dict[str, tuple[World, Drone]] = {}
         self._target: tuple[World, Drone] | None = None
 
-    def _check_resume(self) -> None:
+    def _check_resume(self) -> dict[str, Any] | None:
+        """ValueError when the folder was written with other options; else its last run's record (or None)."""
         info = self.out / INFO_FILE
-        if info.is_file():
-            previous = json.loads(info.read_text()).get("config")
-            # an option added since that folder was written counts at its default
-            defaults = json.loads(json.dumps(DatasetConfig().to_dict()))
-            if previous is not None and {**defaults, **previous} != json.loads(json.dumps(self.cfg.to_dict())):
-                raise ValueError(f"dataset: {str(self.out)!r} was generated with a different configuration; "
-                                 "use a new --out folder or the same options")
+        if not info.is_file():
+            return None
+        written = json.loads(info.read_text())
+        previous = written.get("config")
+        # an option added since that folder was written counts at its default
+        defaults = json.loads(json.dumps(DatasetConfig().to_dict()))
+        if previous is not None and {**defaults, **previous} != json.loads(json.dumps(self.cfg.to_dict())):
+            raise ValueError(f"dataset: {str(self.out)!r} was generated with a different configuration; "
+                             "use a new --out folder or the same options")
+        return written.get("last_run")
 
     def _world(self, name: str) -> tuple[World, Drone]:
         if name not in self._worlds:
@@ -100,9 +104,8 @@ class DatasetGenerator:
         (self.out / "crops").mkdir(exist_ok=True)
         if cfg.full_frames:
             (self.out / "frames").mkdir(exist_ok=True)
-        self._check_resume()
+        before = self._check_resume()
         info_file = self.out / INFO_FILE
-        before = json.loads(info_file.read_text()).get("last_run") if info_file.is_file() else None
         # the configuration goes in first, so that an interrupted run is resumed only with the same options
         info_file.write_text(json.dumps({"config": self.cfg.to_dict(), "last_run": before}, indent=2))
         done = done_sequences(self.out)

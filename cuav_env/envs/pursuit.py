@@ -256,14 +256,13 @@ class PursuitEnv(gym.Env):
         box_u, box_v = self._box_uv(est.box)
         width = (est.box[2] - est.box[0]) if est.box is not None else 0.0
         obs_state = truth.observer
-        q = obs_state.quaternion
-        roll = math.atan2(2 * (q[3] * q[0] + q[1] * q[2]), 1 - 2 * (q[0] * q[0] + q[1] * q[1]))
-        pitch = math.asin(max(-1.0, min(1.0, 2 * (q[3] * q[1] - q[2] * q[0]))))
-        own_vel = world_to_heading(obs_state.velocity, truth.observer_yaw)
-        if est.own_vel_heading is not None:
-            own_vel = est.own_vel_heading
-            roll = est.own_roll if est.own_roll is not None else roll
-            pitch = est.own_pitch if est.own_pitch is not None else pitch
+        if est.own_vel_heading is not None:  # sensor modes set the three together
+            own_vel, roll, pitch = est.own_vel_heading, est.own_roll, est.own_pitch
+        else:
+            q = obs_state.quaternion
+            own_vel = world_to_heading(obs_state.velocity, truth.observer_yaw)
+            roll = math.atan2(2 * (q[3] * q[0] + q[1] * q[2]), 1 - 2 * (q[0] * q[0] + q[1] * q[1]))
+            pitch = math.asin(max(-1.0, min(1.0, 2 * (q[3] * q[1] - q[2] * q[0]))))
         ox, oy, oz = obs_state.position
         values = [
             *est.rel_pos_heading, *est.rel_vel_heading, *est.pos_std_heading, *est.vel_std_heading,

@@ -58,13 +58,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from numbers import Real
 
 import numpy as np
 
 from perception.camera_model import Intrinsics
 from perception.types import Box, Detection, ImagePatch
-from perception.validation import Config, ConfigError, option
+from perception.validation import Config, ConfigError, is_finite_number, option
 
 __all__ = [
     "ClassicalDistance",
@@ -79,8 +78,7 @@ __all__ = [
 
 
 def _positive(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real) or not value > 0 \
-            or not math.isfinite(value):
+    if not is_finite_number(value) or not value > 0:
         raise ValueError(f"{name}: {value!r} is not allowed; expected a finite number > 0")
     return float(value)
 

@@ -8,7 +8,6 @@ import dataclasses
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
-from numbers import Real
 
 import numpy as np
 
@@ -24,6 +23,7 @@ from perception.pipeline.records import CameraObservation, NavSample, Perception
 from perception.pipeline.track_info import TrackInfo
 from perception.tracking import PositionMeasurement, Track, TrackManager
 from perception.types import Detection, ImagePatch
+from perception.validation import is_finite_number
 
 
 class Perception:
@@ -120,7 +120,7 @@ class Perception:
                radar_coverage: Callable[[np.ndarray], bool] | None = None) -> PerceptionResult:
         """One camera frame at ``t`` (and the radar detections that came with it); returns the trusted tracks.
         ``crops``: the :class:`ImagePatch` of each detection (or None), which the learned models need."""
-        if isinstance(t, bool) or not isinstance(t, Real) or not math.isfinite(t):
+        if not is_finite_number(t):
             raise ValueError(f"t: {t!r} is not allowed; expected the frame's finite time stamp in seconds")
         if detections is None:
             raise ValueError("detections: None is not allowed; pass [] for a frame without detections")

@@ -3,15 +3,14 @@ and :class:`PerceptionResult` out."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from numbers import Real
 from typing import Any
 
 import numpy as np
 
 from perception.tracking import PositionMeasurement, Track
 from perception.types import Detection
+from perception.validation import is_finite_number
 
 
 @dataclass(frozen=True, eq=False)
@@ -30,7 +29,7 @@ class NavSample:
             raise ValueError(f"NavSample.position: {self.position!r} is not allowed; expected 3 finite numbers (m)")
         for name in ("t", "roll", "pitch", "yaw"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, Real) or not math.isfinite(v):
+            if not is_finite_number(v):
                 raise ValueError(f"NavSample.{name}: {v!r} is not allowed; expected a finite number")
         object.__setattr__(self, "position", p)
 

@@ -7,9 +7,7 @@ arrived). The tracker fuses them in one constant-velocity filter.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from numbers import Real
 
 import numpy as np
 
@@ -24,6 +22,7 @@ from perception.geometry import (
     spherical_to_cartesian,
     spherical_to_cartesian_ut,
 )
+from perception.validation import is_finite_number
 
 SOURCES = ("camera", "radar")
 METHODS = ("jacobian", "unscented")
@@ -44,11 +43,7 @@ class PositionMeasurement:
     truth_id: int | None = None
 
     def __post_init__(self) -> None:
-        if (
-            isinstance(self.t, bool)
-            or not isinstance(self.t, Real)
-            or not math.isfinite(self.t)
-        ):
+        if not is_finite_number(self.t):
             raise ValueError(f"PositionMeasurement.t: {self.t!r} is not allowed; expected a finite time (s)")
         z = np.asarray(self.z, dtype=float).reshape(-1)
         R = np.asarray(self.R, dtype=float)

@@ -29,7 +29,6 @@ import math
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from numbers import Real
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -37,7 +36,7 @@ from scipy.optimize import linear_sum_assignment
 from perception.tracking.imm import make_filter
 from perception.tracking.kalman import KalmanConfig
 from perception.tracking.measurements import SOURCES, PositionMeasurement
-from perception.validation import Config, ConfigError, option
+from perception.validation import Config, ConfigError, is_finite_number, option
 
 _FORBIDDEN = 1e12
 
@@ -192,7 +191,7 @@ class TrackManager:
         seen a track at its predicted position; only such tracks count a miss.
         """
         cfg = self.config
-        if isinstance(t, bool) or not isinstance(t, Real) or not math.isfinite(t):
+        if not is_finite_number(t):
             raise ValueError(f"t: {t!r} is not allowed; expected a finite scan time in seconds")
         if measurements is None:
             raise ValueError("measurements: None is not allowed; pass [] for a scan without measurements")

@@ -9,6 +9,7 @@ import sys
 from cuav_cli.dataset_cmd import add_dataset_parser
 from cuav_cli.evaluate_tracking import add_evaluate_parser
 from cuav_cli.perception_cmd import add_evaluate_perception, add_train_parser
+from cuav_cli.policy_cmd import add_evaluate_policy, add_train_policy
 from cuav_cli.speed_cmd import add_evaluate_speed
 from perception.validation import ConfigError, check_number, check_output
 
@@ -103,10 +104,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=_cmd_benchmark)
 
     add_dataset_parser(sub)
-    add_train_parser(sub)
+    trainings = add_train_parser(sub)
+    add_train_policy(trainings)
     evaluations = add_evaluate_parser(sub)
     add_evaluate_perception(evaluations)
     add_evaluate_speed(evaluations)
+    add_evaluate_policy(evaluations)
     return parser
 
 

@@ -295,9 +295,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_train_parser(sub: argparse._SubParsersAction) -> None:
-    tr = sub.add_parser("train", help="train the payload classifier or a distance regressor")
-    tr.add_argument("task", choices=("payload", "distance"))
+def add_train_parser(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
+    """``cuav train payload|distance ...``; returns the ``train`` sub-commands so others (policy) can join."""
+    train = sub.add_parser("train", help="train the payload classifier, a distance regressor or a chase policy")
+    what = train.add_subparsers(dest="task", required=True)
+    tr = argparse.ArgumentParser(add_help=False)  # the options payload and distance share
     tr.add_argument("--data", required=True, nargs="+", help="dataset folder(s) (cuav dataset generate); "
                                                                "several are joined, each sequence kept whole")
     tr.add_argument("--out", required=True, help="checkpoint file to write")
@@ -351,7 +353,10 @@ def add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--init", help="start from this checkpoint's weights (fine-tuning); its architecture must be "
                                    "the one requested, except that a payload checkpoint's input size may differ "
                                    "from --input-size (fine-tuning to another resolution)")
-    tr.set_defaults(func=_cmd_train)
+    for task, text in (("payload", "the payload classifier (loaded / unloaded, or none / attached / hanging)"),
+                       ("distance", "a distance regressor (ours or the published CNN)")):
+        what.add_parser(task, parents=[tr], help=text).set_defaults(func=_cmd_train)
+    return what
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:

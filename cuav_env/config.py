@@ -119,8 +119,15 @@ class TargetConfig(Config):
     payload_mass: float = option(0.3, ge=0.0, le=5.0, doc="kg")
     tether_length: float = option(0.6, gt=0.05, le=5.0, doc="m, hanging payload only")
     speed: float = option(6.0, gt=0.0, le=40.0, doc="cruise speed of the behaviour (m/s)")
+    flight_plan: str | None = option(None, doc="a flight_plan.txt (SPEC §6): the target flies one of its curves "
+                                     "from its first point instead of the scenario's behaviour and start")
+    flight_plan_curve: int = option(1, doc="the curve id of flight_plan the target flies")
 
     def validate(self) -> None:
+        if self.flight_plan is not None:
+            from cuav_env.scenarios.flight_plan import read_flight_plan
+
+            read_flight_plan(self.flight_plan).curve(self.flight_plan_curve)  # the file and curve are usable
         spec = DRONES[self.model]
         if self.payload != "none":
             total = spec.mass + self.payload_mass

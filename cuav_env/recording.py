@@ -62,8 +62,9 @@ class EpisodeLog:
         bx = a[:, EPISODE_COLUMNS.index("box_x0"):EPISODE_COLUMNS.index("box_y1") + 1]
         centre = np.stack([(bx[:, 0] + bx[:, 2]) / 2 - image_size[0] / 2,
                            (bx[:, 1] + bx[:, 3]) / 2 - image_size[1] / 2], axis=1)
-        centre_err = np.linalg.norm(centre[in_view], axis=1) if in_view.any() else np.array([math.nan])
-        widths = (bx[:, 2] - bx[:, 0])[in_view] if in_view.any() else np.array([math.nan])
+        seen = bool(in_view.any())  # never in view: the image figures are None
+        centre_err = np.linalg.norm(centre[in_view], axis=1) if seen else None
+        widths = (bx[:, 2] - bx[:, 0])[in_view] if seen else None
         t = a[:, 0]
         return {
             "steps": int(len(a)),
@@ -74,9 +75,10 @@ class EpisodeLog:
                         "max": float(d.max())},
             "standoff_band_m": list(standoff),
             "in_standoff_fraction": float(((d >= standoff[0]) & (d <= standoff[1])).mean()),
-            "centring_error_px": {"mean": float(np.nanmean(centre_err)),
-                                  "p95": float(np.nanpercentile(centre_err, 95))},
-            "box_width_px": {"mean": float(np.nanmean(widths)), "min": float(np.nanmin(widths))},
+            "centring_error_px": {"mean": float(np.mean(centre_err)) if seen else None,
+                                  "p95": float(np.percentile(centre_err, 95)) if seen else None},
+            "box_width_px": {"mean": float(np.mean(widths)) if seen else None,
+                             "min": float(np.min(widths)) if seen else None},
             "total_reward": float(a[:, EPISODE_COLUMNS.index("reward")].sum()),
             **self._estimate_metrics(a),
         }

@@ -1,1 +1,29 @@
-"""Chase policies: scripted controllers and (later) learned ones. Imports cuav_env for constants only."""
+"""policies: anything that maps the env's observation to an action (scripted or learned)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from perception.validation import ConfigError
+
+SCRIPTED = ("pure_pursuit", "hover_and_watch")
+"""The scripted policies :func:`make_policy` knows by name (``policies/scripted.py``)."""
+
+
+def make_policy(spec: str, standoff: float | None = None):
+    """A policy from its name (:data:`SCRIPTED`) or from a ``.zip`` written by ``cuav train policy``.
+
+    ``standoff`` (m) sets :class:`~policies.scripted.PurePursuit`'s held range (its default otherwise).
+    """
+    from policies.scripted import HoverAndWatch, PurePursuit
+
+    if spec == "pure_pursuit":
+        return PurePursuit() if standoff is None else PurePursuit(standoff=standoff)
+    if spec == "hover_and_watch":
+        return HoverAndWatch()
+    if str(spec).endswith(".zip"):
+        from policies.rl import load_policy
+
+        return load_policy(Path(spec))
+    raise ConfigError("policy", f"{spec!r} is not allowed; give one of {list(SCRIPTED)} or a .zip written by "
+                      "`cuav train policy`")

@@ -1,5 +1,7 @@
 """The demo's episode metrics: how well the belief matched the truth."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -28,3 +30,20 @@ def test_estimate_metrics_split_the_range_error_from_the_position_error():
     assert r["rmse"] == pytest.approx(np.sqrt((4 + 4 + across**2) / 3))
     assert m["position_error_m"]["median"] == pytest.approx(2.0)
     assert m["final_payload_prob"] == pytest.approx(0.9)
+
+
+def test_a_target_never_in_view_leaves_the_image_figures_empty_without_warnings():
+    log = EpisodeLog()
+    for t in (0.0, 0.1):
+        info = _info(t, (20.0, 0.0, 10.0), None)
+        info["truth"].update(in_view=False, box=None)
+        log.add(info, 0.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's "mean of empty slice" was one
+        m = log.metrics((15.0, 40.0), (640, 360))
+    assert m["in_view_fraction"] == 0.0 and m["total_reward"] == 1.0
+    assert m["centring_error_px"] == {"mean": None, "p95": None}
+    assert m["box_width_px"] == {"mean": None, "min": None}
+    seen = EpisodeLog()
+    seen.add(_info(0.0, (20.0, 0.0, 10.0), None), 0.0)
+    assert seen.metrics((15.0, 40.0), (640, 360))["box_width_px"] == {"mean": 20.0, "min": 20.0}

@@ -60,7 +60,7 @@ def test_classical_estimate_is_bounded_and_fills_the_oracle_layout():
 
 
 def test_radar_cue_when_the_target_is_not_in_view():
-    env = PursuitEnv(perception="classical")  # default ground radar at the origin, boresight east
+    env = PursuitEnv(perception="classical")  # default ground radar 150 m west, boresight east
     _, info = _run(env, 45, {"observer_start": (0.0, 0.0, 30.0, math.pi), "target_start": (150.0, 0.0, 40.0, 0.0)})
     est = info["estimate"]
     assert not info["truth"]["in_view"] and est["has_track"] and not est["in_view"] and est["source"] == "radar"

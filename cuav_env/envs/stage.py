@@ -12,7 +12,8 @@ from cuav_env.config import EnvConfig
 from cuav_env.drones.catalog import get_spec
 from cuav_env.drones.drone import Drone
 from cuav_env.drones.payload import Payload
-from cuav_env.scenarios.behaviours import Behaviour, make_behaviour
+from cuav_env.scenarios.behaviours import Behaviour, FollowPath, make_behaviour
+from cuav_env.scenarios.flight_plan import read_flight_plan
 from cuav_env.scenarios.presets import SCENARIOS
 from cuav_env.sensors.camera import Camera
 from cuav_env.world import World
@@ -39,7 +40,11 @@ def build_stage(cfg: EnvConfig, world_name: str, payload: Payload) -> Stage:
     world = World(cfg.physics_hz, control_every=control_every, outer_every=2 * control_every, world=world_name)
     observer = world.add_drone(get_spec(cfg.observer.model), position=(0.0, 0.0, 30.0))
     target = world.add_drone(get_spec(cfg.target.model), payload, position=(30.0, 0.0, 30.0))
-    behaviour = make_behaviour(SCENARIOS[cfg.scenario].behaviour, cfg.target.speed, clearance=world.clearance)
+    if cfg.target.flight_plan is not None:  # a drawn path replaces the scenario's behaviour
+        path = read_flight_plan(cfg.target.flight_plan).curve(cfg.target.flight_plan_curve)
+        behaviour: Behaviour = FollowPath(path, cfg.target.speed, clearance=world.clearance)
+    else:
+        behaviour = make_behaviour(SCENARIOS[cfg.scenario].behaviour, cfg.target.speed, clearance=world.clearance)
     camera = Camera(world.client, cfg.camera)
     world.attach(camera)
     return Stage(world_name, world, observer, target, behaviour, camera)

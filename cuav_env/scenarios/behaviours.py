@@ -204,6 +204,44 @@ class TurnInPlace:
         drone.command_position(*self.hold, yaw=yaw)
 
 
+class FollowPath:
+    """Fly along a drawn path (a ``flight_plan.txt`` curve, world frame) at ``speed`` m/s, then hover
+    at its end. The drone heads for the first point of the path more than a look-ahead distance away
+    (``reach`` m, or farther where its position loop needs that to reach ``speed``), so dense and
+    sparse drawings fly alike and corners are cut by up to that distance; heights are kept at least
+    ``MIN_ALTITUDE`` above ``clearance(x, y)``."""
+
+    def __init__(self, points: np.ndarray, speed: float, reach: float = 4.0, clearance: Clearance | None = None):
+        pts = np.asarray(points, dtype=float)
+        if clearance is not None:
+            floor = np.array([clearance(float(x), float(y)) for x, y in pts[:, :2]]) + MIN_ALTITUDE
+            pts = np.column_stack([pts[:, :2], np.maximum(pts[:, 2], floor)])
+        else:
+            pts = np.column_stack([pts[:, :2], np.maximum(pts[:, 2], MIN_ALTITUDE)])
+        self.points = pts
+        self.speed = speed
+        self.reach = reach
+
+    def reset(self, rng: np.random.Generator, start: np.ndarray, observer_start: np.ndarray) -> None:
+        self.index = 0
+
+    @property
+    def finished(self) -> bool:
+        """Whether the drone is heading for (or holding at) the path's last point."""
+        return self.index == len(self.points) - 1
+
+    def update(self, t: float, drone: Drone, target: DroneState, observer: DroneState) -> None:
+        pos = np.asarray(target.position)
+        # the position loop's velocity is gain x distance: look far enough ahead to fly at speed
+        ahead = max(self.reach, 1.25 * self.speed / drone.controller.gains.pos_p)
+        while self.index < len(self.points) - 1 and np.linalg.norm(self.points[self.index] - pos) < ahead:
+            self.index += 1
+        wx, wy, wz = self.points[self.index].tolist()
+        x, y, _ = target.position
+        yaw = math.atan2(wy - y, wx - x) if math.hypot(wx - x, wy - y) > 1.0 else None
+        drone.command_position(wx, wy, wz, yaw=yaw, speed=self.speed)
+
+
 UP_DOWN = ((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), (0.0, 0.0, -10.0), (0.0, 0.0, 0.0))
 LEFT_RIGHT = ((0.0, 10.0, 0.0), (0.0, 0.0, 0.0), (0.0, -10.0, 0.0), (0.0, 0.0, 0.0))
 

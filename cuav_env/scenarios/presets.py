@@ -58,3 +58,16 @@ def sample_start(preset: ScenarioPreset, rng: np.random.Generator, observer_alti
     target = np.array([dist * math.cos(bearing), dist * math.sin(bearing), alt])
     target_yaw = bearing + rng.uniform(-0.5, 0.5)
     return observer, yaw, target, target_yaw
+
+
+def path_start(points: np.ndarray, observer_altitude: float) -> tuple[np.ndarray, float, np.ndarray, float]:
+    """Observer and target starts for a target that flies a drawn path: the target at the path's
+    first point, heading along it; the observer at the world origin, facing the target (SPEC §6's
+    observer sent towards a cue; ``reset(options={"observer_start": ...})`` puts it elsewhere)."""
+    pts = np.asarray(points, dtype=float)
+    target = pts[0].copy()
+    ahead = [p for p in pts[1:] if math.hypot(*(p[:2] - target[:2])) > 1e-6]
+    target_yaw = math.atan2(ahead[0][1] - target[1], ahead[0][0] - target[0]) if ahead else 0.0
+    observer = np.array([0.0, 0.0, observer_altitude])
+    yaw = math.atan2(target[1], target[0]) if math.hypot(target[0], target[1]) > 1e-6 else 0.0
+    return observer, yaw, target, target_yaw

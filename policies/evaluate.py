@@ -1,0 +1,175 @@
+"""Closed-loop evaluation of chase policies: the same scenarios and seeds for every policy.
+
+Each policy flies ``episodes`` episodes of each scenario; episode ``i`` of a scenario is reset
+with ``seed + i`` for every policy, so the policies meet the same starts, targets, weather and
+sensor noise (a paired comparison). Figures per episode come from
+:meth:`cuav_env.recording.EpisodeLog.metrics`; the summary gives each figure's mean, standard
+deviation and a 90 % interval of the mean (bootstrap over episodes).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from cuav_env.config import EnvConfig, load_env_config
+from cuav_env.envs.pursuit import PursuitEnv
+from cuav_env.recording import EpisodeLog
+from cuav_env.scenarios.presets import SCENARIOS
+from perception.validation import ConfigError, check_number
+
+Policy = Callable[[np.ndarray], np.ndarray]
+"""Anything that maps the env's vector observation to an action in [-1, 1]^4."""
+
+SUMMARY_FIGURES = ("in_view_fraction", "in_standoff_fraction", "track_fraction", "reward_per_step",
+                   "position_rmse_m", "centring_error_px", "time_to_first_view_s", "crashed")
+"""The per-episode figures the summary aggregates (``crashed`` is 0/1, so its mean is the crash rate)."""
+
+
+def episode_figures(log: EpisodeLog, config: EnvConfig) -> dict[str, Any]:
+    """One episode's closed-loop figures (:meth:`EpisodeLog.metrics` plus the flat ones summarised)."""
+    k = config.camera
+    metrics = log.metrics(config.reward.standoff, (k.width, k.height))
+    in_view = log.column("in_view") > 0.5
+    t = log.column("t")
+    pos = metrics.get("position_error_m") or {}
+    metrics.update({
+        "reward_per_step": metrics["total_reward"] / metrics["steps"],
+        "position_rmse_m": pos.get("rmse", math.nan),
+        "centring_error_px": metrics["centring_error_px"]["mean"],  # None when never in view
+        # from the episode's first step: a target in view at the start counts 0 s
+        "time_to_first_view_s": float(t[np.argmax(in_view)] - t[0]) if in_view.any() else math.nan,
+        "crashed": float(metrics["crash"] is not None),
+    })
+    return metrics
+
+
+def run_episode(env: PursuitEnv, policy: Policy, seed: int, steps: int) -> dict[str, Any]:
+    """Fly ``policy`` for up to ``steps`` control steps from ``env.reset(seed=seed)``; stop at a crash
+    or a lost-timeout termination. Returns :func:`episode_figures` plus the seed."""
+    obs, _ = env.reset(seed=seed)
+    log = EpisodeLog()
+    lost = False
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        log.add(info, reward)
+        if terminated or truncated:
+            lost = bool(info.get("lost"))
+            break
+    figures = episode_figures(log, env.config)
+    figures.update({"seed": seed, "lost_timeout": lost})
+    return figures
+
+
+def _interval(values: np.ndarray, rng: np.random.Generator, rounds: int = 2000) -> list[float] | None:
+    """90 % bootstrap interval of the mean over episodes (None below three episodes)."""
+    if len(values) < 3:
+        return None
+    means = rng.choice(values, size=(rounds, len(values)), replace=True).mean(axis=1)
+    return [float(np.percentile(means, 5)), float(np.percentile(means, 95))]
+
+
+def summarise(episodes: Sequence[Mapping[str, Any]], seed: int = 0) -> dict[str, Any]:
+    """Mean, std, min, max and a 90 % interval of the mean of each of :data:`SUMMARY_FIGURES`
+    over the episodes where it is defined (``n`` says how many)."""
+    rng = np.random.default_rng(seed)
+    out: dict[str, Any] = {"episodes": len(episodes)}
+    for name in SUMMARY_FIGURES:
+        v = np.array([math.nan if e[name] is None else float(e[name]) for e in episodes], dtype=float)
+        v = v[np.isfinite(v)]
+        if len(v) == 0:
+            out[name] = {"n": 0, "mean": None, "std": None, "min": None, "max": None, "ci90": None}
+            continue
+        out[name] = {"n": int(len(v)), "mean": float(v.mean()), "std": float(v.std()), "min": float(v.min()),
+                     "max": float(v.max()), "ci90": _interval(v, rng)}
+    return out
+
+
+def evaluate_policies(policies: Mapping[str, Policy], env_options: Mapping[str, Any] | None = None,
+                      scenarios: Sequence[str] = ("chase", "evasive", "hover"), episodes: int = 5, seed: int = 0,
+                      seconds: float = 30.0, progress: bool = True) -> dict[str, Any]:
+    """Fly every policy on every scenario for ``episodes`` seeded episodes of ``seconds``.
+
+    ``env_options`` are :class:`~cuav_env.config.EnvConfig` fields (``scenario`` is set per
+    scenario). Returns ``{"config", "by_policy": {name: {"overall", "by_scenario": {scenario:
+    summary}}}, "episodes": [...], "wall_s"}``; ``overall`` pools every scenario's episodes.
+    """
+    if not policies:
+        raise ConfigError("policies", "{} is not allowed; give at least one policy")
+    for name, policy in policies.items():
+        if not callable(policy):
+            raise ConfigError(f"policies.{name}", f"{policy!r} is not callable; a policy maps an observation "
+                              "to an action")
+    check_number("episodes", episodes, ge=1, integer=True)
+    check_number("seed", seed, ge=0, integer=True)
+    check_number("seconds", seconds, gt=0.0, le=3600.0)
+    scenarios = tuple(scenarios)
+    if not scenarios:
+        raise ConfigError("scenarios", "() is not allowed; give at least one scenario")
+    for s in scenarios:
+        if s not in SCENARIOS:
+            raise ConfigError("scenarios", f"{s!r} is not allowed; choose from {sorted(SCENARIOS)}")
+    options = dict(env_options or {})
+    if "scenario" in options:
+        raise ConfigError("env_options.scenario", "is set per scenario; pass scenarios=... instead")
+    base = load_env_config(options)  # a bad option fails here, before any episode
+    if base.obs_mode != "vector":
+        raise ConfigError("obs_mode", f"{base.obs_mode!r} is not allowed here; the evaluation flies policies "
+                          "from the 'vector' observation")
+    steps = max(1, int(round(seconds * base.control_hz)))
+    records: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(policies) * len(scenarios) * episodes, desc="policy evaluation", unit="episode",
+               disable=not progress)
+    for scenario in scenarios:
+        env = PursuitEnv(base.replace(scenario=scenario))
+        try:
+            for name, policy in policies.items():
+                for i in range(episodes):
+                    rec = run_episode(env, policy, seed + i, steps)
+                    records.append({"policy": name, "scenario": scenario, **_flat(rec)})
+                    bar.update(1)
+        finally:
+            env.close()
+    bar.close()
+    by_policy: dict[str, Any] = {}
+    for name in policies:
+        mine = [r for r in records if r["policy"] == name]
+        by_policy[name] = {"overall": summarise(mine, seed),
+                           "by_scenario": {s: summarise([r for r in mine if r["scenario"] == s], seed)
+                                           for s in scenarios}}
+    return {"config": {"env_options": options, "scenarios": list(scenarios), "episodes": episodes, "seed": seed,
+                       "seconds": seconds, "steps_per_episode": steps, "policies": list(policies)},
+            "by_policy": by_policy, "episodes": records, "wall_s": time.perf_counter() - t0}
+
+
+def _flat(rec: Mapping[str, Any]) -> dict[str, Any]:
+    """An episode record with JSON-friendly values (NaN -> None)."""
+    out: dict[str, Any] = {}
+    for k, v in rec.items():
+        out[k] = None if isinstance(v, float) and not math.isfinite(v) else v
+    return out
+
+
+def print_summary(result: Mapping[str, Any]) -> None:
+    """The summary table as text: one row per policy and scenario."""
+    cfg = result["config"]
+    print(f"policy evaluation: {cfg['episodes']} episode(s) x {len(cfg['scenarios'])} scenario(s), "
+          f"{cfg['seconds']:g} s each, seeds {cfg['seed']}..{cfg['seed'] + cfg['episodes'] - 1}")
+    print(f"  {'policy':24s} {'scenario':16s} {'in view':>8s} {'in band':>8s} {'track':>6s} {'reward/step':>11s} "
+          f"{'3D RMSE m':>9s} {'crashes':>7s}")
+
+    def fmt(s: Mapping[str, Any], name: str, spec: str) -> str:
+        return "n/a" if s[name]["mean"] is None else format(s[name]["mean"], spec)
+
+    for name, res in result["by_policy"].items():
+        for scenario, s in [*res["by_scenario"].items(), ("all", res["overall"])]:
+            print(f"  {name:24s} {scenario:16s} {fmt(s, 'in_view_fraction', '.3f'):>8s} "
+                  f"{fmt(s, 'in_standoff_fraction', '.3f'):>8s} {fmt(s, 'track_fraction', '.3f'):>6s} "
+                  f"{fmt(s, 'reward_per_step', '.3f'):>11s} {fmt(s, 'position_rmse_m', '.2f'):>9s} "
+                  f"{int(round(s['crashed']['mean'] * s['episodes'])):>7d}")

@@ -1,0 +1,64 @@
+"""The policy comparison as a PNG: one panel per figure, scenarios on x, a bar per policy."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+PANELS = (("in_view_fraction", "time with the target in view"),
+          ("in_standoff_fraction", "time inside the stand-off band"),
+          ("reward_per_step", "reward per step"))
+LAST_PANEL = {True: ("centring_error_px", "distance of the target from the image centre, mean (px)"),
+              False: ("position_rmse_m", "3D error of the belief, RMSE (m)")}
+"""The fourth panel: the centring error with the oracle (its belief is the truth), the belief's error otherwise."""
+
+
+def plot_policy_comparison(result: Mapping[str, Any], path: Path) -> None:
+    """Bars: the mean over episodes with its 90 % interval; dots: the episodes; a red x per crash."""
+    cfg = result["config"]
+    scenarios, names = cfg["scenarios"], cfg["policies"]
+    episodes = result["episodes"]
+    perception = cfg["env_options"].get("perception", "oracle")
+    panels = (*PANELS, LAST_PANEL[perception == "oracle"])
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7.5), constrained_layout=True)
+    width = 0.8 / len(names)
+    x = np.arange(len(scenarios))
+    colours = plt.get_cmap("tab10")
+    for ax, (figure, label) in zip(axes.flat, panels, strict=True):
+        for j, name in enumerate(names):
+            means, lows, highs = [], [], []
+            for s in scenarios:
+                summ = result["by_policy"][name]["by_scenario"][s][figure]
+                m = summ["mean"] if summ["mean"] is not None else np.nan
+                lo, hi = summ["ci90"] if summ["ci90"] else (m, m)
+                means.append(m)
+                lows.append(m - lo)
+                highs.append(hi - m)
+            xs = x - 0.4 + width * (j + 0.5)
+            ax.bar(xs, means, width * 0.9, yerr=[lows, highs], capsize=3, color=colours(j), alpha=0.55, label=name)
+            for k, s in enumerate(scenarios):
+                mine = [e for e in episodes if e["policy"] == name and e["scenario"] == s]
+                vals = np.array([np.nan if e[figure] is None else e[figure] for e in mine], dtype=float)
+                jitter = np.linspace(-0.25, 0.25, len(vals)) * width if len(vals) > 1 else np.zeros(len(vals))
+                ax.scatter(xs[k] + jitter, vals, s=10, color=colours(j), zorder=3)
+                crashed = np.array([bool(e["crashed"]) for e in mine])
+                if crashed.any():
+                    ax.scatter(xs[k] + jitter[crashed], np.nan_to_num(vals[crashed]), marker="x", s=40,
+                               color="red", zorder=4)
+        ax.set_xticks(x, scenarios)
+        ax.set_title(label)
+        ax.grid(axis="y", alpha=0.3)
+        if figure.endswith("fraction"):
+            ax.set_ylim(0.0, 1.05)
+    fig.legend(*axes.flat[0].get_legend_handles_labels(), loc="outside lower center", ncols=len(names))
+    fig.suptitle(f"{cfg['episodes']} seeded episode(s) of {cfg['seconds']:g} s per scenario, perception "
+                 f"{perception}\nbars: mean with its 90 % interval; dots: episodes; red x: a crash")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

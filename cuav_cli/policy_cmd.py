@@ -77,6 +77,10 @@ def add_train_policy(trainings: argparse._SubParsersAction) -> None:
     tr.set_defaults(func=_cmd_train_policy)
 
 
+def _is_file_spec(spec: str) -> bool:
+    return spec.lower().endswith(".zip")
+
+
 def _cmd_evaluate_policy(args: argparse.Namespace) -> int:
     from cuav_env.recording import write_json
     from policies import make_policy
@@ -87,10 +91,12 @@ def _cmd_evaluate_policy(args: argparse.Namespace) -> int:
     out = check_output("out", args.out, folder=True)
     options = _env_options(args)
     options.pop("scenario", None)  # set per scenario (--scenarios)
-    standoff = sum(options.get("reward", {}).get("standoff", (15.0, 40.0))) / 2.0 - 2.5  # as the demo holds it
+    from cuav_env.config import load_env_config
+
+    standoff = sum(load_env_config(options).reward.standoff) / 2.0 - 2.5  # the range the demo holds
     policies: dict[str, Any] = {}
     for spec in args.policy:
-        name = Path(spec).stem if spec.endswith(".zip") else spec
+        name = Path(spec).stem if _is_file_spec(spec) else spec
         if name in policies:
             raise ConfigError("policy", f"{spec!r} is given twice (or two files share the name {name!r})")
         policies[name] = make_policy(spec, standoff=standoff)
@@ -101,7 +107,7 @@ def _cmd_evaluate_policy(args: argparse.Namespace) -> int:
     result = evaluate_policies(policies, options, scenarios=args.scenarios, episodes=args.episodes, seed=args.seed,
                                seconds=args.seconds)
     result["command"] = "cuav " + shlex.join(args.argv)
-    result["policy_files"] = {Path(s).stem: s for s in args.policy if s.endswith(".zip")}
+    result["policy_files"] = {Path(s).stem: s for s in args.policy if _is_file_spec(s)}
     write_json(json_path, result)
     plot_policy_comparison(result, out / "policies.png")
     print_summary(result)

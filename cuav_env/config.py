@@ -124,6 +124,9 @@ class TargetConfig(Config):
     flight_plan_curve: int = option(1, doc="the curve id of flight_plan the target flies")
 
     def validate(self) -> None:
+        if self.flight_plan is None and self.flight_plan_curve != 1:
+            raise ConfigError("flight_plan_curve", f"{self.flight_plan_curve!r} given without a flight_plan; "
+                              "name the file too")
         if self.flight_plan is not None:
             from cuav_env.scenarios.flight_plan import read_flight_plan
 
@@ -250,11 +253,28 @@ class EnvConfig(Config):
         return round(self.physics_hz / self.control_hz)
 
 
+def _files_from(options: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """``options`` read from a YAML file in ``folder``, with its relative file paths (weights, the
+    target's flight plan) taken from that folder, as a config file's own paths are meant."""
+    def resolve(value: Any) -> Any:
+        return str(folder / value) if isinstance(value, str) and value and not Path(value).is_absolute() else value
+
+    out = dict(options)
+    for name in ("payload_weights", "distance_weights"):
+        if name in out:
+            out[name] = resolve(out[name])
+    if isinstance(out.get("target"), Mapping) and "flight_plan" in out["target"]:
+        out["target"] = {**out["target"], "flight_plan": resolve(out["target"]["flight_plan"])}
+    return out
+
+
 def load_env_config(source: str | Path | Mapping[str, Any] | None = None, **overrides: Any) -> EnvConfig:
     """An :class:`EnvConfig` from a YAML file, a mapping, or kwargs (kwargs win; a mapping kwarg
     such as ``target={"model": "fpv"}`` is merged into the source's mapping of that name).
 
-    YAML is read with ``yaml.safe_load``: loading a scenario file never executes code.
+    YAML is read with ``yaml.safe_load``: loading a scenario file never executes code. Relative file
+    paths in a YAML file (``payload_weights``, ``distance_weights``, ``target.flight_plan``) are taken
+    from the file's folder.
     """
     data: dict[str, Any] = {}
     if isinstance(source, str | Path):
@@ -269,7 +289,7 @@ def load_env_config(source: str | Path | Mapping[str, Any] | None = None, **over
             raise ConfigError("config", f"{str(path)!r} is not UTF-8 text ({err.reason} at byte {err.start})") from None
         if not isinstance(loaded, dict):
             raise ConfigError("config", f"{str(path)!r} does not hold a mapping of options")
-        data.update(loaded)
+        data.update(_files_from(loaded, path.parent))
     elif isinstance(source, Mapping):
         data.update(source)
     elif source is not None:

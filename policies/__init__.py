@@ -21,7 +21,7 @@ def make_policy(spec: str, standoff: float | None = None):
         return PurePursuit() if standoff is None else PurePursuit(standoff=standoff)
     if spec == "hover_and_watch":
         return HoverAndWatch()
-    if str(spec).endswith(".zip"):
+    if str(spec).lower().endswith(".zip"):
         from policies.rl import load_policy
 
         return load_policy(Path(spec))

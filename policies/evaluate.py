@@ -28,18 +28,28 @@ Policy = Callable[[np.ndarray], np.ndarray]
 
 SUMMARY_FIGURES = ("in_view_fraction", "in_standoff_fraction", "track_fraction", "reward_per_step",
                    "position_rmse_m", "centring_error_px", "time_to_first_view_s", "crashed")
-"""The per-episode figures the summary aggregates (``crashed`` is 0/1, so its mean is the crash rate)."""
+"""The per-episode figures the summary aggregates (``crashed`` is 0/1, so its mean is the crash rate;
+the fractions and the reward per step are over the planned episode length, a crash's lost time included)."""
 
 
-def episode_figures(log: EpisodeLog, config: EnvConfig) -> dict[str, Any]:
-    """One episode's closed-loop figures (:meth:`EpisodeLog.metrics` plus the flat ones summarised)."""
+def episode_figures(log: EpisodeLog, config: EnvConfig, planned_steps: int | None = None) -> dict[str, Any]:
+    """One episode's closed-loop figures (:meth:`EpisodeLog.metrics` plus the flat ones summarised).
+
+    With ``planned_steps``, the fractions and the reward per step are over the planned episode:
+    the time after a crash counts as out of view, out of the band, untracked and unrewarded, so an
+    early crash cannot score well on the steps flown before it."""
     k = config.camera
     metrics = log.metrics(config.reward.standoff, (k.width, k.height))
     in_view = log.column("in_view") > 0.5
     t = log.column("t")
     pos = metrics.get("position_error_m") or {}
+    planned = max(metrics["steps"], planned_steps or 0)
+    flown = metrics["steps"] / planned
+    for name in ("in_view_fraction", "in_standoff_fraction", "track_fraction"):
+        metrics[name] *= flown
     metrics.update({
-        "reward_per_step": metrics["total_reward"] / metrics["steps"],
+        "planned_steps": planned,
+        "reward_per_step": metrics["total_reward"] / planned,
         "position_rmse_m": pos.get("rmse", math.nan),
         "centring_error_px": metrics["centring_error_px"]["mean"],  # None when never in view
         # from the episode's first step: a target in view at the start counts 0 s
@@ -51,8 +61,10 @@ def episode_figures(log: EpisodeLog, config: EnvConfig) -> dict[str, Any]:
 
 def run_episode(env: PursuitEnv, policy: Policy, seed: int, steps: int) -> dict[str, Any]:
     """Fly ``policy`` for up to ``steps`` control steps from ``env.reset(seed=seed)``; stop at a crash
-    or a lost-timeout termination. Returns :func:`episode_figures` plus the seed."""
-    obs, _ = env.reset(seed=seed)
+    or a lost-timeout termination. Returns :func:`episode_figures` over the ``steps`` planned, plus the
+    seed and the start range (the same for every policy on that seed)."""
+    obs, info = env.reset(seed=seed)
+    start_range = float(info["truth"]["distance"])
     log = EpisodeLog()
     lost = False
     for _ in range(steps):
@@ -61,8 +73,8 @@ def run_episode(env: PursuitEnv, policy: Policy, seed: int, steps: int) -> dict[
         if terminated or truncated:
             lost = bool(info.get("lost"))
             break
-    figures = episode_figures(log, env.config)
-    figures.update({"seed": seed, "lost_timeout": lost})
+    figures = episode_figures(log, env.config, planned_steps=steps)
+    figures.update({"seed": seed, "start_range_m": start_range, "lost_timeout": lost})
     return figures
 
 
@@ -105,6 +117,10 @@ def evaluate_policies(policies: Mapping[str, Policy], env_options: Mapping[str, 
         if not callable(policy):
             raise ConfigError(f"policies.{name}", f"{policy!r} is not callable; a policy maps an observation "
                               "to an action")
+        trained_on = (getattr(policy, "env_options", None) or {}).get("obs_mode", "vector")
+        if trained_on != "vector":
+            raise ConfigError(f"policies.{name}", f"was trained on obs_mode {trained_on!r}; the evaluation flies "
+                              "policies from the 'vector' observation")
     check_number("episodes", episodes, ge=1, integer=True)
     check_number("seed", seed, ge=0, integer=True)
     check_number("seconds", seconds, gt=0.0, le=3600.0)
@@ -121,6 +137,9 @@ def evaluate_policies(policies: Mapping[str, Policy], env_options: Mapping[str, 
     if base.obs_mode != "vector":
         raise ConfigError("obs_mode", f"{base.obs_mode!r} is not allowed here; the evaluation flies policies "
                           "from the 'vector' observation")
+    if base.target.flight_plan is not None and len(scenarios) > 1:
+        raise ConfigError("scenarios", f"{list(scenarios)} is not allowed with target.flight_plan: the plan replaces "
+                          "every scenario's behaviour and start, so give one scenario")
     steps = max(1, int(round(seconds * base.control_hz)))
     records: list[dict[str, Any]] = []
     t0 = time.perf_counter()

@@ -49,9 +49,13 @@ def plot_policy_comparison(result: Mapping[str, Any], path: Path) -> None:
                 jitter = np.linspace(-0.25, 0.25, len(vals)) * width if len(vals) > 1 else np.zeros(len(vals))
                 ax.scatter(xs[k] + jitter, vals, s=10, color=colours(j), zorder=3)
                 crashed = np.array([bool(e["crashed"]) for e in mine])
-                if crashed.any():
-                    ax.scatter(xs[k] + jitter[crashed], np.nan_to_num(vals[crashed]), marker="x", s=40,
-                               color="red", zorder=4)
+                if crashed.any():  # at the top edge: a crash's figure may be undefined, never "perfect"
+                    ax.scatter(xs[k] + jitter[crashed], np.full(int(crashed.sum()), 0.97), marker="x", s=40,
+                               color="red", zorder=4, transform=ax.get_xaxis_transform(), clip_on=False)
+                n = int(np.isfinite(vals).sum())
+                if n < len(mine):  # episodes without this figure (never in view, no track)
+                    ax.annotate(f"n={n}", (xs[k], 0.02), xycoords=("data", "axes fraction"), ha="center",
+                                fontsize=7)
         ax.set_xticks(x, scenarios)
         ax.set_title(label)
         ax.grid(axis="y", alpha=0.3)
@@ -59,6 +63,7 @@ def plot_policy_comparison(result: Mapping[str, Any], path: Path) -> None:
             ax.set_ylim(0.0, 1.05)
     fig.legend(*axes.flat[0].get_legend_handles_labels(), loc="outside lower center", ncols=len(names))
     fig.suptitle(f"{cfg['episodes']} seeded episode(s) of {cfg['seconds']:g} s per scenario, perception "
-                 f"{perception}\nbars: mean with its 90 % interval; dots: episodes; red x: a crash")
+                 f"{perception}\nbars: mean with its 90 % interval (from 3 episodes on); dots: episodes; red x (top): "
+                 "a crash; n=: episodes where the figure exists")
     fig.savefig(path, dpi=110)
     plt.close(fig)

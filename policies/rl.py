@@ -12,6 +12,7 @@ with ``load_data=False``).
 from __future__ import annotations
 
 import json
+import os
 import time
 import zipfile
 from collections.abc import Mapping
@@ -115,9 +116,12 @@ def train_policy(env_options: Mapping[str, Any] | None, config: RLConfig, out: P
     algo_cls = _algorithms()[config.algo]
     policy_name = SB3_POLICY[env_config.obs_mode]
     policy_kwargs = {"net_arch": list(config.net_arch)}
+    # a copy: SB3 adds its own entries (A2C: optimizer_class) to the dict it is given
     model = algo_cls(policy_name, vec, learning_rate=config.learning_rate, seed=config.seed,
-                     policy_kwargs=policy_kwargs, device="cpu", verbose=0)
-    callback = _Progress(config.timesteps, progress)
+                     policy_kwargs=dict(policy_kwargs), device="cpu", verbose=0)
+    rollout = getattr(model, "n_steps", 1) * config.n_envs  # on-policy algorithms learn in whole rollouts
+    planned = -(-config.timesteps // rollout) * rollout
+    callback = _Progress(planned, progress)
     t0 = time.perf_counter()
     try:
         model.learn(total_timesteps=config.timesteps, callback=callback)
@@ -130,16 +134,19 @@ def train_policy(env_options: Mapping[str, Any] | None, config: RLConfig, out: P
     summary = {
         "algo": config.algo, "sb3_policy": policy_name, "policy_kwargs": policy_kwargs,
         "rl_config": config.to_dict(), "env_options": json.loads(json.dumps(options)),
-        "episode_steps": steps, "timesteps": int(model.num_timesteps), "train_wall_s": wall,
+        "episode_steps": steps, "timesteps_asked": config.timesteps, "timesteps": int(model.num_timesteps),
+        "train_wall_s": wall,
         "steps_per_s": model.num_timesteps / wall if wall > 0 else None, "episodes": len(episodes),
         "return_last_tenth_mean": float(tail.mean()) if len(tail) else None,
         "return_first_tenth_mean": float(returns[:max(1, len(returns) // 10)].mean()) if len(returns) else None,
         "command": command, "sb3_version": _sb3_version(),
     }
     out.parent.mkdir(parents=True, exist_ok=True)
-    model.save(out)
-    with zipfile.ZipFile(out, "a") as archive:
+    partial = out.with_name(out.name + ".partial.zip")  # never a half-written policy under the real name
+    model.save(partial)
+    with zipfile.ZipFile(partial, "a") as archive:
         archive.writestr(METADATA_NAME, json.dumps(summary, indent=2))
+    os.replace(partial, out)
     _write_curve(episodes, out, title=f"{config.algo.upper()} on {env_config.scenario} "
                  f"({env_config.perception}), seed {config.seed}")
     return summary
@@ -210,28 +217,79 @@ def read_metadata(path: Path | str) -> dict[str, Any]:
                 raise ConfigError("policy", f"{str(path)!r} has no {METADATA_NAME}: it was not written by "
                                   "`cuav train policy` / policies.rl.train_policy, so its network is unknown "
                                   "(SB3's own PPO.load can read it, but that unpickles code from the file)")
-            return json.loads(archive.read(METADATA_NAME).decode("utf-8"))
+            text = archive.read(METADATA_NAME).decode("utf-8", errors="replace")
     except zipfile.BadZipFile:
         raise ConfigError("policy", f"{str(path)!r} is not a zip file (an SB3 policy file)") from None
+    try:
+        meta = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ConfigError("policy", f"{str(path)!r}: its {METADATA_NAME} is not valid JSON ({err.msg})") from None
+    if not isinstance(meta, dict):
+        raise ConfigError("policy", f"{str(path)!r}: its {METADATA_NAME} is not a JSON object")
+    return meta
+
+
+def _network_spec(meta: Mapping[str, Any], path: Path) -> tuple[str, str, list[int], dict[str, Any]]:
+    """(algo, SB3 policy name, net_arch, observation options) from the metadata, each checked."""
+    algos = _algorithms()
+    algo = meta.get("algo")
+    if algo not in algos:
+        raise ConfigError("policy", f"{str(path)!r} records algo {algo!r}; allowed: {sorted(algos)}")
+    name = meta.get("sb3_policy")
+    if name not in SB3_POLICY.values():
+        raise ConfigError("policy", f"{str(path)!r} records sb3_policy {name!r}; allowed: "
+                          f"{sorted(SB3_POLICY.values())}")
+    kwargs = meta.get("policy_kwargs")
+    arch = kwargs.get("net_arch") if isinstance(kwargs, dict) and set(kwargs) == {"net_arch"} else None
+    if (not isinstance(arch, list) or not 1 <= len(arch) <= MAX_LAYERS
+            or not all(isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= MAX_WIDTH for w in arch)):
+        raise ConfigError("policy", f"{str(path)!r} records policy_kwargs {kwargs!r}; allowed: {{'net_arch': "
+                          f"[1 to {MAX_LAYERS} widths of 1..{MAX_WIDTH}]}}")
+    options = meta.get("env_options") or {}
+    if not isinstance(options, dict):
+        raise ConfigError("policy", f"{str(path)!r} records env_options {options!r}; expected a mapping")
+    return algo, name, arch, options
+
+
+def _trained_space(env_config: EnvConfig) -> Any:
+    """The observation space the network was built on: SB3 trains image policies on channel-first
+    copies of channel-last images (its VecTransposeImage wrapper), so the loader must too."""
+    from gymnasium import spaces
+    from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
+    from stable_baselines3.common.vec_env import VecTransposeImage
+
+    space = observation_space(env_config.obs_mode, env_config.image_size, env_config.crop_size)
+
+    def transpose(s: Any) -> Any:
+        return VecTransposeImage.transpose_space(s) if is_image_space(s) and not is_image_space_channels_first(s) else s
+
+    if isinstance(space, spaces.Dict):
+        return spaces.Dict({k: transpose(v) for k, v in space.spaces.items()})
+    return transpose(space)
+
+
+MAX_LAYERS = 8
+"""The most hidden layers the loader builds (a guard against a file that asks for a huge network)."""
+MAX_WIDTH = 4096
+"""The widest hidden layer the loader builds."""
 
 
 def load_policy(path: Path | str, deterministic: bool = True) -> LearnedPolicy:
     """A policy saved by :func:`train_policy`, rebuilt from its metadata; only tensors are read
-    from the file (``weights_only=True``). A file whose tensors do not fit the recorded network
-    gives a ConfigError naming the mismatch."""
+    from the file (``weights_only=True``). A file whose metadata or tensors do not fit gives a
+    ConfigError naming the mismatch."""
     from stable_baselines3.common.save_util import load_from_zip_file
 
+    path = Path(path)
     meta = read_metadata(path)
-    algo = meta.get("algo")
-    algos = _algorithms()
-    if algo not in algos:
-        raise ConfigError("policy", f"{str(path)!r} records algo {algo!r}; allowed: {sorted(algos)}")
+    algo, name, arch, options = _network_spec(meta, path)
     # only the observation's options: the rest (files it was trained with, say) need not exist here
-    options = meta.get("env_options") or {}
     env_config = EnvConfig.from_dict({k: options[k] for k in ("obs_mode", "image_size", "crop_size") if k in options})
-    policy_cls = algos[algo].policy_aliases[meta.get("sb3_policy", SB3_POLICY[env_config.obs_mode])]
-    obs_space = observation_space(env_config.obs_mode, env_config.image_size, env_config.crop_size)
-    network = policy_cls(obs_space, action_space(), lambda _: 0.0, **(meta.get("policy_kwargs") or {}))
+    if SB3_POLICY[env_config.obs_mode] != name:
+        raise ConfigError("policy", f"{str(path)!r} records sb3_policy {name!r} for obs_mode "
+                          f"{env_config.obs_mode!r}, which trains {SB3_POLICY[env_config.obs_mode]!r}")
+    policy_cls = _algorithms()[algo].policy_aliases[name]
+    network = policy_cls(_trained_space(env_config), action_space(), lambda _: 0.0, net_arch=arch)
     _, params, _ = load_from_zip_file(path, load_data=False, device="cpu")
     if "policy" not in params:
         raise ConfigError("policy", f"{str(path)!r} holds no policy tensors (members: {sorted(params)})")
@@ -240,6 +298,6 @@ def load_policy(path: Path | str, deterministic: bool = True) -> LearnedPolicy:
     except RuntimeError as err:
         first = str(err).splitlines()[0]
         raise ConfigError("policy", f"{str(path)!r}: its tensors do not fit the network its metadata describes "
-                          f"({meta.get('policy_kwargs')}): {first}") from None
+                          f"(net_arch {arch}): {first}") from None
     network.set_training_mode(False)
     return LearnedPolicy(network, meta, deterministic=deterministic)

@@ -45,19 +45,40 @@ def test_writing_resamples_every_curve_to_one_count_and_reads_back(tmp_path):
     assert len(read_flight_plan(write_flight_plan(tmp_path / "p2.txt", {1: a, 2: b})).curve(1)) == 3
 
 
+def test_a_curve_with_the_count_asked_is_written_as_it_is_and_a_bom_is_read(tmp_path):
+    corner = np.array([[0.0, 0.0, 30.0], [10.0, 0.0, 30.0], [10.0, 90.0, 30.0]])  # unequal legs
+    back = read_flight_plan(write_flight_plan(tmp_path / "plan.txt", {1: corner}))
+    np.testing.assert_allclose(back.curve(1), corner)  # the corner is kept
+    bom = tmp_path / "bom.txt"
+    bom.write_bytes(b"\xef\xbb\xbf" + SPEC_EXAMPLE.encode())  # saved by a Windows editor
+    assert sorted(read_flight_plan(bom).curves) == [1, 2]
+    for bad in ({"points": 0}, {"points": True}):
+        with pytest.raises(ConfigError, match="points"):
+            write_flight_plan(tmp_path / "p.txt", {1: corner}, **bad)
+    with pytest.raises(ConfigError, match="its folder does not exist"):
+        write_flight_plan(tmp_path / "missing" / "p.txt", {1: corner})
+    with pytest.raises(ConfigError, match="ids are non-negative"):
+        write_flight_plan(tmp_path / "p.txt", {-2: corner})
+
+
 def test_resample_and_the_editors_altitude_ramp():
     np.testing.assert_allclose(resample(np.array([[0.0, 0, 0], [0, 0, 0]]), 3), np.zeros((3, 3)))
     np.testing.assert_allclose(resample(np.array([[1.0, 2, 3]]), 2), [[1, 2, 3], [1, 2, 3]])
     np.testing.assert_allclose(altitude_ramp(10.0, 40.0, 4), [10.0, 20.0, 30.0, 40.0])
     np.testing.assert_allclose(altitude_ramp(5.0, 9.0, 1), [5.0])
+    with pytest.raises(ConfigError, match="^n: "):
+        altitude_ramp(5.0, 9.0, 0)
 
 
 @pytest.mark.parametrize("text, message", [
     ("X: 1, Y: 2, Z: 3\n", "line 1: a point before the first"),
     ("Curve ID: 1\nX: 1, Y: 2\n", "line 2: 'X: 1, Y: 2' is neither"),
-    ("Curve ID: 1\nX: 1, Y: 2, Z: nan\n", "line 2: 'X: 1, Y: 2, Z: nan' is not finite"),
-    ("Curve ID: 1\nX: 1, Y: two, Z: 3\n", "line 2: 'X: 1, Y: two, Z: 3' has a value that is not a number"),
-    ("Curve ID: one\n", "line 1: curve id 'one' is not an integer"),
+    ("Curve ID: 1\nX: 1, Y: 2, Z: 1e999\n", "line 2: 'X: 1, Y: 2, Z: 1e999' is not finite"),
+    ("Curve ID: 1\nX: 1, Y: 2, Z: nan\n", "has a value that is not a plain decimal number"),
+    ("Curve ID: 1\nX: 1, Y: two, Z: 3\n", "line 2: 'X: 1, Y: two, Z: 3' has a value that is not a plain"),
+    ("Curve ID: 1\nX: 1_000, Y: 2, Z: 3\n", "has a value that is not a plain decimal number"),
+    ("Curve ID: one\n", "line 1: curve id 'one' is not a non-negative integer"),
+    ("Curve ID: -1\n", "line 1: curve id '-1' is not a non-negative integer"),
     ("Curve ID: 1\nX: 1, Y: 2, Z: 3\n\nCurve ID: 1\n", "line 4: curve id 1 appears twice"),
     ("Curve ID: 1\nCurve ID: 2\nX: 1, Y: 2, Z: 3\n", "curve(s) [1] have no points"),
     ("\n\n", "holds no 'Curve ID: N' block"),
@@ -113,3 +134,37 @@ def test_points_below_the_floor_are_raised():
     np.testing.assert_allclose(flat.points[:, 2], [MIN_ALTITUDE, 12.0])
     hilly = FollowPath(np.array([[0.0, 0.0, 10.0]]), speed=5.0, clearance=lambda x, y: 20.0)
     assert hilly.points[0, 2] == 20.0 + MIN_ALTITUDE
+
+
+def test_over_terrain_the_path_keeps_its_heights_and_a_path_from_the_origin_is_flown(tmp_path):
+    from cuav_env.scenarios.presets import PATH_OBSERVER_BEHIND_M
+
+    path = write_flight_plan(tmp_path / "plan.txt", {1: np.array([[0.0, 0.0, 90.0], [0.0, 60.0, 90.0]])})
+    env = PursuitEnv(world="landscape", target={"flight_plan": str(path)})
+    try:
+        _, info = env.reset(seed=0)
+        ground = env.world.clearance(0.0, 0.0)
+        wanted = max(90.0, ground + MIN_ALTITUDE)
+        np.testing.assert_allclose(info["truth"]["target_position"], [0.0, 0.0, wanted], atol=0.05)  # not lifted
+        obs = np.asarray(info["truth"]["observer_position"])
+        np.testing.assert_allclose(obs[:2], [0.0, -PATH_OBSERVER_BEHIND_M], atol=0.05)  # behind, not on it
+        assert obs[2] >= env.world.clearance(*obs[:2]) + MIN_ALTITUDE - 0.05
+        for _ in range(30):
+            _, _, terminated, _, info = env.step(np.zeros(4, dtype=np.float32))
+            assert not terminated, info.get("crash")
+        assert abs(info["truth"]["target_position"][2] - wanted) < 1.5
+    finally:
+        env.close()
+
+
+def test_relative_paths_in_a_yaml_file_are_its_folders(tmp_path, monkeypatch):
+    folder = tmp_path / "scenario"
+    folder.mkdir()
+    write_flight_plan(folder / "plan.txt", {1: np.array([[0.0, 0.0, 20.0], [10.0, 0.0, 20.0]])})
+    (folder / "env.yaml").write_text("target:\n  flight_plan: plan.txt\n")
+    monkeypatch.chdir(tmp_path)  # not the YAML's folder
+    config = load_env_config(folder / "env.yaml")
+    assert config.target.flight_plan == str(folder / "plan.txt")
+    with pytest.raises(ConfigError, match="without a flight_plan") as err:
+        load_env_config(None, target={"flight_plan_curve": 2})
+    assert err.value.field == "target.flight_plan_curve"

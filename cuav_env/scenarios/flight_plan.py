@@ -17,6 +17,7 @@ number.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Mapping
@@ -25,8 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from perception.validation import ConfigError
+from perception.validation import ConfigError, check_number
 
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _CURVE = re.compile(r"^\s*Curve ID:\s*(\S+)\s*$")
 _POINT = re.compile(r"^\s*X:\s*(\S+?)\s*,\s*Y:\s*(\S+?)\s*,\s*Z:\s*(\S+?)\s*$")
 MAX_POINTS = 1_000_000
@@ -48,39 +50,44 @@ class FlightPlan:
 
 
 def ned_to_world(points: np.ndarray) -> np.ndarray:
-    """File (X north, Y east, Z down) -> world (x east, y north, z up)."""
+    """File (X north, Y east, Z down) -> world (x east, y north, z up): (Y, X, -Z)."""
     p = np.asarray(points, dtype=float)
     return np.stack([p[:, 1], p[:, 0], -p[:, 2]], axis=1)
 
 
-def world_to_ned(points: np.ndarray) -> np.ndarray:
-    """World (x east, y north, z up) -> file (X north, Y east, Z down)."""
-    p = np.asarray(points, dtype=float)
-    return np.stack([p[:, 1], p[:, 0], -p[:, 2]], axis=1)
+world_to_ned = ned_to_world
+"""World (x east, y north, z up) -> file (X north, Y east, Z down): the same swap, its own inverse."""
 
 
 def read_flight_plan(path: str | Path) -> FlightPlan:
     """Parse a ``flight_plan.txt``; the curves come back in the world frame.
 
-    A curve needs at least one point; ids are integers and appear once. Errors (ConfigError,
-    field ``flight_plan``) give the file, the line number and what was expected."""
+    A curve needs at least one point; ids are non-negative integers and appear once; values are
+    plain decimal numbers. Errors (ConfigError, field ``flight_plan``) give the file, the line
+    number and what was expected. A file is parsed once per version (path, size, modification time)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError("flight_plan", f"{str(path)!r} is not a file")
+    stat = path.stat()
+    return _read_cached(str(path.resolve()), stat.st_size, stat.st_mtime_ns, str(path))
+
+
+@functools.lru_cache(maxsize=16)
+def _read_cached(resolved: str, size: int, mtime_ns: int, shown: str) -> FlightPlan:
     curves: dict[int, list[tuple[float, float, float]]] = {}
     current: int | None = None
     count = 0
-    with open(path, encoding="utf-8", errors="replace") as fh:
+    with open(resolved, encoding="utf-8-sig", errors="replace") as fh:  # -sig: a Windows editor's BOM
         for number, line in enumerate(fh, start=1):
             if not line.strip():
                 continue
-            where = f"{str(path)!r} line {number}"
+            where = f"{shown!r} line {number}"
             m = _CURVE.match(line)
             if m:
-                try:
-                    current = int(m.group(1))
-                except ValueError:
-                    raise ConfigError("flight_plan", f"{where}: curve id {m.group(1)!r} is not an integer") from None
+                if not m.group(1).isdigit():
+                    raise ConfigError("flight_plan", f"{where}: curve id {m.group(1)!r} is not a non-negative "
+                                      "integer")
+                current = int(m.group(1))
                 if current in curves:
                     raise ConfigError("flight_plan", f"{where}: curve id {current} appears twice")
                 curves[current] = []
@@ -91,30 +98,32 @@ def read_flight_plan(path: str | Path) -> FlightPlan:
                                   "'X: x, Y: y, Z: z'")
             if current is None:
                 raise ConfigError("flight_plan", f"{where}: a point before the first 'Curve ID: N' line")
-            try:
-                xyz = tuple(float(v) for v in m.groups())
-            except ValueError:
-                raise ConfigError("flight_plan", f"{where}: {line.strip()[:80]!r} has a value that is not a "
-                                  "number") from None
+            if not all(re.fullmatch(_NUMBER, v) for v in m.groups()):
+                raise ConfigError("flight_plan", f"{where}: {line.strip()[:80]!r} has a value that is not a plain "
+                                  "decimal number")
+            xyz = tuple(float(v) for v in m.groups())
             if not all(math.isfinite(v) for v in xyz):
                 raise ConfigError("flight_plan", f"{where}: {line.strip()[:80]!r} is not finite")
             curves[current].append(xyz)  # type: ignore[arg-type]
             count += 1
             if count > MAX_POINTS:
-                raise ConfigError("flight_plan", f"{str(path)!r}: more than {MAX_POINTS} points; not a flight plan")
+                raise ConfigError("flight_plan", f"{shown!r}: more than {MAX_POINTS} points; not a flight plan")
     if not curves:
-        raise ConfigError("flight_plan", f"{str(path)!r} holds no 'Curve ID: N' block")
+        raise ConfigError("flight_plan", f"{shown!r} holds no 'Curve ID: N' block")
     empty = [cid for cid, pts in curves.items() if not pts]
     if empty:
-        raise ConfigError("flight_plan", f"{str(path)!r}: curve(s) {empty} have no points")
-    return FlightPlan({cid: ned_to_world(np.array(pts)) for cid, pts in curves.items()})
+        raise ConfigError("flight_plan", f"{shown!r}: curve(s) {empty} have no points")
+    plan = FlightPlan({cid: ned_to_world(np.array(pts)) for cid, pts in curves.items()})
+    for a in plan.curves.values():
+        a.setflags(write=False)  # shared by every reader of this file version
+    return plan
 
 
 def resample(points: np.ndarray, n: int) -> np.ndarray:
-    """``n`` points equally spaced along the polyline's length (its ends kept)."""
+    """``n`` points equally spaced along the polyline's length (its ends kept; corners between
+    the new points are cut, as linear resampling does)."""
     p = np.asarray(points, dtype=float)
-    if n < 1:
-        raise ConfigError("points", f"{n!r} is not allowed; expected >= 1")
+    check_number("points", n, ge=1, integer=True)
     if len(p) == 1 or n == 1:
         return np.repeat(p[:1], n, axis=0)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
@@ -126,6 +135,7 @@ def resample(points: np.ndarray, n: int) -> np.ndarray:
 
 def altitude_ramp(altitude_initial: float, altitude_final: float, n: int) -> np.ndarray:
     """The editor's altitude profile: Alt_k = Alt_init + k (Alt_final - Alt_init) / (N - 1), k = 0..N-1."""
+    check_number("n", n, ge=1, integer=True)
     if n == 1:
         return np.array([float(altitude_initial)])
     k = np.arange(n, dtype=float)
@@ -134,7 +144,10 @@ def altitude_ramp(altitude_initial: float, altitude_final: float, n: int) -> np.
 
 def write_flight_plan(path: str | Path, curves: Mapping[int, np.ndarray], points: int | None = None) -> Path:
     """Write world-frame curves as a ``flight_plan.txt``, every curve resampled to ``points``
-    points (default: the longest curve's count), as the editor saves them."""
+    points (default: the longest curve's count), as the editor saves them; a curve that already
+    has that many points is written as it is."""
+    if points is not None:
+        check_number("points", points, ge=1, integer=True)
     if not curves:
         raise ConfigError("curves", "{} is not allowed; give at least one curve")
     arrays = {}
@@ -147,10 +160,14 @@ def write_flight_plan(path: str | Path, curves: Mapping[int, np.ndarray], points
         arrays[int(cid)] = a
     n = points if points is not None else max(len(a) for a in arrays.values())
     path = Path(path)
+    if not path.parent.is_dir():
+        raise ConfigError("path", f"{str(path)!r}: its folder does not exist")
     lines = []
     for cid, a in arrays.items():
+        if cid < 0:
+            raise ConfigError("curves", f"curve id {cid} is not allowed; ids are non-negative integers")
         lines.append(f"Curve ID: {cid}")
-        for x, y, z in world_to_ned(resample(a, n)):
+        for x, y, z in world_to_ned(a if len(a) == n else resample(a, n)):
             lines.append(f"X: {float(x)!r}, Y: {float(y)!r}, Z: {float(z)!r}")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path

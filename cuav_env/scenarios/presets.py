@@ -7,6 +7,7 @@ these are the single observer / single target situations.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,14 +61,21 @@ def sample_start(preset: ScenarioPreset, rng: np.random.Generator, observer_alti
     return observer, yaw, target, target_yaw
 
 
-def path_start(points: np.ndarray, observer_altitude: float) -> tuple[np.ndarray, float, np.ndarray, float]:
-    """Observer and target starts for a target that flies a drawn path: the target at the path's
-    first point, heading along it; the observer at the world origin, facing the target (SPEC §6's
-    observer sent towards a cue; ``reset(options={"observer_start": ...})`` puts it elsewhere)."""
+PATH_OBSERVER_BEHIND_M = 30.0
+"""How far behind a drawn path's first point the observer starts (m, horizontally)."""
+
+
+def path_start(points: np.ndarray, clearance: Callable[[float, float], float], min_height: float = 5.0
+               ) -> tuple[np.ndarray, float, np.ndarray, float]:
+    """Observer and target starts for a target that flies a drawn path (world heights, not lifted):
+    the target at the path's first point heading along it; the observer ``PATH_OBSERVER_BEHIND_M``
+    behind that point on the same line, at the target's height or ``min_height`` above whatever is
+    under it, facing it (``reset(options={"observer_start": ...})`` puts it elsewhere)."""
     pts = np.asarray(points, dtype=float)
     target = pts[0].copy()
     ahead = [p for p in pts[1:] if math.hypot(*(p[:2] - target[:2])) > 1e-6]
     target_yaw = math.atan2(ahead[0][1] - target[1], ahead[0][0] - target[0]) if ahead else 0.0
-    observer = np.array([0.0, 0.0, observer_altitude])
-    yaw = math.atan2(target[1], target[0]) if math.hypot(target[0], target[1]) > 1e-6 else 0.0
-    return observer, yaw, target, target_yaw
+    ox = float(target[0]) - PATH_OBSERVER_BEHIND_M * math.cos(target_yaw)
+    oy = float(target[1]) - PATH_OBSERVER_BEHIND_M * math.sin(target_yaw)
+    observer = np.array([ox, oy, max(float(target[2]), clearance(ox, oy) + min_height)])
+    return observer, target_yaw, target, target_yaw

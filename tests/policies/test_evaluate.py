@@ -18,14 +18,15 @@ def _dive(obs: np.ndarray) -> np.ndarray:
 
 
 def test_every_policy_meets_the_same_seeded_episodes():
-    result = evaluate_policies({"a": PurePursuit(), "b": PurePursuit()}, scenarios=("chase",), episodes=2, seed=7,
-                               seconds=3.0, progress=False)
-    a = [e for e in result["episodes"] if e["policy"] == "a"]
-    b = [e for e in result["episodes"] if e["policy"] == "b"]
-    assert [e["seed"] for e in a] == [7, 8] == [e["seed"] for e in b]
-    for ea, eb in zip(a, b, strict=True):  # the same policy on the same seed: the same episode
-        assert ea["range_m"] == eb["range_m"] and ea["total_reward"] == eb["total_reward"]
-    assert a[0]["range_m"] != a[1]["range_m"]  # another seed, another start
+    result = evaluate_policies({"a": PurePursuit(), "b": PurePursuit(), "c": HoverAndWatch()}, scenarios=("chase",),
+                               episodes=2, seed=7, seconds=3.0, progress=False)
+    a, b, c = ([e for e in result["episodes"] if e["policy"] == p] for p in "abc")
+    assert [e["seed"] for e in a] == [7, 8] == [e["seed"] for e in b] == [e["seed"] for e in c]
+    for ea, eb, ec in zip(a, b, c, strict=True):
+        assert ea["start_range_m"] == eb["start_range_m"] == ec["start_range_m"]  # every policy: the same start
+        assert ea["range_m"] == eb["range_m"] and ea["total_reward"] == eb["total_reward"]  # same policy, same run
+        assert ea["range_m"] != ec["range_m"]  # another policy flies another episode from there
+    assert a[0]["start_range_m"] != a[1]["start_range_m"]  # another seed, another start
     assert result["config"]["steps_per_episode"] == 90
 
 
@@ -46,7 +47,10 @@ def test_a_crash_ends_the_episode_and_counts(tmp_path):
     result = evaluate_policies({"dive": _dive}, scenarios=("hover",), episodes=1, seconds=20.0, progress=False)
     (ep,) = result["episodes"]
     assert ep["crash"] is not None and ep["crashed"] == 1.0
-    assert ep["steps"] < 600  # stopped at the crash, not at 20 s
+    assert ep["steps"] < 600 and ep["planned_steps"] == 600  # stopped at the crash, not at 20 s
+    # the lost time counts: out of view and out of the band after the crash
+    assert ep["in_view_fraction"] <= ep["steps"] / 600 and ep["in_standoff_fraction"] <= ep["steps"] / 600
+    assert ep["reward_per_step"] == pytest.approx(ep["total_reward"] / 600)
     assert result["by_policy"]["dive"]["overall"]["crashed"]["mean"] == 1.0
     plot_policy_comparison(result, tmp_path / "policies.png")
     assert (tmp_path / "policies.png").stat().st_size > 10_000
@@ -77,6 +81,26 @@ def test_bad_arguments_name_the_field(kwargs, field):
     with pytest.raises(ConfigError) as err:
         evaluate_policies({"p": PurePursuit()}, **{"seconds": 1.0, "progress": False, **kwargs})
     assert err.value.field == field
+
+
+def test_a_flight_plan_takes_one_scenario_and_image_policies_are_refused(tmp_path):
+    from cuav_env.scenarios.flight_plan import write_flight_plan
+
+    plan = write_flight_plan(tmp_path / "plan.txt", {1: np.array([[30.0, 0.0, 25.0], [60.0, 0.0, 25.0]])})
+    with pytest.raises(ConfigError, match="replaces every scenario") as err:
+        evaluate_policies({"p": PurePursuit()}, {"target": {"flight_plan": str(plan)}}, scenarios=("chase", "hover"),
+                          seconds=1.0, progress=False)
+    assert err.value.field == "scenarios"
+
+    class ImagePolicy:
+        env_options = {"obs_mode": "image"}
+
+        def __call__(self, obs):
+            return np.zeros(4, dtype=np.float32)
+
+    with pytest.raises(ConfigError, match="trained on obs_mode 'image'") as err:
+        evaluate_policies({"img": ImagePolicy()}, seconds=1.0, progress=False)
+    assert err.value.field == "policies.img"
 
 
 def test_a_policy_must_be_callable():

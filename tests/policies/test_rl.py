@@ -62,15 +62,43 @@ def test_training_is_deterministic_with_its_seed(ppo_file, tmp_path):
         np.testing.assert_array_equal(a(obs), b(obs))
 
 
-def test_an_off_policy_algorithm_round_trips(tmp_path):
-    out = tmp_path / "sac.zip"
-    train_policy({}, RLConfig(algo="sac", timesteps=120, episode_seconds=1.0, net_arch=(16, 16)), out,
-                 progress=False)
-    from stable_baselines3 import SAC
+@pytest.mark.parametrize("algo, options", [
+    ("sac", {}), ("td3", {}), ("a2c", {}),
+    ("a2c", {"obs_mode": "image", "image_size": [64, 36]}),  # SB3 trains images channel-first
+    ("a2c", {"obs_mode": "dict", "crop_size": 36}),
+])
+def test_every_algorithm_and_observation_round_trips(tmp_path, algo, options):
+    from cuav_env.config import load_env_config
+    from cuav_env.envs.spaces import observation_space
+    from policies.rl import _algorithms
 
-    ours, theirs = load_policy(out), SAC.load(out, device="cpu")
-    for obs in _observations(4):
+    out = tmp_path / f"{algo}.zip"
+    train_policy(options, RLConfig(algo=algo, timesteps=20, episode_seconds=1.0, net_arch=(16, 16)), out,
+                 progress=False)
+    ours, theirs = load_policy(out), _algorithms()[algo].load(out, device="cpu")
+    cfg = load_env_config(options)
+    space = observation_space(cfg.obs_mode, cfg.image_size, cfg.crop_size)
+    space.seed(1)
+    for _ in range(3):
+        obs = space.sample()
         np.testing.assert_allclose(ours(obs), theirs.predict(obs, deterministic=True)[0], atol=1e-6)
+
+
+def test_another_seed_trains_another_policy_and_whole_rollouts_are_trained(ppo_file, tmp_path):
+    out, summary = ppo_file
+    assert summary["timesteps_asked"] == 256 and summary["timesteps"] == 2048  # PPO's rollout: 2048 steps
+    other = tmp_path / "other.zip"
+    train_policy({"scenario": "hover"}, RLConfig(timesteps=256, episode_seconds=2.0, seed=4), other, progress=False)
+    a, b = load_policy(out), load_policy(other)
+    assert any(not np.array_equal(a(obs), b(obs)) for obs in _observations())
+
+
+def test_parallel_envs_in_worker_processes(tmp_path):
+    out = tmp_path / "par.zip"
+    summary = train_policy({"scenario": "hover"}, RLConfig(algo="a2c", timesteps=40, n_envs=2, subprocess=True,
+                                                           episode_seconds=0.5), out, progress=False)
+    assert summary["timesteps"] == 40 and summary["episodes"] >= 2  # 15-step episodes in both workers
+    assert load_policy(out)(_observations(1)[0]).shape == (4,)
 
 
 def test_files_that_are_not_ours_are_refused_clearly(tmp_path, ppo_file):
@@ -97,6 +125,21 @@ def test_files_that_are_not_ours_are_refused_clearly(tmp_path, ppo_file):
             dst.writestr(name, data)
     with pytest.raises(ConfigError, match="do not fit the network"):
         load_policy(wrong)
+    # crafted metadata: refused as such, never a raw error from deep inside SB3 or torch
+    for text, message in [("{not json", "is not valid JSON"), ("[1, 2]", "is not a JSON object"),
+                          ('{"algo": "ppo", "sb3_policy": "FooPolicy"}', "records sb3_policy 'FooPolicy'"),
+                          ('{"algo": "ppo", "sb3_policy": "MlpPolicy", "policy_kwargs": {"net_arch": [64], '
+                           '"activation_fn": "os.system"}}', "records policy_kwargs"),
+                          ('{"algo": "ppo", "sb3_policy": "MlpPolicy", "policy_kwargs": {"net_arch": [100000000]}}',
+                           "records policy_kwargs"),
+                          ('{"algo": "ppo", "sb3_policy": "CnnPolicy", "policy_kwargs": {"net_arch": [64, 64]}}',
+                           "for obs_mode 'vector'")]:
+        crafted = tmp_path / "crafted.zip"
+        with zipfile.ZipFile(out) as src, zipfile.ZipFile(crafted, "w") as dst:
+            for name in src.namelist():
+                dst.writestr(name, text if name == METADATA_NAME else src.read(name))
+        with pytest.raises(ConfigError, match=message):
+            load_policy(crafted)
 
 
 @pytest.mark.parametrize("changes, field", [({"algo": "dqn"}, "algo"), ({"timesteps": 0}, "timesteps"),

@@ -91,7 +91,7 @@ def _cmd_tracking(args: argparse.Namespace) -> int:
 
 def add_evaluate_parser(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
     """``cuav evaluate tracking ...``; returns the ``evaluate`` sub-commands so others (perception) can join."""
-    ev = sub.add_parser("evaluate", help="evaluations (tracking)")
+    ev = sub.add_parser("evaluate", help="evaluations: tracking, perception, speed, policy")
     what = ev.add_subparsers(dest="evaluation", required=True)
     tr = what.add_parser("tracking", help="raw vs tracked range/azimuth/elevation/3D on the flight-test patterns "
                                           "and a chase; camera vs radar vs fused; JSON + PNGs")

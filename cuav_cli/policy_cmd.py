@@ -9,10 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from perception.validation import ConfigError, check_output
-
-EVAL_SEED = 1000
-"""The default first evaluation seed: away from the training seeds (0, 1, ...), whose first episodes
-training resets with."""
+from policies import EVAL_SEED
 
 
 def _env_options(args: argparse.Namespace) -> dict[str, Any]:

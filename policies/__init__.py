@@ -6,6 +6,10 @@ from pathlib import Path
 
 from perception.validation import ConfigError
 
+EVAL_SEED = 1000
+"""The default first evaluation seed: away from the training seeds (0, 1, ...), whose first episodes
+training resets with."""
+
 SCRIPTED = ("pure_pursuit", "hover_and_watch")
 """The scripted policies :func:`make_policy` knows by name (``policies/scripted.py``)."""
 

@@ -22,6 +22,7 @@ from cuav_env.envs.pursuit import PursuitEnv
 from cuav_env.recording import EpisodeLog
 from cuav_env.scenarios.presets import SCENARIOS
 from perception.validation import ConfigError, check_number
+from policies import EVAL_SEED
 
 Policy = Callable[[np.ndarray], np.ndarray]
 """Anything that maps the env's vector observation to an action in [-1, 1]^4."""
@@ -103,7 +104,8 @@ def summarise(episodes: Sequence[Mapping[str, Any]], seed: int = 0) -> dict[str,
 
 
 def evaluate_policies(policies: Mapping[str, Policy], env_options: Mapping[str, Any] | None = None,
-                      scenarios: Sequence[str] = ("chase", "evasive", "hover"), episodes: int = 5, seed: int = 0,
+                      scenarios: Sequence[str] = ("chase", "evasive", "hover"), episodes: int = 5,
+                      seed: int = EVAL_SEED,
                       seconds: float = 30.0, progress: bool = True) -> dict[str, Any]:
     """Fly every policy on every scenario for ``episodes`` seeded episodes of ``seconds``.
 

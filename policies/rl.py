@@ -5,12 +5,12 @@ shows progress, logs every finished episode's return, and saves SB3's own ``.zip
 ``cuav_policy.json`` added inside it (the algorithm, network, env options, seed and time).
 :func:`load_policy` reads such a file back **without executing code**: SB3's ``Algorithm.load``
 unpickles parts of the file (cloudpickle), so this rebuilds the policy network from the JSON and
-reads only its tensors with ``torch.load(weights_only=True)`` (SB3's ``load_from_zip_file``
-with ``load_data=False``).
+reads only its tensors (the zip's ``policy.pth``) with ``torch.load(weights_only=True)``.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import time
@@ -268,6 +268,25 @@ def _trained_space(env_config: EnvConfig) -> Any:
     return transpose(space)
 
 
+def _policy_tensors(path: Path) -> dict[str, Any]:
+    """The network's state dict from the zip's ``policy.pth``, read here with
+    ``torch.load(weights_only=True)`` whatever SB3 version is installed."""
+    import torch
+
+    with zipfile.ZipFile(path) as archive:
+        if "policy.pth" not in archive.namelist():
+            raise ConfigError("policy", f"{str(path)!r} holds no policy.pth (members: {sorted(archive.namelist())})")
+        data = archive.read("policy.pth")
+    try:
+        state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+    except Exception as err:  # noqa: BLE001 - torch raises several kinds for a file that is not tensors
+        raise ConfigError("policy", f"{str(path)!r}: its policy.pth is not a plain tensor file "
+                          f"({type(err).__name__}: {str(err).splitlines()[0][:200]})") from None
+    if not isinstance(state, dict):
+        raise ConfigError("policy", f"{str(path)!r}: its policy.pth holds {type(state).__name__}, not a state dict")
+    return state
+
+
 MAX_LAYERS = 8
 """The most hidden layers the loader builds (a guard against a file that asks for a huge network)."""
 MAX_WIDTH = 4096
@@ -278,8 +297,6 @@ def load_policy(path: Path | str, deterministic: bool = True) -> LearnedPolicy:
     """A policy saved by :func:`train_policy`, rebuilt from its metadata; only tensors are read
     from the file (``weights_only=True``). A file whose metadata or tensors do not fit gives a
     ConfigError naming the mismatch."""
-    from stable_baselines3.common.save_util import load_from_zip_file
-
     path = Path(path)
     meta = read_metadata(path)
     algo, name, arch, options = _network_spec(meta, path)
@@ -290,11 +307,9 @@ def load_policy(path: Path | str, deterministic: bool = True) -> LearnedPolicy:
                           f"{env_config.obs_mode!r}, which trains {SB3_POLICY[env_config.obs_mode]!r}")
     policy_cls = _algorithms()[algo].policy_aliases[name]
     network = policy_cls(_trained_space(env_config), action_space(), lambda _: 0.0, net_arch=arch)
-    _, params, _ = load_from_zip_file(path, load_data=False, device="cpu")
-    if "policy" not in params:
-        raise ConfigError("policy", f"{str(path)!r} holds no policy tensors (members: {sorted(params)})")
+    state = _policy_tensors(path)
     try:
-        network.load_state_dict(params["policy"])
+        network.load_state_dict(state)
     except RuntimeError as err:
         first = str(err).splitlines()[0]
         raise ConfigError("policy", f"{str(path)!r}: its tensors do not fit the network its metadata describes "

@@ -125,6 +125,32 @@ def test_files_that_are_not_ours_are_refused_clearly(tmp_path, ppo_file):
             dst.writestr(name, data)
     with pytest.raises(ConfigError, match="do not fit the network"):
         load_policy(wrong)
+    # tensors that are not plain tensors: torch.load(weights_only=True) refuses them, nothing runs
+    marker = tmp_path / "ran.txt"
+
+    class Payload:
+        def __reduce__(self):
+            return (open, (str(marker), "w"))
+
+    import io
+
+    import torch
+
+    buf = io.BytesIO()
+    torch.save({"w": Payload()}, buf)
+    for member, data, message in [("policy.pth", buf.getvalue(), "not a plain tensor file"),
+                                  (None, b"", "holds no policy.pth")]:
+        crafted = tmp_path / "crafted.zip"
+        with zipfile.ZipFile(out) as src, zipfile.ZipFile(crafted, "w") as dst:
+            for name in src.namelist():
+                if name == "policy.pth":
+                    if member is not None:
+                        dst.writestr(name, data)
+                else:
+                    dst.writestr(name, src.read(name))
+        with pytest.raises(ConfigError, match=message):
+            load_policy(crafted)
+    assert not marker.exists()
     # crafted metadata: refused as such, never a raw error from deep inside SB3 or torch
     for text, message in [("{not json", "is not valid JSON"), ("[1, 2]", "is not a JSON object"),
                           ('{"algo": "ppo", "sb3_policy": "FooPolicy"}', "records sb3_policy 'FooPolicy'"),

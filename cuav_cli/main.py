@@ -31,12 +31,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             overrides[name] = getattr(args, name)
     if args.weather:
         overrides["weather"] = args.weather
-    if args.target or args.payload:
-        target = overrides.setdefault("target", {})
-        if args.target:
-            target["model"] = args.target
-        if args.payload:
-            target["payload"] = args.payload
+    target_options = {k: v for k, v in (("model", args.target), ("payload", args.payload),
+                                        ("flight_plan", args.flight_plan),
+                                        ("flight_plan_curve", args.flight_plan_curve)) if v is not None}
+    if target_options:
+        overrides.setdefault("target", {}).update(target_options)
     config = load_env_config(args.config, **overrides)
     out = check_output("out", args.out, folder=True)
     metrics = run_demo(out, config, seed=args.seed, seconds=args.seconds, video=not args.no_video)
@@ -91,6 +90,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--perception", default=None, help="oracle, classical or learned")
     demo.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
     demo.add_argument("--payload", default=None, help="none, attached or hanging")
+    demo.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves "
+                      "instead of the scenario's behaviour")
+    demo.add_argument("--flight-plan-curve", type=int, default=None, help="the curve id it flies (default 1)")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--seconds", type=float, default=60.0, help="episode length (s)")
     demo.add_argument("--no-video", action="store_true", help="skip the MP4 (much faster)")

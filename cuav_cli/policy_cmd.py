@@ -20,8 +20,10 @@ def _env_options(args: argparse.Namespace) -> dict[str, Any]:
     for name in ("world", "perception", "weather"):
         if getattr(args, name, None):
             overrides[name] = getattr(args, name)
-    if getattr(args, "target", None) or getattr(args, "payload", None):
-        overrides["target"] = {k: v for k, v in (("model", args.target), ("payload", args.payload)) if v}
+    target = {k: v for k, v in (("model", args.target), ("payload", args.payload), ("flight_plan", args.flight_plan),
+                                ("flight_plan_curve", args.flight_plan_curve)) if v is not None}
+    if target:
+        overrides["target"] = target
     if getattr(args, "scenario", None):
         overrides["scenario"] = args.scenario
     config = load_env_config(args.config, **overrides)  # every option checked now, before any work
@@ -38,6 +40,8 @@ def _add_env_arguments(parser: argparse.ArgumentParser, scenario: bool) -> None:
     parser.add_argument("--perception", default=None, help="oracle (default, fastest), classical or learned")
     parser.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
     parser.add_argument("--payload", default=None, help="none, attached or hanging")
+    parser.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves")
+    parser.add_argument("--flight-plan-curve", type=int, default=None, help="the curve id it flies (default 1)")
 
 
 def _cmd_train_policy(args: argparse.Namespace) -> int:

@@ -168,3 +168,26 @@ def test_relative_paths_in_a_yaml_file_are_its_folders(tmp_path, monkeypatch):
     with pytest.raises(ConfigError, match="without a flight_plan") as err:
         load_env_config(None, target={"flight_plan_curve": 2})
     assert err.value.field == "target.flight_plan_curve"
+
+
+def test_the_demo_and_the_policy_evaluation_fly_a_plan_from_the_command_line(tmp_path, capsys):
+    import csv
+    import json
+
+    from cuav_cli.main import main
+
+    plan = write_flight_plan(tmp_path / "plan.txt", {4: np.array([[40.0, 10.0, 28.0], [80.0, 10.0, 28.0]])})
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--perception", "oracle", "--world", "flat", "--no-video", "--seconds",
+                 "1", "--flight-plan", str(plan), "--flight-plan-curve", "4"]) == 0
+    with open(out / "episode.csv") as fh:
+        first = next(csv.DictReader(fh))
+    assert abs(float(first["tgt_x"]) - 40.0) < 0.5 and abs(float(first["tgt_y"]) - 10.0) < 0.5
+    js = tmp_path / "eval.json"
+    assert main(["evaluate", "policy", "--policy", "pure_pursuit", "--scenarios", "hover", "--episodes", "1",
+                 "--seconds", "1", "--flight-plan", str(plan), "--flight-plan-curve", "4", "--json", str(js),
+                 "--out", str(tmp_path / "figs")]) == 0
+    (episode,) = json.loads(js.read_text())["episodes"]
+    assert episode["start_range_m"] == pytest.approx(30.0, abs=0.5)  # the observer 30 m behind the path start
+    assert main(["demo", "--out", str(out), "--no-video", "--seconds", "1", "--flight-plan-curve", "4"]) == 2
+    assert "target.flight_plan_curve: 4 given without a flight_plan" in capsys.readouterr().err

@@ -57,8 +57,10 @@ def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0,
     env.close()
     k = env.camera.intrinsics
     metrics = log.metrics(config.reward.standoff, (k.width, k.height))
+    plan = config.target.flight_plan
     metrics.update({
         "scenario": config.scenario,
+        "flight_plan": None if plan is None else {"file": plan, "curve": config.target.flight_plan_curve},
         "world": list(config.world),
         "perception": config.perception,
         "target": config.target.model,
@@ -72,6 +74,8 @@ def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0,
     })
     log.write_csv(out / "episode.csv")
     plot_episode(log, out / "trajectory.png", config.reward.standoff,
-                 title=f"{config.scenario}: observer chasing a {config.target.model} (seed {seed})")
+                 title=(config.scenario if plan is None else f"flight plan {Path(plan).name}, curve "
+                        f"{config.target.flight_plan_curve}")
+                 + f": observer chasing a {config.target.model} (seed {seed})")
     write_json(out / "metrics.json", metrics)
     return metrics

@@ -183,6 +183,7 @@ def test_the_demo_and_the_policy_evaluation_fly_a_plan_from_the_command_line(tmp
     with open(out / "episode.csv") as fh:
         first = next(csv.DictReader(fh))
     assert abs(float(first["tgt_x"]) - 40.0) < 0.5 and abs(float(first["tgt_y"]) - 10.0) < 0.5
+    assert json.loads((out / "metrics.json").read_text())["flight_plan"] == {"file": str(plan), "curve": 4}
     js = tmp_path / "eval.json"
     assert main(["evaluate", "policy", "--policy", "pure_pursuit", "--scenarios", "hover", "--episodes", "1",
                  "--seconds", "1", "--flight-plan", str(plan), "--flight-plan-curve", "4", "--json", str(js),

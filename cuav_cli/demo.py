@@ -6,7 +6,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from tqdm import tqdm
 
 from cuav_env.config import ConfigError, EnvConfig
@@ -14,7 +13,7 @@ from cuav_env.envs.pursuit import PursuitEnv
 from cuav_env.envs.views import demo_frame
 from cuav_env.plotting import plot_episode
 from cuav_env.recording import EpisodeLog, VideoWriter, write_json
-from policies.scripted import PurePursuit
+from policies.scripted import PurePursuit, standoff_for
 
 DEMO_DEFAULTS = {
     "world": "landscape",
@@ -34,8 +33,8 @@ def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0,
                           "flies from the 'vector' observation")
     out.mkdir(parents=True, exist_ok=True)
     env = PursuitEnv(config)
-    policy = PurePursuit(standoff=float(np.mean(config.reward.standoff)) - 2.5)
-    steps = int(round(seconds * config.control_hz))
+    policy = PurePursuit(standoff=standoff_for(config.reward.standoff))
+    steps = config.steps_in(seconds)
     log = EpisodeLog()
     writer = VideoWriter(out / "onboard.mp4", fps=config.control_hz) if video else None
     obs, info = env.reset(seed=seed)

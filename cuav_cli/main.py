@@ -7,6 +7,7 @@ import json
 import sys
 
 from cuav_cli.dataset_cmd import add_dataset_parser
+from cuav_cli.env_options import target_overrides
 from cuav_cli.evaluate_tracking import add_evaluate_parser
 from cuav_cli.perception_cmd import add_evaluate_perception, add_train_parser
 from cuav_cli.policy_cmd import add_evaluate_policy, add_train_policy
@@ -31,9 +32,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             overrides[name] = getattr(args, name)
     if args.weather:
         overrides["weather"] = args.weather
-    target_options = {k: v for k, v in (("model", args.target), ("payload", args.payload),
-                                        ("flight_plan", args.flight_plan),
-                                        ("flight_plan_curve", args.flight_plan_curve)) if v is not None}
+    target_options = target_overrides(args)
     if target_options:
         overrides.setdefault("target", {}).update(target_options)
     config = load_env_config(args.config, **overrides)

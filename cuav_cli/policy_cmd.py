@@ -8,40 +8,9 @@ import shlex
 from pathlib import Path
 from typing import Any
 
+from cuav_cli.env_options import add_env_arguments, env_options
 from perception.validation import ConfigError, check_output
-from policies import EVAL_SEED
-
-
-def _env_options(args: argparse.Namespace) -> dict[str, Any]:
-    """EnvConfig fields from ``--config`` (YAML, safe-loaded) and the env options on the command line."""
-    from cuav_env.config import load_env_config
-
-    overrides: dict[str, Any] = {}
-    for name in ("world", "perception", "weather"):
-        if getattr(args, name, None):
-            overrides[name] = getattr(args, name)
-    target = {k: v for k, v in (("model", args.target), ("payload", args.payload), ("flight_plan", args.flight_plan),
-                                ("flight_plan_curve", args.flight_plan_curve)) if v is not None}
-    if target:
-        overrides["target"] = target
-    if getattr(args, "scenario", None):
-        overrides["scenario"] = args.scenario
-    config = load_env_config(args.config, **overrides)  # every option checked now, before any work
-    options = config.to_dict() if args.config else overrides
-    return json.loads(json.dumps(options))
-
-
-def _add_env_arguments(parser: argparse.ArgumentParser, scenario: bool) -> None:
-    parser.add_argument("--config", default=None, help="YAML file of env options (read with yaml.safe_load)")
-    if scenario:
-        parser.add_argument("--scenario", default=None, help="scenario preset to train on (default chase)")
-    parser.add_argument("--world", default=None, nargs="+", help="flat (default), blocks, landscape, citypark")
-    parser.add_argument("--weather", default=None, nargs="+", help="sunny (default) rainy snowy foggy clear")
-    parser.add_argument("--perception", default=None, help="oracle (default, fastest), classical or learned")
-    parser.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
-    parser.add_argument("--payload", default=None, help="none, attached or hanging")
-    parser.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves")
-    parser.add_argument("--flight-plan-curve", type=int, default=None, help="the curve id it flies (default 1)")
+from policies import EVAL_SEED, is_policy_file
 
 
 def _cmd_train_policy(args: argparse.Namespace) -> int:
@@ -52,7 +21,7 @@ def _cmd_train_policy(args: argparse.Namespace) -> int:
                                  "n_envs": args.n_envs, "subprocess": args.subprocess,
                                  "net_arch": tuple(args.net_arch), "learning_rate": args.lr,
                                  "episode_seconds": args.episode_seconds, "threads": args.threads})
-    options = _env_options(args)
+    _, options = env_options(args)
     summary = train_policy(options, config, out, command="cuav " + shlex.join(args.argv))
     print(json.dumps({k: summary[k] for k in ("algo", "timesteps", "episodes", "train_wall_s", "steps_per_s",
                                               "return_first_tenth_mean", "return_last_tenth_mean")}, indent=2))
@@ -74,12 +43,8 @@ def add_train_policy(trainings: argparse._SubParsersAction) -> None:
     tr.add_argument("--lr", type=float, default=3e-4, help="learning rate (default 3e-4)")
     tr.add_argument("--episode-seconds", type=float, default=30.0, help="training episode length (s, default 30)")
     tr.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
-    _add_env_arguments(tr, scenario=True)
+    add_env_arguments(tr, scenario=True)
     tr.set_defaults(func=_cmd_train_policy)
-
-
-def _is_file_spec(spec: str) -> bool:
-    return spec.lower().endswith(".zip")
 
 
 def _cmd_evaluate_policy(args: argparse.Namespace) -> int:
@@ -87,17 +52,16 @@ def _cmd_evaluate_policy(args: argparse.Namespace) -> int:
     from policies import make_policy
     from policies.evaluate import evaluate_policies, print_summary
     from policies.figures import plot_policy_comparison
+    from policies.scripted import standoff_for
 
     json_path = check_output("json", args.json, folder=False)
     out = check_output("out", args.out, folder=True)
-    options = _env_options(args)
+    config, options = env_options(args)
     options.pop("scenario", None)  # set per scenario (--scenarios)
-    from cuav_env.config import load_env_config
-
-    standoff = sum(load_env_config(options).reward.standoff) / 2.0 - 2.5  # the range the demo holds
+    standoff = standoff_for(config.reward.standoff)  # the range the demo holds
     policies: dict[str, Any] = {}
     for spec in args.policy:
-        name = Path(spec).stem if _is_file_spec(spec) else spec
+        name = Path(spec).stem if is_policy_file(spec) else spec
         if name in policies:
             raise ConfigError("policy", f"{spec!r} is given twice (or two files share the name {name!r})")
         policies[name] = make_policy(spec, standoff=standoff)
@@ -108,7 +72,7 @@ def _cmd_evaluate_policy(args: argparse.Namespace) -> int:
     result = evaluate_policies(policies, options, scenarios=args.scenarios, episodes=args.episodes, seed=args.seed,
                                seconds=args.seconds)
     result["command"] = "cuav " + shlex.join(args.argv)
-    result["policy_files"] = {Path(s).stem: s for s in args.policy if _is_file_spec(s)}
+    result["policy_files"] = {Path(s).stem: s for s in args.policy if is_policy_file(s)}
     write_json(json_path, result)
     plot_policy_comparison(result, out / "policies.png")
     print_summary(result)
@@ -130,5 +94,5 @@ def add_evaluate_policy(evaluations: argparse._SubParsersAction) -> None:
     ev.add_argument("--seed", type=int, default=EVAL_SEED,
                     help=f"episode i is reset with seed + i for every policy (default {EVAL_SEED})")
     ev.add_argument("--seconds", type=float, default=30.0, help="episode length (s, default 30)")
-    _add_env_arguments(ev, scenario=False)
+    add_env_arguments(ev, scenario=False)
     ev.set_defaults(func=_cmd_evaluate_policy)

@@ -252,6 +252,10 @@ class EnvConfig(Config):
         """Physics steps per env step."""
         return round(self.physics_hz / self.control_hz)
 
+    def steps_in(self, seconds: float) -> int:
+        """Control steps in ``seconds`` of flight (at least one)."""
+        return max(1, int(round(seconds * self.control_hz)))
+
 
 def _files_from(options: dict[str, Any], folder: Path) -> dict[str, Any]:
     """``options`` read from a YAML file in ``folder``, with its relative file paths (weights, the

@@ -14,6 +14,11 @@ SCRIPTED = ("pure_pursuit", "hover_and_watch")
 """The scripted policies :func:`make_policy` knows by name (``policies/scripted.py``)."""
 
 
+def is_policy_file(spec: str) -> bool:
+    """Whether ``spec`` names a policy file (a ``.zip``) rather than a scripted policy."""
+    return str(spec).lower().endswith(".zip")
+
+
 def make_policy(spec: str, standoff: float | None = None):
     """A policy from its name (:data:`SCRIPTED`) or from a ``.zip`` written by ``cuav train policy``.
 
@@ -25,7 +30,7 @@ def make_policy(spec: str, standoff: float | None = None):
         return PurePursuit() if standoff is None else PurePursuit(standoff=standoff)
     if spec == "hover_and_watch":
         return HoverAndWatch()
-    if str(spec).lower().endswith(".zip"):
+    if is_policy_file(spec):
         from policies.rl import load_policy
 
         return load_policy(Path(spec))

@@ -21,6 +21,7 @@ from cuav_env.config import EnvConfig, load_env_config
 from cuav_env.envs.pursuit import PursuitEnv
 from cuav_env.recording import EpisodeLog
 from cuav_env.scenarios.presets import SCENARIOS
+from perception.bootstrap import sequence_interval
 from perception.validation import ConfigError, check_number
 from policies import EVAL_SEED
 
@@ -79,18 +80,17 @@ def run_episode(env: PursuitEnv, policy: Policy, seed: int, steps: int) -> dict[
     return figures
 
 
-def _interval(values: np.ndarray, rng: np.random.Generator, rounds: int = 2000) -> list[float] | None:
-    """90 % bootstrap interval of the mean over episodes (None below three episodes)."""
+def _interval(values: np.ndarray, seed: int) -> list[float] | None:
+    """90 % bootstrap interval of the mean, each episode resampled whole (None below three episodes)."""
     if len(values) < 3:
         return None
-    means = rng.choice(values, size=(rounds, len(values)), replace=True).mean(axis=1)
-    return [float(np.percentile(means, 5)), float(np.percentile(means, 95))]
+    return sequence_interval([{"sequence": i} for i in range(len(values))], values, np.ones(len(values), bool),
+                             seed=seed)
 
 
 def summarise(episodes: Sequence[Mapping[str, Any]], seed: int = 0) -> dict[str, Any]:
     """Mean, std, min, max and a 90 % interval of the mean of each of :data:`SUMMARY_FIGURES`
     over the episodes where it is defined (``n`` says how many)."""
-    rng = np.random.default_rng(seed)
     out: dict[str, Any] = {"episodes": len(episodes)}
     for name in SUMMARY_FIGURES:
         v = np.array([math.nan if e[name] is None else float(e[name]) for e in episodes], dtype=float)
@@ -99,7 +99,7 @@ def summarise(episodes: Sequence[Mapping[str, Any]], seed: int = 0) -> dict[str,
             out[name] = {"n": 0, "mean": None, "std": None, "min": None, "max": None, "ci90": None}
             continue
         out[name] = {"n": int(len(v)), "mean": float(v.mean()), "std": float(v.std()), "min": float(v.min()),
-                     "max": float(v.max()), "ci90": _interval(v, rng)}
+                     "max": float(v.max()), "ci90": _interval(v, seed)}
     return out
 
 
@@ -142,7 +142,7 @@ def evaluate_policies(policies: Mapping[str, Policy], env_options: Mapping[str, 
     if base.target.flight_plan is not None and len(scenarios) > 1:
         raise ConfigError("scenarios", f"{list(scenarios)} is not allowed with target.flight_plan: the plan replaces "
                           "every scenario's behaviour and start, so give one scenario")
-    steps = max(1, int(round(seconds * base.control_hz)))
+    steps = base.steps_in(seconds)
     records: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     bar = tqdm(total=len(policies) * len(scenarios) * episodes, desc="policy evaluation", unit="episode",

@@ -108,7 +108,7 @@ def train_policy(env_options: Mapping[str, Any] | None, config: RLConfig, out: P
     out = Path(out)
     if out.suffix != ".zip":
         raise ConfigError("out", f"{str(out)!r} is not allowed; the policy file must end in .zip (SB3's format)")
-    steps = max(1, int(round(config.episode_seconds * env_config.control_hz)))
+    steps = env_config.steps_in(config.episode_seconds)
     torch.set_num_threads(config.threads)
     vec = make_vec_env("cuav_env:CUAVPursuit-v0", n_envs=config.n_envs, seed=config.seed,
                        env_kwargs={**options, "max_episode_steps": steps},
@@ -130,15 +130,15 @@ def train_policy(env_options: Mapping[str, Any] | None, config: RLConfig, out: P
     wall = time.perf_counter() - t0
     episodes = callback.episodes
     returns = np.array([r for _, r, _ in episodes], dtype=float)
-    tail = returns[-max(1, len(returns) // 10):] if len(returns) else returns
+    tenth = max(1, len(returns) // 10)
     summary = {
         "algo": config.algo, "sb3_policy": policy_name, "policy_kwargs": policy_kwargs,
         "rl_config": config.to_dict(), "env_options": json.loads(json.dumps(options)),
         "episode_steps": steps, "timesteps_asked": config.timesteps, "timesteps": int(model.num_timesteps),
         "train_wall_s": wall,
         "steps_per_s": model.num_timesteps / wall if wall > 0 else None, "episodes": len(episodes),
-        "return_last_tenth_mean": float(tail.mean()) if len(tail) else None,
-        "return_first_tenth_mean": float(returns[:max(1, len(returns) // 10)].mean()) if len(returns) else None,
+        "return_last_tenth_mean": float(returns[-tenth:].mean()) if len(returns) else None,
+        "return_first_tenth_mean": float(returns[:tenth].mean()) if len(returns) else None,
         "command": command, "sb3_version": _sb3_version(),
     }
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -24,6 +24,12 @@ def _clip(x: float) -> float:
     return max(-1.0, min(1.0, x))
 
 
+def standoff_for(band: tuple[float, float]) -> float:
+    """The range :class:`PurePursuit` holds for a reward stand-off band: 2.5 m nearer than its middle
+    (the range estimate's spread keeps it inside the band on both sides)."""
+    return (band[0] + band[1]) / 2.0 - 2.5
+
+
 @dataclass
 class HoverAndWatch:
     """Hold position and keep the target centred by turning (yaw) only."""

@@ -36,7 +36,7 @@ from cuav_env.envs.spaces import (
 from cuav_env.envs.stage import Stage, build_stage
 from cuav_env.envs.views import chase_view, crop_around, draw_overlay
 from cuav_env.estimation import Estimate, world_to_heading
-from cuav_env.scenarios.behaviours import MIN_ALTITUDE, Behaviour, FollowPath
+from cuav_env.scenarios.behaviours import Behaviour, FollowPath
 from cuav_env.scenarios.presets import SCENARIOS, path_start, sample_start
 from cuav_env.sensing import make_estimator
 from cuav_env.sensors.camera import CameraPose, ImageEffects
@@ -114,8 +114,7 @@ class PursuitEnv(gym.Env):
         obs_pos, obs_yaw, tgt_pos, tgt_yaw = sample_start(self.scenario, self.np_random,
                                                           self.config.observer.start_altitude)
         if isinstance(self.behaviour, FollowPath):  # a drawn path starts where it was drawn (world heights)
-            obs_pos, obs_yaw, tgt_pos, tgt_yaw = path_start(self.behaviour.points, self.world.clearance,
-                                                            MIN_ALTITUDE)
+            obs_pos, obs_yaw, tgt_pos, tgt_yaw = path_start(self.behaviour.points, self.world.clearance)
         else:
             obs_pos, tgt_pos = self.world.lift(obs_pos), self.world.lift(tgt_pos)  # above terrain and obstacles
         if "observer_start" in options:

@@ -213,12 +213,8 @@ class FollowPath:
 
     def __init__(self, points: np.ndarray, speed: float, reach: float = 4.0, clearance: Clearance | None = None):
         pts = np.asarray(points, dtype=float)
-        if clearance is not None:
-            floor = np.array([clearance(float(x), float(y)) for x, y in pts[:, :2]]) + MIN_ALTITUDE
-            pts = np.column_stack([pts[:, :2], np.maximum(pts[:, 2], floor)])
-        else:
-            pts = np.column_stack([pts[:, :2], np.maximum(pts[:, 2], MIN_ALTITUDE)])
-        self.points = pts
+        ground = np.array([clearance(float(x), float(y)) for x, y in pts[:, :2]]) if clearance is not None else 0.0
+        self.points = np.column_stack([pts[:, :2], np.maximum(pts[:, 2], ground + MIN_ALTITUDE)])
         self.speed = speed
         self.reach = reach
 

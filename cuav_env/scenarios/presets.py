@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cuav_env.scenarios.behaviours import MIN_ALTITUDE
+
 
 @dataclass(frozen=True)
 class ScenarioPreset:
@@ -65,11 +67,11 @@ PATH_OBSERVER_BEHIND_M = 30.0
 """How far behind a drawn path's first point the observer starts (m, horizontally)."""
 
 
-def path_start(points: np.ndarray, clearance: Callable[[float, float], float], min_height: float = 5.0
+def path_start(points: np.ndarray, clearance: Callable[[float, float], float]
                ) -> tuple[np.ndarray, float, np.ndarray, float]:
     """Observer and target starts for a target that flies a drawn path (world heights, not lifted):
     the target at the path's first point heading along it; the observer ``PATH_OBSERVER_BEHIND_M``
-    behind that point on the same line, at the target's height or ``min_height`` above whatever is
+    behind that point on the same line, at the target's height or ``MIN_ALTITUDE`` above whatever is
     under it, facing it (``reset(options={"observer_start": ...})`` puts it elsewhere)."""
     pts = np.asarray(points, dtype=float)
     target = pts[0].copy()
@@ -77,5 +79,5 @@ def path_start(points: np.ndarray, clearance: Callable[[float, float], float], m
     target_yaw = math.atan2(ahead[0][1] - target[1], ahead[0][0] - target[0]) if ahead else 0.0
     ox = float(target[0]) - PATH_OBSERVER_BEHIND_M * math.cos(target_yaw)
     oy = float(target[1]) - PATH_OBSERVER_BEHIND_M * math.sin(target_yaw)
-    observer = np.array([ox, oy, max(float(target[2]), clearance(ox, oy) + min_height)])
+    observer = np.array([ox, oy, max(float(target[2]), clearance(ox, oy) + MIN_ALTITUDE)])
     return observer, target_yaw, target, target_yaw

@@ -73,7 +73,7 @@ def run_episode(pattern: str, seed: int, navigation: str = "consumer", *,
             env.behaviour = make_behaviour(pattern, env.config.target.speed)
         options = {"observer_start": OBSERVER_START,
                    "target_start": (START_RANGE_M[pattern], 0.0, TARGET_ALTITUDE, _target_yaw(seed, pattern))}
-    steps = int(round((seconds if seconds is not None else DURATION_S[pattern]) * env.config.control_hz))
+    steps = env.config.steps_in(seconds if seconds is not None else DURATION_S[pattern])
     rec = EpisodeRecord(pattern, seed, navigation)
     rows: dict[str, list] = {k: [] for k in ("t", "target", "observer", "speed", "raw_t", "raw", "raw_rel",
                                              "raw_target", "raw_observer", "radar", "radar_target")}

@@ -1,0 +1,43 @@
+"""Env options from the command line: the flags ``cuav train policy`` / ``evaluate policy`` share, and the
+target's options ``cuav demo`` shares with them."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+
+def target_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``target`` options given by ``--target``, ``--payload``, ``--flight-plan`` and ``--flight-plan-curve``."""
+    given = (("model", args.target), ("payload", args.payload), ("flight_plan", args.flight_plan),
+             ("flight_plan_curve", args.flight_plan_curve))
+    return {name: value for name, value in given if value is not None}
+
+
+def add_env_arguments(parser: argparse.ArgumentParser, scenario: bool) -> None:
+    """``--config`` and the env flags (``--scenario`` too with ``scenario``)."""
+    parser.add_argument("--config", default=None, help="YAML file of env options (read with yaml.safe_load)")
+    if scenario:
+        parser.add_argument("--scenario", default=None, help="scenario preset to train on (default chase)")
+    parser.add_argument("--world", default=None, nargs="+", help="flat (default), blocks, landscape, citypark")
+    parser.add_argument("--weather", default=None, nargs="+", help="sunny (default) rainy snowy foggy clear")
+    parser.add_argument("--perception", default=None, help="oracle (default, fastest), classical or learned")
+    parser.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
+    parser.add_argument("--payload", default=None, help="none, attached or hanging")
+    parser.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves")
+    parser.add_argument("--flight-plan-curve", type=int, default=None, help="the curve id it flies (default 1)")
+
+
+def env_options(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
+    """The checked :class:`~cuav_env.config.EnvConfig` from ``--config`` (YAML, safe-loaded) and the env
+    flags, and those options as plain JSON-able data (every field with ``--config``, the flags alone without)."""
+    from cuav_env.config import load_env_config
+
+    overrides: dict[str, Any] = {name: getattr(args, name) for name in ("world", "perception", "weather", "scenario")
+                                 if getattr(args, name, None)}
+    target = target_overrides(args)
+    if target:
+        overrides["target"] = target
+    config = load_env_config(args.config, **overrides)  # every option checked now, before any work
+    return config, json.loads(json.dumps(config.to_dict() if args.config else overrides))

@@ -22,7 +22,9 @@ def add_env_arguments(parser: argparse.ArgumentParser, scenario: bool) -> None:
         parser.add_argument("--scenario", default=None, help="scenario preset to train on (default chase)")
     parser.add_argument("--world", default=None, nargs="+", help="flat (default), blocks, landscape, citypark")
     parser.add_argument("--weather", default=None, nargs="+", help="sunny (default) rainy snowy foggy clear")
-    parser.add_argument("--perception", default=None, help="oracle (default, fastest), classical or learned")
+    parser.add_argument("--perception", default=None,
+                        help="oracle (default, fastest), classical, learned or surrogate (the learned models' "
+                             "measured errors, no rendering)")
     parser.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
     parser.add_argument("--payload", default=None, help="none, attached or hanging")
     parser.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves")

@@ -86,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
                       "up_down, left_right, turn_in_place)")
     demo.add_argument("--world", default=None, help="flat, blocks, landscape, citypark")
     demo.add_argument("--weather", default=None, nargs="+", help="sunny rainy snowy foggy clear (one per episode)")
-    demo.add_argument("--perception", default=None, help="oracle, classical or learned")
+    demo.add_argument("--perception", default=None, help="oracle, classical, learned or surrogate")
     demo.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
     demo.add_argument("--payload", default=None, help="none, attached or hanging")
     demo.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves "

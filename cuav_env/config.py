@@ -211,11 +211,14 @@ class EnvConfig(Config):
     image_size: tuple[int, int] = option((128, 72), ge=36, le=1920, doc="obs_mode=image: width, height (px)")
     crop_size: int = option(64, ge=16, le=512, doc="obs_mode=dict: side of the square target crop (px; SB3's "
                             "default image extractor, NatureCNN, needs >= 36: smaller crops need your own)")
-    perception: str = option("oracle", choices=("oracle", "classical", "learned"),
+    perception: str = option("oracle", choices=("oracle", "classical", "learned", "surrogate"),
                              doc="oracle = truth; classical = detector model + focal-length range + tracker "
-                                 "(cuav_env/sensing.py); learned = the same with the trained CNNs")
+                                 "(cuav_env/sensing.py); learned = the same with the trained CNNs; surrogate = "
+                                 "the same with the CNNs' measured errors drawn around the truth (no rendering)")
     payload_weights: str | None = option(None, doc="learned mode: payload checkpoint (default: shipped)")
     distance_weights: str | None = option(None, doc="learned mode: distance checkpoint (default: shipped)")
+    surrogate_model: str | None = option(None, doc="surrogate mode: error model JSON (default: shipped "
+                                         "perception/weights/surrogate.json, fitted by scripts/fit_surrogate.py)")
     navigation: str = option("consumer", choices=("ideal", "rtk", "consumer"),
                              doc="observer GNSS/attitude preset (cuav_env/sensors/gnss_imu.py), non-oracle modes")
     detector: tuple[DetectorConfig, ...] = option(("default",), convert=to_detectors,
@@ -239,6 +242,9 @@ class EnvConfig(Config):
             if getattr(self, name) is not None and self.perception != "learned":
                 raise ConfigError(name, f"{getattr(self, name)!r} is not allowed with perception="
                                   f"{self.perception!r}; only perception='learned' runs the learned models")
+        if self.surrogate_model is not None and self.perception != "surrogate":
+            raise ConfigError("surrogate_model", f"{self.surrogate_model!r} is not allowed with perception="
+                              f"{self.perception!r}; only perception='surrogate' draws from an error model")
         substeps = self.physics_hz / self.control_hz
         if abs(substeps - round(substeps)) > 1e-9:
             raise ConfigError("physics_hz", f"{self.physics_hz!r} must be a whole multiple of control_hz "
@@ -264,7 +270,7 @@ def _files_from(options: dict[str, Any], folder: Path) -> dict[str, Any]:
         return str(folder / value) if isinstance(value, str) and value and not Path(value).is_absolute() else value
 
     out = dict(options)
-    for name in ("payload_weights", "distance_weights"):
+    for name in ("payload_weights", "distance_weights", "surrogate_model"):
         if name in out:
             out[name] = resolve(out[name])
     if isinstance(out.get("target"), Mapping) and "flight_plan" in out["target"]:

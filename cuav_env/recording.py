@@ -21,12 +21,17 @@ EPISODE_COLUMNS = ("t", "obs_x", "obs_y", "obs_z", "tgt_x", "tgt_y", "tgt_z", "d
                    "est_has_track", "est_x", "est_y", "est_z", "est_payload_prob")
 
 
+PAYLOAD_DECISION = 0.9
+"""Belief (either way) at which an episode's payload decision is taken for its figures."""
+
+
 @dataclass
 class EpisodeLog:
     """Per-step rows of one episode (truth side), in memory."""
 
     rows: list[tuple[float, ...]] = field(default_factory=list)
     crash: str | None = None
+    loaded: bool | None = None  # the target's true payload label (from info["truth"])
 
     def add(self, info: dict[str, Any], reward: float) -> None:
         tr = info["truth"]
@@ -38,6 +43,8 @@ class EpisodeLog:
                           float(bool(est.get("has_track"))), *pos, float(est.get("payload_prob", math.nan))))
         if info.get("crash"):
             self.crash = info["crash"]
+        if "loaded" in tr:
+            self.loaded = bool(tr["loaded"])
 
     def array(self) -> np.ndarray:
         return np.asarray(self.rows, dtype=float).reshape(-1, len(EPISODE_COLUMNS))
@@ -81,7 +88,28 @@ class EpisodeLog:
                              "min": float(np.min(widths)) if seen else None},
             "total_reward": float(a[:, EPISODE_COLUMNS.index("reward")].sum()),
             **self._estimate_metrics(a),
+            **self._payload_metrics(a),
         }
+
+    def _payload_metrics(self, a: np.ndarray) -> dict[str, Any]:
+        """How the payload belief decided: the fraction of tracked steps it was on the right side of
+        0.5, and the first time it reached ``PAYLOAD_DECISION`` confidence either way (None: never)
+        and whether that decision was right (None without the true label or without a decision)."""
+        col = EPISODE_COLUMNS.index
+        prob = a[:, col("est_payload_prob")]
+        has = (a[:, col("est_has_track")] > 0.5) & np.isfinite(prob)
+        out: dict[str, Any] = {"payload_right_fraction": None, "payload_decision_s": None,
+                               "payload_decision_right": None}
+        if self.loaded is None or not has.any():
+            return out
+        right = prob > 0.5 if self.loaded else prob < 0.5
+        out["payload_right_fraction"] = float(right[has].mean())
+        sure = has & (np.maximum(prob, 1.0 - prob) >= PAYLOAD_DECISION)
+        if sure.any():
+            k = int(np.argmax(sure))
+            out["payload_decision_s"] = float(a[k, 0] - a[0, 0])
+            out["payload_decision_right"] = float(right[k])
+        return out
 
     @staticmethod
     def _estimate_metrics(a: np.ndarray) -> dict[str, Any]:

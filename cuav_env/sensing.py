@@ -44,7 +44,9 @@ from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
 from cuav_env.sensors.detector import DetectorConfig, DetectorModel, TruthBox
 from cuav_env.sensors.gnss_imu import NavigationConfig, NavigationSensors
 from cuav_env.sensors.radar import Radar, RadarConfig
+from cuav_env.surrogate import SurrogateModels, placeholder_patches
 from cuav_env.truth import Truth
+from perception.angles import angles_to_pixel
 from perception.camera_model import Intrinsics
 from perception.data import clipped_patch_region
 from perception.geometry import R_FLU_FROM_OPTICAL, Mount, matrix_to_euler, quat_to_matrix
@@ -154,7 +156,8 @@ class SensorEstimator:
                  radar: RadarConfig | str | Mapping | None = "default",
                  perception: PerceptionConfig | str | Mapping | None = None, *, target_rcs: float = 0.05,
                  time_alignment: str = "interpolate", velocity_std: float | str | None = "auto",
-                 distance: DistanceEstimator | None = None, payload: PayloadClassifier | None = None):
+                 distance: DistanceEstimator | None = None, payload: PayloadClassifier | None = None,
+                 surrogate: SurrogateModels | None = None):
         if time_alignment not in ("interpolate", "hold"):
             raise ValueError(f"time_alignment: {time_alignment!r} is not allowed; choose one of "
                              "['interpolate', 'hold']")
@@ -167,9 +170,14 @@ class SensorEstimator:
         self.radar_config: RadarConfig | None = None if radar is None else _config(RadarConfig, radar, "radar")
         pcfg = PerceptionConfig() if perception is None else _config(PerceptionConfig, perception, "perception")
         self.perception_config = pcfg.replace(navigation=navigation_noise(self.navigation_config))
+        if surrogate is not None:
+            if distance is not None or payload is not None:
+                raise ValueError("surrogate: is not allowed beside distance or payload models; it is both")
+            distance, payload = surrogate.distance, surrogate.payload
+        self.surrogate = surrogate
         self.perception = Perception(self.perception_config, distance=distance, payload=payload)
         # plugged-in models look at pixels: render each detection's full-resolution patch then
-        self.needs_crops = distance is not None or payload is not None
+        self.needs_crops = (distance is not None or payload is not None) and surrogate is None
         self.target_rcs = float(target_rcs)
         self.time_alignment = time_alignment
         self.velocity_std = self._velocity_std(velocity_std)
@@ -191,7 +199,7 @@ class SensorEstimator:
         return float(value)
 
     def _reset_state(self) -> None:
-        self._pending: tuple[float, list[Detection], Mount, list[ImagePatch] | None] | None = None
+        self._pending: tuple[float, list[Detection], Mount, list[ImagePatch] | None, Truth] | None = None
         self._next_frame = 0
         self._last_fix_t = -math.inf
         self.last_inputs = None
@@ -206,6 +214,8 @@ class SensorEstimator:
         self.nav.reset(rng)
         if self.radar is not None:
             self.radar.reset(rng)
+        if self.surrogate is not None:
+            self.surrogate.reset(rng)
         self.perception.reset()
         self._reset_state()
 
@@ -265,17 +275,20 @@ class SensorEstimator:
         if self._frame_due(t, camera.config.fps):
             dets = self._detect(truth, camera)
             crops = self._patches(dets, camera, cam_pose, effects) if self.needs_crops and dets else None
-            captured = (t, dets, self.encoder_mount(truth, camera, cam_pose), crops)
+            captured = (t, dets, self.encoder_mount(truth, camera, cam_pose), crops, truth)
         if self.time_alignment == "interpolate":
             todo, self._pending = self._pending, captured
         else:
             todo = captured
         frame, result = None, None
         if todo is not None:
-            t_f, dets, mount, crops = todo
+            t_f, dets, mount, crops, frame_truth = todo
             reading = self.nav.interpolated(t_f, t_now=t)
             nav = NavSample.from_reading(reading, t_f) if reading is not None else None
             frame = CameraFrame(t_f, dets, nav, camera.intrinsics, mount, crops)
+            if self.surrogate is not None:  # the surrogate models read the truth, not pixels
+                self.surrogate.begin_frame(t_f, frame_truth.distance, dets, true_centre(frame_truth, camera))
+                crops = placeholder_patches(dets)
             result = self.perception.update(t_f, dets, nav, camera.intrinsics, mount, crops=crops)
         radar_in = None
         coverage = None
@@ -317,10 +330,19 @@ class SensorEstimator:
             elevation=float(cam.rae[2]) if cam is not None else None, source=est.source, **own_part)
 
 
+def true_centre(truth: Truth, camera: Camera) -> tuple[float, float] | None:
+    """Where the target's centre images (full-frame pixels), or None when it is behind the camera."""
+    if not (abs(truth.azimuth) < math.pi / 2 and abs(truth.elevation) < math.pi / 2):
+        return None
+    u, v = angles_to_pixel(truth.azimuth, truth.elevation, camera.intrinsics)
+    return float(u), float(v)
+
+
 def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
     """The estimator for ``config.perception``: ``oracle`` (truth), ``classical`` (sensors +
-    pipeline with the focal-length range) or ``learned`` (the same with the trained distance
-    regressor and payload classifier on full-resolution patches)."""
+    pipeline with the focal-length range), ``learned`` (the same with the trained distance
+    regressor and payload classifier on full-resolution patches) or ``surrogate`` (the same
+    pipeline with the learned models' measured errors drawn around the truth, no rendering)."""
     mode = config.perception
     if mode == "oracle":
         return OracleEstimator(target_loaded)
@@ -341,4 +363,12 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
             raise ConfigError("payload_weights", str(err).removeprefix("weights: ")) from None
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
                                target_rcs=rcs, distance=distance, payload=payload)
-    raise ValueError(f"perception: {mode!r} is not allowed here; choose one of ['oracle', 'classical', 'learned']")
+    if mode == "surrogate":
+        try:
+            models = SurrogateModels(config.surrogate_model, target_loaded, TARGET_ID, config.target.model)
+        except ValueError as err:
+            raise ConfigError("surrogate_model", str(err).removeprefix("error model: ")) from None
+        return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
+                               target_rcs=rcs, surrogate=models)
+    raise ValueError(f"perception: {mode!r} is not allowed here; choose one of "
+                     "['oracle', 'classical', 'learned', 'surrogate']")

@@ -29,9 +29,11 @@ Policy = Callable[[np.ndarray], np.ndarray]
 """Anything that maps the env's vector observation to an action in [-1, 1]^4."""
 
 SUMMARY_FIGURES = ("in_view_fraction", "in_standoff_fraction", "track_fraction", "reward_per_step",
-                   "position_rmse_m", "centring_error_px", "time_to_first_view_s", "crashed")
+                   "position_rmse_m", "range_rmse_m", "centring_error_px", "time_to_first_view_s",
+                   "payload_right_fraction", "payload_decision_s", "payload_decision_right", "crashed")
 """The per-episode figures the summary aggregates (``crashed`` is 0/1, so its mean is the crash rate;
-the fractions and the reward per step are over the planned episode length, a crash's lost time included)."""
+the fractions and the reward per step are over the planned episode length, a crash's lost time included;
+the payload figures are :meth:`~cuav_env.recording.EpisodeLog.metrics`', over the tracked steps)."""
 
 
 def episode_figures(log: EpisodeLog, config: EnvConfig, planned_steps: int | None = None) -> dict[str, Any]:
@@ -53,6 +55,7 @@ def episode_figures(log: EpisodeLog, config: EnvConfig, planned_steps: int | Non
         "planned_steps": planned,
         "reward_per_step": metrics["total_reward"] / planned,
         "position_rmse_m": pos.get("rmse", math.nan),
+        "range_rmse_m": (metrics.get("range_error_m") or {}).get("rmse", math.nan),
         "centring_error_px": metrics["centring_error_px"]["mean"],  # None when never in view
         # from the episode's first step: a target in view at the start counts 0 s
         "time_to_first_view_s": float(t[np.argmax(in_view)] - t[0]) if in_view.any() else math.nan,
@@ -90,10 +93,10 @@ def _interval(values: np.ndarray, seed: int) -> list[float] | None:
 
 def summarise(episodes: Sequence[Mapping[str, Any]], seed: int = 0) -> dict[str, Any]:
     """Mean, std, min, max and a 90 % interval of the mean of each of :data:`SUMMARY_FIGURES`
-    over the episodes where it is defined (``n`` says how many)."""
+    over the episodes where it is defined (``n`` says how many; a figure an episode lacks is undefined)."""
     out: dict[str, Any] = {"episodes": len(episodes)}
     for name in SUMMARY_FIGURES:
-        v = np.array([math.nan if e[name] is None else float(e[name]) for e in episodes], dtype=float)
+        v = np.array([math.nan if e.get(name) is None else float(e[name]) for e in episodes], dtype=float)
         v = v[np.isfinite(v)]
         if len(v) == 0:
             out[name] = {"n": 0, "mean": None, "std": None, "min": None, "max": None, "ci90": None}

@@ -47,3 +47,25 @@ def test_a_target_never_in_view_leaves_the_image_figures_empty_without_warnings(
     seen = EpisodeLog()
     seen.add(_info(0.0, (20.0, 0.0, 10.0), None), 0.0)
     assert seen.metrics((15.0, 40.0), (640, 360))["box_width_px"] == {"mean": 20.0, "min": 20.0}
+
+
+def test_payload_figures_score_the_belief_against_the_true_label():
+    def episode(probs: list[float], loaded: bool | None) -> dict:
+        log = EpisodeLog()
+        for k, p in enumerate(probs):
+            info = _info(0.1 * k, (20.0, 0.0, 10.0), (20.0, 0.0, 10.0) if k else None)  # no track at step 0
+            info["estimate"]["payload_prob"] = p
+            if loaded is not None:
+                info["truth"]["loaded"] = loaded
+            log.add(info, 0.0)
+        return log.metrics((15.0, 40.0), (640, 360))
+
+    m = episode([0.5, 0.5, 0.6, 0.3, 0.95, 0.99], loaded=True)
+    assert m["payload_right_fraction"] == pytest.approx(3 / 5)  # 0.5 has not decided; step 0 untracked
+    assert m["payload_decision_s"] == pytest.approx(0.4) and m["payload_decision_right"] == 1.0
+    wrong = episode([0.5, 0.5, 0.92, 0.2, 0.05], loaded=False)  # first sure the wrong way
+    assert wrong["payload_decision_s"] == pytest.approx(0.2) and wrong["payload_decision_right"] == 0.0
+    assert wrong["payload_right_fraction"] == pytest.approx(2 / 4)
+    undecided = episode([0.5, 0.6, 0.4], loaded=False)
+    assert undecided["payload_decision_s"] is None and undecided["payload_decision_right"] is None
+    assert episode([0.5, 0.9], loaded=None)["payload_right_fraction"] is None  # no label, no score

@@ -49,6 +49,7 @@ from cuav_env.truth import Truth
 from perception.angles import angles_to_pixel
 from perception.camera_model import Intrinsics
 from perception.data import clipped_patch_region
+from perception.distance.classical import ClassicalDistance
 from perception.geometry import R_FLU_FROM_OPTICAL, Mount, matrix_to_euler, quat_to_matrix
 from perception.pipeline import (
     DistanceEstimator,
@@ -175,6 +176,8 @@ class SensorEstimator:
                 raise ValueError("surrogate: is not allowed beside distance or payload models; it is both")
             distance, payload = surrogate.distance, surrogate.payload
         self.surrogate = surrogate
+        if surrogate is not None:  # a false alarm is ranged as the pipeline's own classical method would
+            surrogate.fallback = ClassicalDistance(self.perception_config.distance)
         self.perception = Perception(self.perception_config, distance=distance, payload=payload)
         # plugged-in models look at pixels: render each detection's full-resolution patch then
         self.needs_crops = (distance is not None or payload is not None) and surrogate is None

@@ -13,7 +13,9 @@ the target) gets the focal-length range of its box, the pipeline's own classical
 centre, and P(loaded) 0.5 (nothing was measured on clutter).
 
 The estimator tells it the frame's truth (:meth:`SurrogateModels.begin_frame`) before the pipeline
-sees the frame; random draws come from the env's generator, so ``reset(seed=...)`` repeats them.
+sees the frame; its draws come from a generator seeded by the env's at reset (without drawing from
+the env's), so ``reset(seed=...)`` repeats them and every other draw of the episode (detector,
+navigation, radar, target) is the one the learned and classical modes make on that seed.
 """
 
 from __future__ import annotations
@@ -27,10 +29,22 @@ from perception.distance.classical import ClassicalDistance
 from perception.surrogate import ErrorModel, ErrorProcess
 from perception.types import Detection, ImagePatch
 
-__all__ = ["DEFAULT_ERROR_MODEL", "SurrogateModels", "placeholder_patches"]
+__all__ = ["DEFAULT_ERROR_MODEL", "SurrogateModels", "independent_stream", "placeholder_patches"]
 
 DEFAULT_ERROR_MODEL = Path(__file__).resolve().parents[1] / "perception" / "weights" / "surrogate.json"
 UNKNOWN_PAYLOAD = 0.5
+
+
+def _integers(value: object) -> list[int]:
+    if isinstance(value, dict):
+        return [i for v in value.values() for i in _integers(v)]
+    return [int(value)] if isinstance(value, int | np.integer) else []
+
+
+def independent_stream(rng: np.random.Generator) -> np.random.Generator:
+    """A generator seeded by ``rng``'s current state, leaving ``rng`` as it was."""
+    words = _integers(rng.bit_generator.state)
+    return np.random.default_rng(np.random.SeedSequence(words))
 
 
 def placeholder_patches(detections: list[Detection]) -> list[ImagePatch]:
@@ -89,8 +103,10 @@ class SurrogateModels:
         self._frame: tuple[float, float, list[Detection], tuple[float, float] | None] | None = None
 
     def reset(self, rng: np.random.Generator) -> None:
-        """New episode: draws from ``rng``; the error streams start afresh."""
-        self.rng = rng
+        """New episode: the error streams start afresh, drawn from a generator seeded by ``rng``'s state
+        without drawing from ``rng`` itself, so that the env's own draws (detector, navigation, radar,
+        the target's manoeuvres) stay those of the other perception modes on the same seed."""
+        self.rng = independent_stream(rng)
         for proc in (self._range_errors, self._payload_errors, *(self._aim_errors or ())):
             proc.reset()
         self._frame = None

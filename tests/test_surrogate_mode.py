@@ -64,7 +64,8 @@ def _model(width_px: float = 20.0, spread: float = 0.1) -> ErrorModel:
     q = np.asarray(QUANTILES)
     ramp = tuple((spread * (q - 0.5)).tolist())  # ln ratio uniform on [-spread / 2, spread / 2]
     probs_loaded = tuple(np.clip(0.7 + 0.3 * q, 0, 1).tolist())
-    return ErrorModel((WidthBin(width_px, 100, ramp, 0.05, probs_loaded, tuple(0.1 * q)),), Correlation(), Correlation())
+    return ErrorModel((WidthBin(width_px, 100, ramp, 0.05, probs_loaded, tuple(0.1 * q)),), Correlation(),
+                      Correlation())
 
 
 def test_draws_follow_the_error_model_and_clutter_gets_the_classical_answer():
@@ -120,3 +121,23 @@ def test_the_env_tells_the_surrogate_where_the_target_images():
     x0, y0, x1, y1 = env.truth.box
     env.close()
     assert x0 - 2 <= u <= x1 + 2 and y0 - 2 <= v <= y1 + 2  # the centre of mass images inside its box
+
+
+def test_the_surrogate_leaves_the_env_draws_of_the_other_modes_alone():
+    """Its draws come from its own stream: the same seed gives the same target manoeuvres, detections
+    and navigation readings in classical and surrogate mode (a paired comparison)."""
+    def flown(mode: str) -> tuple[np.ndarray, list]:
+        env = PursuitEnv(scenario="evasive", perception=mode)
+        env.reset(seed=11)
+        targets, dets = [], []
+        for _ in range(60):
+            _, _, _, _, info = env.step(np.full(4, 0.2, dtype=np.float32))
+            targets.append(info["truth"]["target_position"])
+            frame = env.estimator.last_inputs.frame
+            dets.append([d.box for d in frame.detections] if frame is not None else None)
+        env.close()
+        return np.array(targets), dets
+
+    (t_classical, d_classical), (t_surrogate, d_surrogate) = flown("classical"), flown("surrogate")
+    assert np.array_equal(t_classical, t_surrogate) and d_classical == d_surrogate
+    assert any(d for d in d_surrogate)  # the target was detected, so the surrogate drew

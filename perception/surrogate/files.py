@@ -10,10 +10,26 @@ from pathlib import Path
 from typing import Any
 
 from perception.surrogate.model import QUANTILES, Correlation, ErrorModel, WidthBin
+from perception.types import DRONE_TYPES
 
 FORMAT = "cuav-surrogate-error-model/1"
 _QUANTILE_FIELDS = ("log_ratio", "prob_loaded", "prob_unloaded")
 _AIM_FIELDS = ("aim_u", "aim_v")
+_TOP_KEYS = {"format", "frame_interval_s", "quantiles", "range_correlation", "payload_correlation",
+             "aim_correlation", "bins", "by_type", "meta"}
+_BIN_KEYS = {"width_px", "n", "sigma_log", *_QUANTILE_FIELDS, *_AIM_FIELDS}
+_LIMIT = {"log_ratio": 5.0, "aim_u": 10.0, "aim_v": 10.0}  # |ln ratio| <= 5 (x150); aim within 10 box widths
+
+
+def _number(v: Any) -> float | None:
+    """``v`` as a finite float, None if it is not a finite number (a huge JSON integer included)."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return None
+    try:
+        x = float(v)
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None
 
 
 def _bin_to_dict(b: WidthBin) -> dict[str, Any]:
@@ -48,21 +64,18 @@ class _Reader:
         if not isinstance(v, Mapping) or set(v) != {"persistent", "rho"}:
             raise self.bad(name, v, "a mapping of 'persistent' and 'rho'")
         for key, hi in (("persistent", 1.0), ("rho", 0.9999)):
-            x = v[key]
-            if isinstance(x, bool) or not isinstance(x, int | float) or not 0.0 <= x <= hi:
-                raise self.bad(f"{name}.{key}", x, f"a number in [0, {hi}]")
+            x = _number(v[key])
+            if x is None or not 0.0 <= x <= hi:
+                raise self.bad(f"{name}.{key}", v[key], f"a number in [0, {hi}]")
         return Correlation(float(v["persistent"]), float(v["rho"]))
 
-    def quantiles(self, name: str, q: Any, unit: bool) -> tuple[float, ...]:
-        ok = (isinstance(q, list) and len(q) == len(QUANTILES)
-              and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in q)
-              and all(a <= c for a, c in zip(q, q[1:], strict=False)))
-        if ok and unit:
-            ok = 0.0 <= q[0] and q[-1] <= 1.0
+    def quantiles(self, name: str, q: Any, lo: float, hi: float) -> tuple[float, ...]:
+        values = [_number(v) for v in q] if isinstance(q, list) else []
+        ok = (len(values) == len(QUANTILES) and all(v is not None and lo <= v <= hi for v in values)
+              and all(a <= c for a, c in zip(values, values[1:], strict=False)))  # type: ignore[operator]
         if not ok:
-            within = " in [0, 1]" if unit else ""
-            raise self.bad(name, q, f"{len(QUANTILES)} non-decreasing finite quantiles{within}")
-        return tuple(float(v) for v in q)
+            raise self.bad(name, q, f"{len(QUANTILES)} non-decreasing quantiles in [{lo:g}, {hi:g}]")
+        return tuple(float(v) for v in values)  # type: ignore[arg-type]
 
     def bins(self, name: str, raw: Any, aim: bool) -> tuple[WidthBin, ...]:
         if not isinstance(raw, list) or not raw:
@@ -72,13 +85,16 @@ class _Reader:
             at = f"{name}[{k}]"
             if not isinstance(b, Mapping):
                 raise self.bad(at, b, "a mapping")
-            q = {key: self.quantiles(f"{at}.{key}", b.get(key), unit=key != "log_ratio") for key in _QUANTILE_FIELDS}
-            if aim:
-                q.update({key: self.quantiles(f"{at}.{key}", b.get(key), unit=False) for key in _AIM_FIELDS})
-            for key in ("width_px", "sigma_log"):
-                v = b.get(key)
-                if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
-                    raise self.bad(f"{at}.{key}", v, "a finite number > 0")
+            unknown = sorted(set(b) - _BIN_KEYS)
+            if unknown:
+                raise self.bad(f"{at}.{unknown[0]}", b[unknown[0]], f"one of the keys {sorted(_BIN_KEYS)}")
+            keys = _QUANTILE_FIELDS + (_AIM_FIELDS if aim else ())
+            q = {key: self.quantiles(f"{at}.{key}", b.get(key), -_LIMIT.get(key, 0.0), _LIMIT.get(key, 1.0))
+                 for key in keys}
+            for key, hi in (("width_px", 1e5), ("sigma_log", 5.0)):
+                v = _number(b.get(key))
+                if v is None or not 0 < v <= hi:
+                    raise self.bad(f"{at}.{key}", b.get(key), f"a number in (0, {hi:g}]")
             if out and b["width_px"] <= out[-1].width_px:
                 raise self.bad(f"{at}.width_px", b["width_px"], f"more than the bin before ({out[-1].width_px})")
             n = b.get("n")
@@ -94,7 +110,10 @@ def model_from_dict(data: Any, source: str = "error model") -> ErrorModel:
     if not isinstance(data, Mapping) or data.get("format") != FORMAT:
         got = data.get("format") if isinstance(data, Mapping) else type(data).__name__
         raise r.bad("format", got, f"{FORMAT!r} (a file written by ErrorModel.save)")
-    if list(data.get("quantiles", [])) != list(QUANTILES):
+    unknown = sorted(set(data) - _TOP_KEYS)
+    if unknown:
+        raise r.bad(unknown[0], data[unknown[0]], f"one of the keys {sorted(_TOP_KEYS)}")
+    if not isinstance(data.get("quantiles"), list) or list(data["quantiles"]) != list(QUANTILES):
         raise r.bad("quantiles", data.get("quantiles"), f"the {len(QUANTILES)} levels 0, 0.025, ..., 1")
     range_c = r.correlation("range_correlation", data.get("range_correlation"))
     payload_c = r.correlation("payload_correlation", data.get("payload_correlation"))
@@ -106,6 +125,9 @@ def model_from_dict(data: Any, source: str = "error model") -> ErrorModel:
     by_type_raw = data.get("by_type", {})
     if not isinstance(by_type_raw, Mapping):
         raise r.bad("by_type", by_type_raw, "a mapping of drone type to width bins")
+    for k in by_type_raw:
+        if k not in DRONE_TYPES:
+            raise r.bad("by_type", k, f"drone types from {list(DRONE_TYPES)}")
     by_type = {str(k): r.bins(f"by_type.{k}", v, aim_c is not None) for k, v in by_type_raw.items()}
     meta = data.get("meta", {})
     if not isinstance(meta, Mapping):

@@ -36,6 +36,8 @@ def lag_correlations(scores: np.ndarray, sequence: np.ndarray, frame: np.ndarray
         if len(pairs) < 20:
             break
         a, b = (scores[[p[k] for p in pairs]] for k in (0, 1))
+        if a.std() == 0 or b.std() == 0:  # constant scores (one value throughout): no correlation to measure
+            continue
         out.append((lag, float(np.corrcoef(a, b)[0, 1]), len(pairs)))
     return out
 
@@ -129,6 +131,11 @@ def fit_error_model(true_range: np.ndarray, width_px: np.ndarray, pred_range: np
         types = np.asarray([str(t) for t in drone_type])
         if types.shape != (n,):
             raise ValueError(f"drone_type: {types.shape[0]} values is not allowed; expected {n}, one per sample")
+    edge_list = [float(e) for e in edges]
+    if (len(edge_list) < 2 or any(a >= c for a, c in zip(edge_list, edge_list[1:], strict=False))
+            or not edge_list[0] <= width.min() or not width.max() < edge_list[-1]):
+        raise ValueError(f"edges: {tuple(edges)} is not allowed; expected increasing bin edges from at most "
+                         f"{width.min():g} to above {width.max():g} px (the samples' widths)")
     err = np.log(rng_pred / rng_true)
     sigma_log = sigma / rng_pred
     masks = _width_masks(width, lab, edges, min_samples)

@@ -63,6 +63,15 @@ class ErrorModel:
     aim_correlation: Correlation | None = None  # None: no aim model (angles at the box centre)
     by_type: Mapping[str, tuple[WidthBin, ...]] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        check_number("frame_interval_s", self.frame_interval_s, gt=0.0, le=1.0)
+        for name, bins in (("bins", self.bins), *((f"by_type.{k}", v) for k, v in self.by_type.items())):
+            widths = [b.width_px for b in bins]
+            rising = all(a < c for a, c in zip(widths, widths[1:], strict=False))
+            if not widths or any(not w > 0 for w in widths) or not rising:
+                raise ValueError(f"{name}: widths {widths} is not allowed; expected at least one bin, widths > 0 "
+                                 "and increasing")
+
     @property
     def has_aim(self) -> bool:
         return self.aim_correlation is not None and all(b.aim_u is not None and b.aim_v is not None

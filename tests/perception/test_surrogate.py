@@ -92,6 +92,12 @@ def test_small_bins_are_merged():
 
 def test_bad_fitting_data_is_refused_with_the_field():
     d = synthetic(n_seq=10)
+    with pytest.raises(ValueError, match=r"edges: \(100.0, 200.0\) is not allowed"):
+        fit(d, edges=(100.0, 200.0))  # would leave every sample out of the bins
+    with pytest.raises(ValueError, match="edges"):
+        fit(d, edges=(0.0, 20.0))  # the 30 px samples fall outside
+    with pytest.raises(ValueError, match="bins: widths"):
+        ErrorModel((), Correlation(), Correlation())
     with pytest.raises(ValueError, match="pred_range"):
         fit_error_model(d["true"], d["width"], -d["pred"], d["sigma"], d["prob"], d["loaded"], d["seq"], d["frame"])
     with pytest.raises(ValueError, match="width_px: 3 values"):
@@ -152,6 +158,12 @@ def test_files_round_trip_and_bad_files_name_the_field(tmp_path):
     refused(lambda d: d["bins"][1].update(prob_loaded=[2.0] * len(QUANTILES)), r"bins\[1\].prob_loaded")
     refused(lambda d: d["bins"][1].update(width_px=1.0), r"bins\[1\].width_px: 1.0 is not allowed; expected more")
     refused(lambda d: d.update(bins=[]), "bins")
+    refused(lambda d: d.update(aim_corelation={"persistent": 0.5, "rho": 0.9}), "aim_corelation: .* one of the keys")
+    refused(lambda d: d["bins"][0].update(widht_px=3.0), r"bins\[0\].widht_px: 3.0 is not allowed")
+    refused(lambda d: d.update(quantiles=3), "quantiles: 3 is not allowed")
+    refused(lambda d: d["bins"][0].update(sigma_log=10 ** 400), r"bins\[0\].sigma_log")
+    refused(lambda d: d["bins"][0].update(log_ratio=[1e300] * len(QUANTILES)), r"bins\[0\].log_ratio")
+    refused(lambda d: d.update(by_type={"Phantom": d["bins"]}), "by_type: 'Phantom' is not allowed")
     (tmp_path / "text.json").write_text("import os")
     with pytest.raises(ValueError, match="is not a JSON error model"):
         ErrorModel.load(tmp_path / "text.json")

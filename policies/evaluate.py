@@ -186,7 +186,7 @@ def print_summary(result: Mapping[str, Any]) -> None:
     print(f"policy evaluation: {cfg['episodes']} episode(s) x {len(cfg['scenarios'])} scenario(s), "
           f"{cfg['seconds']:g} s each, seeds {cfg['seed']}..{cfg['seed'] + cfg['episodes'] - 1}")
     print(f"  {'policy':24s} {'scenario':16s} {'in view':>8s} {'in band':>8s} {'track':>6s} {'reward/step':>11s} "
-          f"{'3D RMSE m':>9s} {'crashes':>7s}")
+          f"{'3D RMSE m':>9s} {'payload ok':>10s} {'crashes':>7s}")
 
     def fmt(s: Mapping[str, Any], name: str, spec: str) -> str:
         return "n/a" if s[name]["mean"] is None else format(s[name]["mean"], spec)
@@ -196,4 +196,5 @@ def print_summary(result: Mapping[str, Any]) -> None:
             print(f"  {name:24s} {scenario:16s} {fmt(s, 'in_view_fraction', '.3f'):>8s} "
                   f"{fmt(s, 'in_standoff_fraction', '.3f'):>8s} {fmt(s, 'track_fraction', '.3f'):>6s} "
                   f"{fmt(s, 'reward_per_step', '.3f'):>11s} {fmt(s, 'position_rmse_m', '.2f'):>9s} "
+                  f"{fmt(s, 'payload_right_fraction', '.3f'):>10s} "
                   f"{int(round(s['crashed']['mean'] * s['episodes'])):>7d}")

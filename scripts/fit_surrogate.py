@@ -203,8 +203,10 @@ def main(argv: list[str] | None = None) -> int:
             f"{total - len(rows)} missed",
             f"- describes: `{DEFAULT_DISTANCE.name}` (range and sigma) and `{default_payload().name}` "
             "(P(loaded)), run on the crop around each detector box as in perception=\"learned\"",
-            "- per bin of detector box width: quantiles of ln(range / true range), the median reported sigma of "
-            "log-range, quantiles of P(loaded) per true label; between bin centres interpolated in log width",
+            "- per bin of detector box width, pooled and for each drone type with enough samples: quantiles of "
+            "ln(range / true range), the median reported sigma of log-range, quantiles of P(loaded) per true "
+            "label and of the aim head's offset from the true centre (in box widths); between bin centres "
+            "interpolated in log width; correlations over frames as below",
             "- checked in the loop against perception=\"learned\" on the same seeded episodes by "
             "`scripts/compare_surrogate.py`: the README's \"Surrogate perception\" section has its command and "
             "figures; refit whenever a shipped model changes", "",

@@ -175,9 +175,9 @@ class SensorEstimator:
             if distance is not None or payload is not None:
                 raise ValueError("surrogate: is not allowed beside distance or payload models; it is both")
             distance, payload = surrogate.distance, surrogate.payload
-        self.surrogate = surrogate
-        if surrogate is not None:  # a false alarm is ranged as the pipeline's own classical method would
+            # a false alarm is ranged as the pipeline's own classical method would
             surrogate.fallback = ClassicalDistance(self.perception_config.distance)
+        self.surrogate = surrogate
         self.perception = Perception(self.perception_config, distance=distance, payload=payload)
         # plugged-in models look at pixels: render each detection's full-resolution patch then
         self.needs_crops = (distance is not None or payload is not None) and surrogate is None

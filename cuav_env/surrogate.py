@@ -20,6 +20,7 @@ navigation, radar, target) is the one the learned and classical modes make on th
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +56,14 @@ def placeholder_patches(detections: list[Detection]) -> list[ImagePatch]:
         cx, cy = det.center
         out.append(ImagePatch(np.zeros((1, 1, 3), dtype=np.uint8), float(np.floor(cx)), float(np.floor(cy)), det.box))
     return out
+
+
+@dataclass(frozen=True)
+class _FrameTruth:
+    t: float
+    range_m: float
+    detections: list[Detection]
+    centre_px: tuple[float, float] | None  # where the target's centre images (None: not known)
 
 
 class _Distance:
@@ -100,7 +109,7 @@ class SurrogateModels:
         aim = self.model.aim_correlation
         self._aim_errors = (ErrorProcess(aim, dt), ErrorProcess(aim, dt)) if aim is not None else None
         self.rng = np.random.default_rng(0)  # replaced by the env's generator at reset
-        self._frame: tuple[float, float, list[Detection], tuple[float, float] | None] | None = None
+        self._frame: _FrameTruth | None = None
 
     def reset(self, rng: np.random.Generator) -> None:
         """New episode: the error streams start afresh, drawn from a generator seeded by ``rng``'s state
@@ -116,35 +125,35 @@ class SurrogateModels:
         """The truth of the frame stamped ``t`` whose ``detections`` the pipeline is about to get:
         the camera-to-target range and where the target's centre images (None: out of the image)."""
         centre = None if true_centre_px is None else (float(true_centre_px[0]), float(true_centre_px[1]))
-        self._frame = (float(t), float(true_range_m), list(detections), centre)
+        self._frame = _FrameTruth(float(t), float(true_range_m), list(detections), centre)
 
-    def _is_target(self, det: Detection) -> bool:
-        return self._frame is not None and det.truth_id == self.target_id and det.t == self._frame[0]
+    def _truth_of(self, det: Detection) -> _FrameTruth | None:
+        """The frame's truth when ``det`` is the target's detection in it, else None."""
+        f = self._frame
+        return f if f is not None and det.truth_id == self.target_id and det.t == f.t else None
 
     def range_for(self, det: Detection, intr: Intrinsics) -> tuple[float, float]:
         """Range and its 1-sigma (m): drawn around the truth for the target, focal-length otherwise."""
-        if not self._is_target(det):
+        f = self._truth_of(det)
+        if f is None:
             return self.fallback.estimate(det, None, intr)
-        t, true_range, _, _ = self._frame  # type: ignore[misc]
-        u = self._range_errors.draw(t, self.rng)
-        d = true_range * float(np.exp(self.model.log_ratio(det.width, u)))
+        d = f.range_m * float(np.exp(self.model.log_ratio(det.width, self._range_errors.draw(f.t, self.rng))))
         return d, d * self.model.sigma_log(det.width)
 
     def prob_for(self, crop: ImagePatch) -> float:
         """P(loaded) for the detection whose box ``crop`` carries."""
-        if self._frame is None:
-            return UNKNOWN_PAYLOAD
-        t, _, dets, _ = self._frame
+        dets = self._frame.detections if self._frame is not None else []
         det = next((d for d in dets if d.box == crop.box), None)
-        if det is None or not self._is_target(det):
+        f = self._truth_of(det) if det is not None else None
+        if f is None:
             return UNKNOWN_PAYLOAD
-        return self.model.prob_loaded(det.width, self.loaded, self._payload_errors.draw(t, self.rng))
+        return self.model.prob_loaded(det.width, self.loaded, self._payload_errors.draw(f.t, self.rng))
 
     def aim_for(self, det: Detection) -> tuple[float, float]:
         """Where the angles are measured: the true centre plus the aim head's drawn offset for the
         target, the box centre otherwise (or when the centre is not known)."""
-        if not self._is_target(det) or self._frame[3] is None or self._aim_errors is None:  # type: ignore[index]
+        f = self._truth_of(det)
+        if f is None or f.centre_px is None or self._aim_errors is None:
             return det.center
-        t, centre = self._frame[0], self._frame[3]  # type: ignore[index]
-        du, dv = self.model.aim_offset(det.width, *(proc.draw(t, self.rng) for proc in self._aim_errors))
-        return centre[0] + du, centre[1] + dv
+        du, dv = self.model.aim_offset(det.width, *(proc.draw(f.t, self.rng) for proc in self._aim_errors))
+        return f.centre_px[0] + du, f.centre_px[1] + dv

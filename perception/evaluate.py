@@ -45,12 +45,26 @@ def _batches(n: int, size: int) -> list[slice]:
     return [slice(k, min(n, k + size)) for k in range(0, n, size)]
 
 
-def predict_payload_classes(model: PayloadNet, data: CropSet, batch: int = 256) -> np.ndarray:
-    """(N, num_classes) calibrated class probabilities per sample."""
+Boxes = Sequence[tuple[float, float, float, float]]
+
+
+def _boxes_in_crops(data: CropSet, boxes: Boxes | None) -> list[tuple[float, float, float, float]]:
+    """Each sample's box in its crop's pixels: its exact box, or ``boxes[i]`` (full-frame pixels)."""
+    if boxes is None:
+        return [data.box_in_crop(i) for i in range(len(data))]
+    return [(b[0] - r["crop_x0"], b[1] - r["crop_y0"], b[2] - r["crop_x0"], b[3] - r["crop_y0"])
+            for b, r in zip(boxes, data.rows, strict=True)]
+
+
+def predict_payload_classes(model: PayloadNet, data: CropSet, batch: int = 256, boxes: Boxes | None = None
+                            ) -> np.ndarray:
+    """(N, num_classes) calibrated class probabilities per sample, for full-frame ``boxes``
+    (default: each row's exact box)."""
+    in_crop = _boxes_in_crops(data, boxes)
     out = []
     with torch.no_grad():
         for s in _batches(len(data), batch):
-            patches = [payload_patch(data.images[i], data.box_in_crop(i), model.cfg) for i in range(s.start, s.stop)]
+            patches = [payload_patch(data.images[i], in_crop[i], model.cfg) for i in range(s.start, s.stop)]
             out.append(model.probabilities(images_to_tensor(patches)).numpy())
     return np.concatenate(out)
 
@@ -60,9 +74,9 @@ def prob_loaded_from_classes(probs: np.ndarray) -> np.ndarray:
     return probs[:, 1] if probs.shape[1] == 2 else probs[:, 1:].sum(axis=1)
 
 
-def predict_payload(model: PayloadNet, data: CropSet, batch: int = 256) -> np.ndarray:
-    """P(loaded) per sample (calibrated)."""
-    return prob_loaded_from_classes(predict_payload_classes(model, data, batch))
+def predict_payload(model: PayloadNet, data: CropSet, batch: int = 256, boxes: Boxes | None = None) -> np.ndarray:
+    """P(loaded) per sample (calibrated), for full-frame ``boxes`` (default: each row's exact box)."""
+    return prob_loaded_from_classes(predict_payload_classes(model, data, batch, boxes))
 
 
 def three_way_metrics(probs: np.ndarray, data: CropSet) -> dict[str, Any]:
@@ -77,9 +91,6 @@ def three_way_metrics(probs: np.ndarray, data: CropSet) -> dict[str, Any]:
     return {"accuracy": float((pred == y).mean()), "confusion": {"labels": labels, "matrix": m.tolist()}}
 
 
-Boxes = Sequence[tuple[float, float, float, float]]
-
-
 def forward_distance(model: RangeNet, data: CropSet, boxes: Boxes | None = None, batch: int = 256,
                      mirrored: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Distance and sigma (m) per sample, and the aim pixels (N, 2) when the net has an aim head
@@ -88,14 +99,13 @@ def forward_distance(model: RangeNet, data: CropSet, boxes: Boxes | None = None,
     point mirrored back into the frame as it is): what test-time mirror averaging would add."""
     if boxes is None:
         boxes = [(r["box_x0"], r["box_y0"], r["box_x1"], r["box_y1"]) for r in data.rows]
+    in_crops = _boxes_in_crops(data, boxes)
     ds, ss, aims = [], [], []
     with torch.no_grad():
         for s in _batches(len(data), batch):
             rows, full = data.rows[s], boxes[s]
-            in_crop = [(b[0] - r["crop_x0"], b[1] - r["crop_y0"], b[2] - r["crop_x0"], b[3] - r["crop_y0"])
-                       for b, r in zip(full, rows, strict=True)]
             patches, crop_fx = zip(*(ranging_patch(data.images[s.start + k], box, rows[k]["fx"], model)
-                                     for k, box in enumerate(in_crop)), strict=True)
+                                     for k, box in enumerate(in_crops[s])), strict=True)
             x = images_to_tensor(patches)
             g = geometry_tensor(full, [r["fx"] for r in rows], [r["image_width"] for r in rows],
                                 [r["image_height"] for r in rows], crop_fx)

@@ -28,13 +28,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 from cuav_env.sensors.detector import DetectorConfig, DetectorModel, TruthBox  # noqa: E402
 from perception.checkpoints import load_distance, load_payload  # noqa: E402
 from perception.data import CropSet, aim_pixels, load_crops  # noqa: E402
-from perception.evaluate import forward_distance, prob_loaded_from_classes  # noqa: E402
-from perception.inputs import images_to_tensor, payload_patch  # noqa: E402
+from perception.evaluate import forward_distance, predict_payload  # noqa: E402
 from perception.learned import DEFAULT_DISTANCE, default_payload  # noqa: E402
 from perception.surrogate import QUANTILES, ErrorModel, fit_error_model  # noqa: E402
 
@@ -55,20 +53,6 @@ def detected_boxes(data: CropSet, preset: str, seed: int) -> tuple[list[int], li
             keep.append(i)
             boxes.append(dets[0].box)
     return keep, boxes
-
-
-def payload_probs(data: CropSet, boxes: list[tuple[float, ...]], batch: int = 128) -> np.ndarray:
-    model = load_payload(default_payload())
-    out = []
-    with torch.no_grad():
-        for k in tqdm(range(0, len(data), batch), desc="payload", unit="batch"):
-            patches = []
-            for i in range(k, min(len(data), k + batch)):
-                r, b = data.rows[i], boxes[i]
-                in_crop = (b[0] - r["crop_x0"], b[1] - r["crop_y0"], b[2] - r["crop_x0"], b[3] - r["crop_y0"])
-                patches.append(payload_patch(data.images[i], in_crop, model.cfg))
-            out.append(prob_loaded_from_classes(model.probabilities(images_to_tensor(patches)).numpy()))
-    return np.concatenate(out)
 
 
 def figure(model: ErrorModel, width: np.ndarray, rel_err: np.ndarray, correct: np.ndarray, path: Path) -> None:
@@ -138,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     keep, boxes = detected_boxes(data, args.detector, args.seed)
     data = data.subset(keep)
     dist, sigma, aims = forward_distance(load_distance(DEFAULT_DISTANCE), data, boxes=boxes)
-    prob = payload_probs(data, boxes)
+    prob = predict_payload(load_payload(default_payload()), data, boxes=boxes)
     rows = data.rows
     width = np.array([b[2] - b[0] for b in boxes])
     true = np.array([r["distance_m"] for r in rows])

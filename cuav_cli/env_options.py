@@ -9,9 +9,10 @@ from typing import Any
 
 
 def target_overrides(args: argparse.Namespace) -> dict[str, Any]:
-    """The ``target`` options given by ``--target``, ``--payload``, ``--flight-plan`` and ``--flight-plan-curve``."""
-    given = (("model", args.target), ("payload", args.payload), ("flight_plan", args.flight_plan),
-             ("flight_plan_curve", args.flight_plan_curve))
+    """The ``target`` options given by ``--target``, ``--payload``, ``--target-speed``, ``--flight-plan`` and
+    ``--flight-plan-curve``."""
+    given = (("model", args.target), ("payload", args.payload), ("speed", args.target_speed),
+             ("flight_plan", args.flight_plan), ("flight_plan_curve", args.flight_plan_curve))
     return {name: value for name, value in given if value is not None}
 
 
@@ -24,9 +25,10 @@ def add_env_arguments(parser: argparse.ArgumentParser, scenario: bool) -> None:
     parser.add_argument("--weather", default=None, nargs="+", help="sunny (default) rainy snowy foggy clear")
     parser.add_argument("--perception", default=None,
                         help="oracle (default, fastest), classical, learned or surrogate (the learned models' "
-                             "measured errors, no rendering)")
+                             "measured errors, no networks)")
     parser.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
     parser.add_argument("--payload", default=None, help="none, attached or hanging")
+    parser.add_argument("--target-speed", type=float, default=None, help="the target's cruise speed (m/s, default 6)")
     parser.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves")
     parser.add_argument("--flight-plan-curve", type=int, default=None, help="the curve id it flies (default 1)")
 

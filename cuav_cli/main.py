@@ -83,12 +83,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
     demo.add_argument("--config", default=None, help="YAML file of env options (read with yaml.safe_load)")
     demo.add_argument("--scenario", default=None, help="scenario preset (chase, hover, evasive, approach_retreat, "
-                      "up_down, left_right, turn_in_place)")
+                      "up_down, left_right, turn_in_place, radar_cue)")
     demo.add_argument("--world", default=None, help="flat, blocks, landscape, citypark")
     demo.add_argument("--weather", default=None, nargs="+", help="sunny rainy snowy foggy clear (one per episode)")
     demo.add_argument("--perception", default=None, help="oracle, classical, learned or surrogate")
     demo.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
     demo.add_argument("--payload", default=None, help="none, attached or hanging")
+    demo.add_argument("--target-speed", type=float, default=None, help="the target's cruise speed (m/s, default 6)")
     demo.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves "
                       "instead of the scenario's behaviour")
     demo.add_argument("--flight-plan-curve", type=int, default=None, help="the curve id it flies (default 1)")

@@ -64,7 +64,7 @@ def _cmd_evaluate_policy(args: argparse.Namespace) -> int:
         name = Path(spec).stem if is_policy_file(spec) else spec
         if name in policies:
             raise ConfigError("policy", f"{spec!r} is given twice (or two files share the name {name!r})")
-        policies[name] = make_policy(spec, standoff=standoff)
+        policies[name] = make_policy(spec, standoff=standoff, control_hz=config.control_hz)
         learned_with = getattr(policies[name], "env_options", None)
         if learned_with is not None and learned_with.get("perception", "oracle") != options.get("perception", "oracle"):
             print(f"note: {spec} was trained with perception={learned_with.get('perception', 'oracle')!r}, "
@@ -85,7 +85,8 @@ def add_evaluate_policy(evaluations: argparse._SubParsersAction) -> None:
     ev = evaluations.add_parser("policy", help="closed-loop comparison of chase policies on the same seeded "
                                                "episodes of each scenario; JSON + PNG")
     ev.add_argument("--policy", required=True, nargs="+",
-                    help="pure_pursuit, hover_and_watch and/or .zip files from cuav train policy")
+                    help="pure_pursuit, proportional_navigation, radar_cued_search, hover_and_watch and/or .zip files "
+                         "from cuav train policy")
     ev.add_argument("--json", required=True, help="write the results here")
     ev.add_argument("--out", default="runs/evaluate_policy", help="folder for the figure")
     ev.add_argument("--scenarios", nargs="+", default=["chase", "evasive", "hover"],

@@ -18,7 +18,13 @@ import numpy as np
 
 EPISODE_COLUMNS = ("t", "obs_x", "obs_y", "obs_z", "tgt_x", "tgt_y", "tgt_z", "distance", "azimuth_deg",
                    "elevation_deg", "in_view", "box_x0", "box_y0", "box_x1", "box_y1", "reward",
-                   "est_has_track", "est_x", "est_y", "est_z", "est_payload_prob")
+                   "est_has_track", "est_x", "est_y", "est_z", "est_payload_prob", "est_in_view")
+"""Per-step columns; ``est_in_view`` is the estimate's ``in_view``: the target detected in the step's frame
+(the oracle: in the image)."""
+
+CAMERA_LOCK = (5, 7)
+"""(M, N): the camera has locked on when the target was detected in M of the last N steps (the tracker's
+own confirmation rule), the acquisition figure's end."""
 
 
 PAYLOAD_DECISION = 0.9
@@ -40,7 +46,8 @@ class EpisodeLog:
         pos = est.get("position") or (math.nan, math.nan, math.nan)
         self.rows.append((tr["t"], *tr["observer_position"], *tr["target_position"], tr["distance"],
                           tr["azimuth_deg"], tr["elevation_deg"], float(tr["in_view"]), *box, reward,
-                          float(bool(est.get("has_track"))), *pos, float(est.get("payload_prob", math.nan))))
+                          float(bool(est.get("has_track"))), *pos, float(est.get("payload_prob", math.nan)),
+                          float(bool(est.get("in_view")))))
         if info.get("crash"):
             self.crash = info["crash"]
         if "loaded" in tr:
@@ -89,7 +96,23 @@ class EpisodeLog:
             "total_reward": float(a[:, EPISODE_COLUMNS.index("reward")].sum()),
             **self._estimate_metrics(a),
             **self._payload_metrics(a),
+            **self._acquisition_metrics(a, standoff),
         }
+
+    @staticmethod
+    def _acquisition_metrics(a: np.ndarray, standoff: tuple[float, float]) -> dict[str, Any]:
+        """Seconds from the first recorded step to the first track of any kind (a radar cue counts), to the
+        camera's lock (:data:`CAMERA_LOCK`) and to the first step inside the stand-off band (None: never)."""
+        col = EPISODE_COLUMNS.index
+        d = a[:, col("distance")]
+        m, n = CAMERA_LOCK
+        seen = (a[:, col("est_in_view")] > 0.5).astype(float)
+        in_window = np.convolve(seen, np.ones(n))[: len(seen)]  # detections in the last n steps
+        first = {"time_to_track_s": a[:, col("est_has_track")] > 0.5,
+                 "time_to_camera_lock_s": in_window >= m,
+                 "time_to_standoff_s": (d >= standoff[0]) & (d <= standoff[1])}
+        return {name: float(a[int(np.argmax(hit)), 0] - a[0, 0]) if hit.any() else None
+                for name, hit in first.items()}
 
     def _payload_metrics(self, a: np.ndarray) -> dict[str, Any]:
         """How the payload belief decided: the fraction of tracked steps it was on the right side of

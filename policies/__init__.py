@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from perception.validation import ConfigError
@@ -10,7 +11,7 @@ EVAL_SEED = 1000
 """The default first evaluation seed: away from the training seeds (0, 1, ...), whose first episodes
 training resets with."""
 
-SCRIPTED = ("pure_pursuit", "hover_and_watch")
+SCRIPTED = ("pure_pursuit", "proportional_navigation", "radar_cued_search", "hover_and_watch")
 """The scripted policies :func:`make_policy` knows by name (``policies/scripted.py``)."""
 
 
@@ -19,15 +20,23 @@ def is_policy_file(spec: str) -> bool:
     return str(spec).lower().endswith(".zip")
 
 
-def make_policy(spec: str, standoff: float | None = None):
+def make_policy(spec: str, standoff: float | None = None, control_hz: float = 30.0):
     """A policy from its name (:data:`SCRIPTED`) or from a ``.zip`` written by ``cuav train policy``.
 
-    ``standoff`` (m) sets :class:`~policies.scripted.PurePursuit`'s held range (its default otherwise).
+    ``standoff`` (m) sets the scripted chasers' held range (their default otherwise); ``control_hz``
+    is the env's (:class:`~policies.scripted.RadarCuedSearch` dead-reckons over one step).
     """
-    from policies.scripted import HoverAndWatch, PurePursuit
+    from policies.scripted import HoverAndWatch, ProportionalNavigation, PurePursuit, RadarCuedSearch
 
+    held = {} if standoff is None else {"standoff": standoff}
     if spec == "pure_pursuit":
-        return PurePursuit() if standoff is None else PurePursuit(standoff=standoff)
+        return PurePursuit(**held)
+    if spec == "proportional_navigation":
+        return ProportionalNavigation(**held)
+    if spec == "radar_cued_search":
+        if not (isinstance(control_hz, (int, float)) and math.isfinite(control_hz) and control_hz > 0):
+            raise ConfigError("control_hz", f"{control_hz!r} is not allowed; expected a number > 0")
+        return RadarCuedSearch(chase=PurePursuit(**held), dt=1.0 / control_hz)
     if spec == "hover_and_watch":
         return HoverAndWatch()
     if is_policy_file(spec):

@@ -18,6 +18,9 @@ PANELS = (("in_view_fraction", "time with the target in view"),
 LAST_PANEL = {True: ("centring_error_px", "distance of the target from the image centre, mean (px)"),
               False: ("position_rmse_m", "3D error of the belief, RMSE (m)")}
 """The fourth panel: the centring error with the oracle (its belief is the truth), the belief's error otherwise."""
+ACQUISITION = (("time_to_standoff_s", "time to the stand-off band (s)"),
+               ("time_to_camera_lock_s", "time to the camera's lock: detected in 5 of 7 frames (s)"))
+"""The last two panels: how soon the band is reached and the camera has the target."""
 
 
 def plot_policy_comparison(result: Mapping[str, Any], path: Path) -> None:
@@ -26,8 +29,9 @@ def plot_policy_comparison(result: Mapping[str, Any], path: Path) -> None:
     scenarios, names = cfg["scenarios"], cfg["policies"]
     episodes = result["episodes"]
     perception = cfg["env_options"].get("perception", "oracle")
-    panels = (*PANELS, LAST_PANEL[perception == "oracle"])
-    fig, axes = plt.subplots(2, 2, figsize=(12, 7.5), constrained_layout=True)
+    oracle = perception == "oracle"
+    panels = (*PANELS, LAST_PANEL[oracle], *ACQUISITION)
+    fig, axes = plt.subplots(2, 3, figsize=(17, 7.5), constrained_layout=True)
     width = 0.8 / len(names)
     x = np.arange(len(scenarios))
     colours = plt.get_cmap("tab10")

@@ -1,7 +1,9 @@
 """Scenario presets: where the observer and the target start and how the target flies.
 
-S1–S4 (radar, PTZ camera, several pairs) arrive with the radar and multi-agent issues;
-these are the single observer / single target situations.
+S1–S4 with several pairs (and the ground PTZ camera) are not built; these are the single
+observer / single target situations. ``radar_cue`` is SPEC §1's opening: the target starts beyond
+the camera's reach, inside the default ground radar's beam, so the radar's cue is all the observer
+has until it is close enough to see it.
 """
 
 from __future__ import annotations
@@ -22,10 +24,11 @@ class ScenarioPreset:
     name: str
     behaviour: str
     range_m: tuple[float, float]  # initial observer-target distance (horizontal)
-    bearing_deg: tuple[float, float]  # target bearing from the observer's heading
+    bearing_deg: tuple[float, float]  # target bearing from the observer's heading (or from east, below)
     target_altitude: tuple[float, float]  # m above ground
     observer_yaw_deg: tuple[float, float] = (-180.0, 180.0)
     description: str = ""
+    bearing_from: str = "heading"  # "heading": bearing_deg is from the observer's heading; "east": world frame
 
 
 SCENARIOS: dict[str, ScenarioPreset] = {
@@ -47,6 +50,11 @@ SCENARIOS: dict[str, ScenarioPreset] = {
     "turn_in_place": ScenarioPreset("turn_in_place", "turn_in_place", (35.0, 35.0), (0.0, 0.0), (30.0, 30.0),
                                     observer_yaw_deg=(0.0, 0.0),
                                     description="flight-test pattern: one slow turn on the spot"),
+    "radar_cue": ScenarioPreset("radar_cue", "waypoints", (150.0, 250.0), (-45.0, 45.0), (20.0, 45.0),
+                                bearing_from="east",
+                                description="target starts 150-250 m away (east of the start, in the default "
+                                            "radar's beam), beyond the camera's reach; the observer faces "
+                                            "anywhere and has only the radar's cue until it sees it"),
 }
 
 
@@ -56,7 +64,8 @@ def sample_start(preset: ScenarioPreset, rng: np.random.Generator, observer_alti
     yaw = math.radians(rng.uniform(*preset.observer_yaw_deg))
     observer = np.array([0.0, 0.0, observer_altitude])
     dist = rng.uniform(*preset.range_m)
-    bearing = yaw + math.radians(rng.uniform(*preset.bearing_deg))
+    drawn = math.radians(rng.uniform(*preset.bearing_deg))
+    bearing = drawn if preset.bearing_from == "east" else yaw + drawn
     alt = rng.uniform(*preset.target_altitude)
     target = np.array([dist * math.cos(bearing), dist * math.sin(bearing), alt])
     target_yaw = bearing + rng.uniform(-0.5, 0.5)

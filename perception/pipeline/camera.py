@@ -99,7 +99,7 @@ def convert_detection(det: Detection, nav: NavSample, intr: Intrinsics, mount: M
     m = camera_measurement(det.t, rae, cov, cam, truth_id=det.truth_id, **kwargs)
     if ref is not None and c.orient_by_prediction:  # covariance along the track's line of sight
         R = camera_measurement(det.t, np.array([rng_m, ref[0], ref[1]]), cov, cam, **kwargs).R
-        m = PositionMeasurement(m.t, m.z, R, "camera", m.truth_id)
+        m = PositionMeasurement(m.t, m.z, R, "camera", m.truth_id, origin=m.origin)
     direction = (m.z - cam.position) / float(np.linalg.norm(m.z - cam.position))
     return CameraObservation(det, rae, cov, m, None, scale, cam.position.copy(), direction)
 

@@ -18,7 +18,17 @@ state is left untouched:
 * ``accel``: the deviation from the constant-velocity prediction needs more than ``max_accel``:
   |z − p̂| > a_max·dt²/2 + k·σ, σ² = uᵀ(FPFᵀ_pp + R)u (the prediction without process noise).
 
-k is ``physical_sigmas``. After an update the speed estimate is clamped to ``max_speed``
+k is ``physical_sigmas``. A measurement that says where its sensor was (``origin``: the camera's
+measurements) passes a fourth check first:
+
+* ``bearing``: the predicted position must lie in front of the sensor along the measurement's
+  line of sight, and its offset *across* that line must pass a χ²(2) gate of the same
+  ``gate_probability`` on the across-line parts of P and R (R scaled up to the track's range
+  when that is farther). A monocular range σ can be nearly the range itself (a false alarm
+  ranged by its box), and the Cartesian gate then accepts points far along the line, even
+  behind the camera; the bearing, which the camera measures well, rules them out.
+
+After an update the speed estimate is clamped to ``max_speed``
 (``clamp_speed``), a projection of the estimate onto the physically possible set.
 
 Out-of-order (late) measurements: the filter keeps the last ``history_length`` measurements
@@ -64,6 +74,31 @@ def _inv3_det(S: np.ndarray) -> tuple[np.ndarray, float]:
     det = a * A + b * B + c * C
     D, E, G = a * f - c * c, b * c - a * e, a * d - b * b
     return np.array([[A, B, C], [B, D, E], [C, E, G]]) * (1.0 / det), det
+
+
+def _bearing_d2(m: PositionMeasurement, position: np.ndarray, P: np.ndarray) -> float:
+    """Mahalanobis d² (2 dof) of ``position`` (covariance ``P``) off the line of sight from ``m.origin``
+    through ``m.z``, across the line; infinite when it lies behind the sensor. (Scalar algebra on the
+    measurement's precomputed :attr:`~PositionMeasurement.line_of_sight`: it runs for every camera
+    measurement and each model of the IMM, where numpy's small-array calls cost more than the sums.)"""
+    los = m.line_of_sight
+    if los is None:
+        return 0.0
+    ox, oy, oz, ux, uy, uz, ax, ay, az, bx, by, bz, rho2, raa, rab, rbb = los
+    px, py, pz = position.tolist()
+    qx, qy, qz = px - ox, py - oy, pz - oz
+    if qx * ux + qy * uy + qz * uz <= 0.0:
+        return math.inf
+    scale = max(1.0, (qx * qx + qy * qy + qz * qz) / rho2)  # angle errors grow with range; never shrink R
+    (p00, p01, p02), (_, p11, p12), (_, _, p22) = P.tolist()
+    pa = (p00 * ax + p01 * ay + p02 * az, p01 * ax + p11 * ay + p12 * az, p02 * ax + p12 * ay + p22 * az)
+    c00 = ax * pa[0] + ay * pa[1] + az * pa[2] + scale * raa
+    c01 = bx * pa[0] + by * pa[1] + bz * pa[2] + scale * rab
+    c11 = (bx * (p00 * bx + p01 * by + p02 * bz) + by * (p01 * bx + p11 * by + p12 * bz)
+           + bz * (p02 * bx + p12 * by + p22 * bz)) + scale * rbb
+    o0 = ax * qx + ay * qy + az * qz
+    o1 = bx * qx + by * qy + bz * qz
+    return (c11 * o0 * o0 - 2.0 * c01 * o0 * o1 + c00 * o1 * o1) / (c00 * c11 - c01 * c01)
 
 
 def _inv3(S: np.ndarray) -> np.ndarray:
@@ -119,7 +154,8 @@ class KalmanConfig(Config):
 
 @dataclass(frozen=True, slots=True)
 class UpdateResult:
-    """Outcome of one measurement: ``reason`` is 'init', 'accepted', 'gate', 'speed', 'accel' or 'too_old'."""
+    """Outcome of one measurement: ``reason`` is 'init', 'accepted', 'gate', 'bearing', 'speed', 'accel' or
+    'too_old'."""
 
     accepted: bool
     reason: str
@@ -155,6 +191,7 @@ class ConstantVelocityKF:
     def __init__(self, config: KalmanConfig | None = None, first: PositionMeasurement | None = None):
         self.config = config or KalmanConfig()
         self._gate = self.config.gate_threshold
+        self._bearing_gate = -2.0 * math.log1p(-self.config.gate_probability)  # the χ²(2) quantile
         self._accel_var = self.config.accel_std**2
         self._F = np.eye(6)
         self.kf = KalmanFilter(dim_x=6, dim_z=3)
@@ -228,6 +265,8 @@ class ConstantVelocityKF:
         d2 = float(y @ Sinv @ y)
         if d2 > self._gate:
             return _Eval("gate", d2)
+        if m.origin is not None and _bearing_d2(m, xp[:3], Pp[:3, :3]) > self._bearing_gate:
+            return _Eval("bearing", d2)
         k = cfg.physical_sigmas
         jump = m.z - x[:3]
         dist2 = float(jump @ jump)

@@ -7,7 +7,8 @@ arrived). The tracker fuses them in one constant-velocity filter.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,7 +34,10 @@ class PositionMeasurement:
     """A world-frame position ``z`` (3,) with covariance ``R`` (3, 3) at time ``t`` (s).
 
     ``source`` is 'camera' or 'radar'. ``truth_id`` is for scoring in simulation only (-1 for
-    a false alarm); the tracker never reads it.
+    a false alarm); the tracker never reads it. ``origin`` (3,), when given, is where the sensor
+    was (world frame): ``z`` then lies on a line of sight from it, and the filter also gates on
+    the bearing (:mod:`perception.tracking.kalman`), which a monocular range σ comparable to the
+    range itself would otherwise leave open along the whole line, behind the camera included.
     """
 
     t: float
@@ -41,6 +45,10 @@ class PositionMeasurement:
     R: np.ndarray
     source: str = "camera"
     truth_id: int | None = None
+    origin: np.ndarray | None = None
+    line_of_sight: tuple[float, ...] | None = field(default=None, init=False, repr=False)
+    """With ``origin``: (origin, unit line of sight u, two unit vectors a, b across it, |z - origin|², and
+    R's across-line parts a·R·a, a·R·b, b·R·b), flat; computed once, read by the filter's bearing gate."""
 
     def __post_init__(self) -> None:
         if not is_finite_number(self.t):
@@ -64,11 +72,44 @@ class PositionMeasurement:
             raise ValueError(
                 f"PositionMeasurement.source: {self.source!r} is not allowed; choose one of {list(SOURCES)}"
             )
+        if self.origin is not None:
+            origin = np.asarray(self.origin, dtype=float).reshape(-1)
+            if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+                raise ValueError(
+                    f"PositionMeasurement.origin: {self.origin!r} is not allowed; expected 3 finite numbers (m) or None"
+                )
+            origin.setflags(write=False)
+            object.__setattr__(self, "origin", origin)
+            object.__setattr__(self, "line_of_sight", _line_of_sight(origin, z, R))
         z.setflags(write=False)
         R.setflags(write=False)
         object.__setattr__(self, "t", float(self.t))
         object.__setattr__(self, "z", z)
         object.__setattr__(self, "R", R)
+
+
+def _line_of_sight(origin: np.ndarray, z: np.ndarray, R: np.ndarray) -> tuple[float, ...] | None:
+    """:attr:`PositionMeasurement.line_of_sight` (None when ``z`` is at the origin)."""
+    ox, oy, oz = origin.tolist()
+    zx, zy, zz = z.tolist()
+    ux, uy, uz = zx - ox, zy - oy, zz - oz
+    rho2 = ux * ux + uy * uy + uz * uz
+    if rho2 < 1e-18:
+        return None
+    inv = 1.0 / math.sqrt(rho2)
+    ux, uy, uz = ux * inv, uy * inv, uz * inv
+    # a = u x (the x or the y axis), normalised; b = u x a
+    ax, ay, az = (0.0, uz, -uy) if abs(ux) < 0.9 else (-uz, 0.0, ux)
+    n = 1.0 / math.sqrt(ax * ax + ay * ay + az * az)
+    ax, ay, az = ax * n, ay * n, az * n
+    bx, by, bz = uy * az - uz * ay, uz * ax - ux * az, ux * ay - uy * ax
+    (r00, r01, r02), (_, r11, r12), (_, _, r22) = R.tolist()
+    ra = (r00 * ax + r01 * ay + r02 * az, r01 * ax + r11 * ay + r12 * az, r02 * ax + r12 * ay + r22 * az)
+    raa = ax * ra[0] + ay * ra[1] + az * ra[2]
+    rab = bx * ra[0] + by * ra[1] + bz * ra[2]
+    rbb = (bx * (r00 * bx + r01 * by + r02 * bz) + by * (r01 * bx + r11 * by + r12 * bz)
+           + bz * (r02 * bx + r12 * by + r22 * bz))
+    return (ox, oy, oz, ux, uy, uz, ax, ay, az, bx, by, bz, rho2, raa, rab, rbb)
 
 
 def _positive_definite(R: np.ndarray) -> bool:
@@ -146,7 +187,8 @@ def camera_measurement(
     if pos is not None:
         R = R + pos
     R = R + min_variance * np.eye(3)
-    return PositionMeasurement(t, camera_pose.position + r_world, R, "camera", truth_id)
+    return PositionMeasurement(t, camera_pose.position + r_world, R, "camera", truth_id,
+                               origin=camera_pose.position)
 
 
 def radar_measurement(

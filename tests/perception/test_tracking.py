@@ -225,6 +225,44 @@ def test_camera_and_radar_measurement_builders() -> None:
     assert rm.source == "radar"
 
 
+
+def _camera_fix(cam: Pose, target: np.ndarray, t: float, range_std_frac: float) -> PositionMeasurement:
+    """A camera measurement of ``target`` with a range σ of ``range_std_frac`` x range, angles 0.05°."""
+    rae = camera_xyz_to_rae(cam.apply_inverse(target))
+    cov = np.diag([(range_std_frac * rae[0]) ** 2, math.radians(0.05) ** 2, math.radians(0.05) ** 2])
+    return camera_measurement(t, rae, cov, cam)
+
+
+def test_a_camera_measurement_is_gated_on_its_bearing_not_only_in_cartesian_space() -> None:
+    """A false alarm ranged with a σ near its range spans its whole line of sight in Cartesian space
+    (behind the camera too) and passed the χ²(3) gate of a track 70 m away on the other side; the
+    bearing check rejects it, and leaves well-aimed measurements alone."""
+    cam = Mount.from_deg().camera_pose(Pose.from_euler(np.array([15.0, 0.0, 30.0]), 0.0, 0.0, math.pi))
+    kf = ConstantVelocityKF()
+    rng = np.random.default_rng(0)
+    sigma = np.array([6.0, 2.0, 2.0])  # monocular fixes, poorest in range (along east)
+    for k in range(60):  # a hovering target 27 m east of the observer
+        kf.process(PositionMeasurement(k * DT, np.array([42.0, -1.0, 30.6]) + rng.normal(0, 1, 3) * sigma,
+                                       np.diag(sigma**2)))
+    t = 59 * DT + 1.8  # coasting while the camera looked away: P has grown to σ ~ (5, 3.5, 3.5) m
+    behind = _camera_fix(cam, np.array([-26.6, -12.4, 45.2]), t, range_std_frac=0.9)  # the camera looks west
+    assert behind.origin is not None and np.allclose(behind.origin, cam.position)
+    plain = PositionMeasurement(t, behind.z, behind.R)  # the same without its origin: the old gate alone
+    assert kf.assess(plain)[0] == "accepted"
+    assert kf.assess(behind)[0] == "bearing"
+    x_before = kf.x.copy()
+    assert kf.process(behind).reason == "bearing"
+    np.testing.assert_array_equal(kf.x, x_before)
+    # looking east at the track: a measurement on its bearing passes however poor its range
+    east = Mount.from_deg().camera_pose(Pose.from_euler(np.array([15.0, 0.0, 30.0]), 0.0, 0.0, 0.0))
+    target_now = kf.predicted(t)[0][:3]
+    assert kf.assess(_camera_fix(east, target_now, t, range_std_frac=0.9))[0] == "accepted"
+    far_along = target_now + 15.0 * (target_now - east.position) / np.linalg.norm(target_now - east.position)
+    assert kf.assess(_camera_fix(east, far_along, t, range_std_frac=0.9))[0] == "accepted"  # range: loose
+    with pytest.raises(ValueError, match="origin"):
+        PositionMeasurement(0.0, np.zeros(3), np.eye(3), origin=np.array([0.0, math.nan, 0.0]))
+
+
 # ---- track management ---------------------------------------------------------------------------
 
 
@@ -377,3 +415,28 @@ def test_moving_average() -> None:
         MovingAverage(0)
     with pytest.raises(ValueError, match="value"):
         ma.update(np.zeros(2))
+
+
+def test_the_bearing_gate_algebra_matches_a_plain_numpy_projection() -> None:
+    from perception.tracking.kalman import _bearing_d2
+
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        origin, z = rng.normal(0, 20, 3), rng.normal(0, 50, 3)
+        u = (z - origin) / np.linalg.norm(z - origin)
+        position = z + rng.normal(0, 5, 3)
+        A = rng.normal(size=(3, 3))
+        B = rng.normal(size=(3, 3))
+        P, R = A @ A.T + 0.1 * np.eye(3), B @ B.T + 0.1 * np.eye(3)
+        m = PositionMeasurement(0.0, z, R, origin=origin)
+        q = position - origin
+        if q @ u <= 0:
+            assert _bearing_d2(m, position, P) == math.inf
+            continue
+        e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        E = np.stack([e1, np.cross(u, e1)])
+        scale = max(1.0, (q @ q) / np.sum((z - origin) ** 2))
+        off = E @ q
+        want = off @ np.linalg.solve(E @ (P + scale * R) @ E.T, off)
+        assert _bearing_d2(m, position, P) == pytest.approx(want, rel=1e-9)

@@ -19,12 +19,13 @@ import numpy as np
 EPISODE_COLUMNS = ("t", "obs_x", "obs_y", "obs_z", "tgt_x", "tgt_y", "tgt_z", "distance", "azimuth_deg",
                    "elevation_deg", "in_view", "box_x0", "box_y0", "box_x1", "box_y1", "reward",
                    "est_has_track", "est_x", "est_y", "est_z", "est_payload_prob", "est_in_view")
-"""Per-step columns; ``est_in_view`` is the estimate's ``in_view``: the target detected in the step's frame
-(the oracle: in the image)."""
+"""Per-step columns; ``est_in_view`` is the estimate's ``in_view``: the estimated target's track took a camera
+detection of the step's frame (no estimate: 0; the oracle: the target in the image)."""
 
 CAMERA_LOCK = (5, 7)
-"""(M, N): the camera has locked on when the target was detected in M of the last N steps (the tracker's
-own confirmation rule), the acquisition figure's end."""
+"""(M, N): the camera has locked on when the estimate's track took a camera detection in M of the last N steps
+(the tracker's own confirmation numbers), the acquisition figure's end. Steps, not frames: with the camera
+at the control rate (the default) they are the same."""
 
 
 PAYLOAD_DECISION = 0.9

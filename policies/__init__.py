@@ -34,7 +34,8 @@ def make_policy(spec: str, standoff: float | None = None, control_hz: float = 30
     if spec == "proportional_navigation":
         return ProportionalNavigation(**held)
     if spec == "radar_cued_search":
-        if not (isinstance(control_hz, (int, float)) and math.isfinite(control_hz) and control_hz > 0):
+        if isinstance(control_hz, bool) or not (isinstance(control_hz, (int, float)) and math.isfinite(control_hz)
+                                                and control_hz > 0):
             raise ConfigError("control_hz", f"{control_hz!r} is not allowed; expected a number > 0")
         return RadarCuedSearch(chase=PurePursuit(**held), dt=1.0 / control_hz)
     if spec == "hover_and_watch":

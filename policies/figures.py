@@ -19,7 +19,7 @@ LAST_PANEL = {True: ("centring_error_px", "distance of the target from the image
               False: ("position_rmse_m", "3D error of the belief, RMSE (m)")}
 """The fourth panel: the centring error with the oracle (its belief is the truth), the belief's error otherwise."""
 ACQUISITION = (("time_to_standoff_s", "time to the stand-off band (s)"),
-               ("time_to_camera_lock_s", "time to the camera's lock: detected in 5 of 7 frames (s)"))
+               ("time_to_camera_lock_s", "time to the camera's lock: the track took a detection in 5 of 7 steps (s)"))
 """The last two panels: how soon the band is reached and the camera has the target."""
 
 

@@ -7,6 +7,7 @@ unchanged whether the target part comes from the truth (oracle) or from the trac
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -102,11 +103,15 @@ class ObserverLimits:
     max_descent: float = 5.0
     max_yaw_rate: float = math.radians(180.0)
 
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "max_climb", "max_descent", "max_yaw_rate"):
+            _check_gain(name, getattr(self, name))
+
 
 def _check_gain(name: str, value: object, zero_ok: bool = False) -> None:
     """A :class:`~perception.validation.ConfigError` naming ``name`` unless ``value`` is a finite number > 0
     (>= 0 with ``zero_ok``)."""
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
     if not ok or value < 0 or (value == 0 and not zero_ok):
         raise ConfigError(name, f"{value!r} is not allowed; expected a number {'>=' if zero_ok else '>'} 0")
 
@@ -130,7 +135,9 @@ class ProportionalNavigation:
     constant), so it leads a crossing target onto a collision course instead of chasing its tail.
     The closing speed in that product is at least ``min_closing`` m/s, so the law keeps nulling the
     line-of-sight rate while it holds the stand-off. Along the line of sight the observer moves
-    with the target plus ``gain`` x (range - ``standoff``); altitude and yaw as :class:`PurePursuit`.
+    with the target plus ``gain`` x (range - ``standoff``), with what is left of the speed limit after
+    the lead (the horizontal vector is limited as a whole, so a saturated approach keeps its direction
+    and its lead); altitude and yaw as :class:`PurePursuit`.
     Without a track it hovers and turns slowly, like :class:`PurePursuit`.
     """
 
@@ -163,8 +170,11 @@ class ProportionalNavigation:
         los_rate = (rx * vry - ry * vrx) / rng**2  # rad/s, positive when the sight line turns left
         closing = -(rx * vrx + ry * vry) / rng
         accel = self.nav_gain * max(closing, self.min_closing) * los_rate  # m/s², along (nx, ny)
-        across = (ox * nx + oy * ny) + self.response_s * accel
+        vmax = self.limits.max_speed
+        across = max(-vmax, min(vmax, (ox * nx + oy * ny) + self.response_s * accel))
         along = ((vrx + ox) * ux + (vry + oy) * uy) + self.gain * (rng - self.standoff)
+        room = math.sqrt(vmax * vmax - across * across)  # the speed limit on the whole horizontal vector,
+        along = max(-room, min(room, along))  # the lead across the sight line kept first
         vz = vrz + oz + self.gain * (up - self.height_offset)
         return _heading_action(along * ux + across * nx, along * uy + across * ny, vz,
                                _turn_to(math.atan2(ry, rx), obs, self.yaw_gain, self.limits.max_yaw_rate), self.limits)
@@ -210,7 +220,8 @@ class RadarCuedSearch:
         self._yaw = 0.0  # own heading in that frame (rad)
         self._target: np.ndarray | None = None  # last known target position (x, y) in that frame
         self._target_vel = np.zeros(2)
-        self._target_alt = 0.0  # last known target altitude above ground (m)
+        self._z = 0.0  # own height in that frame (m), from the own vertical velocity
+        self._target_z = 0.0  # last known target height in that frame (m)
         self._lost_s = 0.0
 
     def _to_frame(self, fwd: float, left: float) -> np.ndarray:
@@ -221,11 +232,11 @@ class RadarCuedSearch:
         own = self._to_frame(_get(obs, "own_vel_fwd"), _get(obs, "own_vel_left"))
         self._pos = self._pos + own * self.dt
         self._yaw += _get(obs, "own_yaw_rate") * self.dt
-        altitude = _get(obs, "own_altitude")
+        self._z += _get(obs, "own_vel_up") * self.dt  # not the altitude above ground: the ground varies
         if _get(obs, "target_has_track") > 0.5:
             self._target = self._pos + self._to_frame(_get(obs, "target_pos_fwd"), _get(obs, "target_pos_left"))
             self._target_vel = own + self._to_frame(_get(obs, "target_vel_fwd"), _get(obs, "target_vel_left"))
-            self._target_alt = altitude + _get(obs, "target_pos_up")
+            self._target_z = self._z + _get(obs, "target_pos_up")
             self._lost_s = 0.0
             return self.chase(obs)
         self._lost_s += self.dt
@@ -237,7 +248,7 @@ class RadarCuedSearch:
         c, s = math.cos(self._yaw), math.sin(self._yaw)
         fwd, left = c * dx + s * dy, -s * dx + c * dy  # the goal in the heading frame
         dist = math.hypot(fwd, left)
-        vz = self.chase.gain * (self._target_alt - altitude)
+        vz = self.chase.gain * (self._target_z - self._z)
         if dist <= self.search_radius:
             return _heading_action(0.0, 0.0, vz, self.scan_rate / limits.max_yaw_rate, limits)
         speed = min(self.approach_speed, self.chase.gain * dist)

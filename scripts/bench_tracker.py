@@ -8,6 +8,8 @@ Reports microseconds per measurement (median and best over the repeats) for:
   imm_lean       IMMKF.process (constant velocity + hover, motion='imm')    -- target <= 100 us
   manager_1x1    TrackManager.step with one confirmed track and one measurement per scan
   camera_meas    building a PositionMeasurement from camera (range, az, el) + covariance
+  *_no_bearing   kf_lean / imm_lean on the same measurements without their camera origin, so without
+                 the bearing gate: the gate's cost as a ratio measured in the same run
 """
 
 from __future__ import annotations
@@ -65,11 +67,12 @@ def main(argv: list[str] | None = None) -> dict:
     if args.n < 10 or args.repeats < 1:
         raise SystemExit("--n must be >= 10 and --repeats >= 1")
     ms, raes, cam, cov = _measurements(args.n)
+    no_origin = [PositionMeasurement(m.t, m.z, m.R, m.source) for m in ms]
 
-    def kf_run(hot_path: str, motion: str = "cv"):
+    def kf_run(hot_path: str, motion: str = "cv", stream: list[PositionMeasurement] = ms):
         def run() -> None:
             kf = make_filter(KalmanConfig(hot_path=hot_path, motion=motion))
-            for m in ms:
+            for m in stream:
                 kf.process(m)
 
         return run
@@ -90,6 +93,18 @@ def main(argv: list[str] | None = None) -> dict:
         "manager_1x1": _time(manager_run, args.n, args.repeats),
         "camera_meas": _time(meas_run, args.n, args.repeats),
     }
+    # alternate with and without the gate, so that a machine's drift hits both alike
+    ratios: dict[str, list[float]] = {"kf_lean": [], "imm_lean": []}
+    for _ in range(args.repeats):
+        for name, motion in (("kf_lean", "cv"), ("imm_lean", "imm")):
+            with_gate = _time(kf_run("lean", motion), args.n, 1)["best_us"]
+            without = _time(kf_run("lean", motion, no_origin), args.n, 1)["best_us"]
+            ratios[name].append(with_gate / without)
+            results.setdefault(f"{name}_no_bearing", {"runs": []})["runs"].append(without)
+    for name in ("kf_lean", "imm_lean"):
+        runs = results[f"{name}_no_bearing"].pop("runs")
+        results[f"{name}_no_bearing"] = {"median_us": statistics.median(runs), "best_us": min(runs),
+                                         "bearing_gate_cost_ratio": statistics.median(ratios[name])}
     out = {
         "benchmark": "tracker_update",
         "unit": "us_per_measurement",
@@ -105,7 +120,9 @@ def main(argv: list[str] | None = None) -> dict:
         "results": results,
     }
     for name, r in results.items():
-        print(f"{name:12s} median {r['median_us']:7.1f} us   best {r['best_us']:7.1f} us")
+        ratio = r.get("bearing_gate_cost_ratio")
+        extra = "" if ratio is None else f"   with the gate / without: {ratio:.3f}"
+        print(f"{name:20s} median {r['median_us']:7.1f} us   best {r['best_us']:7.1f} us{extra}")
     print(f"target <= 100 us per measurement: kf_lean {'met' if out['meets_target'] else 'NOT met'}, "
           f"imm_lean {'met' if out['imm_meets_target'] else 'NOT met'}")
     if args.json:

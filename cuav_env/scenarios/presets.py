@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cuav_env.scenarios.behaviours import MIN_ALTITUDE
+from perception.validation import ConfigError
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,13 @@ class ScenarioPreset:
     observer_yaw_deg: tuple[float, float] = (-180.0, 180.0)
     description: str = ""
     bearing_from: str = "heading"  # "heading": bearing_deg is from the observer's heading; "east": world frame
+
+    def __post_init__(self) -> None:
+        if self.bearing_from not in BEARING_FROM:
+            raise ConfigError("bearing_from", f"{self.bearing_from!r} is not allowed; choose from {list(BEARING_FROM)}")
+
+
+BEARING_FROM = ("heading", "east")
 
 
 SCENARIOS: dict[str, ScenarioPreset] = {

@@ -21,10 +21,11 @@ state is left untouched:
 k is ``physical_sigmas``. A measurement that says where its sensor was (``origin``: the camera's
 measurements) passes a fourth check first:
 
-* ``bearing``: the predicted position must lie in front of the sensor along the measurement's
-  line of sight, and its offset *across* that line must pass a χ²(2) gate of the same
-  ``gate_probability`` on the across-line parts of P and R (R scaled up to the track's range
-  when that is farther). A monocular range σ can be nearly the range itself (a false alarm
+* ``bearing``: the predicted position must not lie behind the sensor along the measurement's
+  line of sight (by more than the χ²(1) quantile of ``gate_probability`` in its own σ along the
+  line), and its offset *across* that line must pass a χ²(2) gate of the same probability on the
+  across-line parts of P and R (R scaled up to the track's range when that is farther); the
+  rejection reports that 2-dof d². A monocular range σ can be nearly the range itself (a false alarm
   ranged by its box), and the Cartesian gate then accepts points far along the line, even
   behind the camera; the bearing, which the camera measures well, rules them out.
 
@@ -76,21 +77,27 @@ def _inv3_det(S: np.ndarray) -> tuple[np.ndarray, float]:
     return np.array([[A, B, C], [B, D, E], [C, E, G]]) * (1.0 / det), det
 
 
-def _bearing_d2(m: PositionMeasurement, position: np.ndarray, P: np.ndarray) -> float:
+def _bearing_d2(m: PositionMeasurement, position: np.ndarray, P: np.ndarray, behind_sigmas: float) -> float:
     """Mahalanobis d² (2 dof) of ``position`` (covariance ``P``) off the line of sight from ``m.origin``
-    through ``m.z``, across the line; infinite when it lies behind the sensor. (Scalar algebra on the
-    measurement's precomputed :attr:`~PositionMeasurement.line_of_sight`: it runs for every camera
-    measurement and each model of the IMM, where numpy's small-array calls cost more than the sums.)"""
+    through ``m.z``, across the line; infinite when it lies behind the sensor by more than
+    ``behind_sigmas`` of its own σ along the line (a track whose range has collapsed onto the camera is
+    not shut out for good). (Scalar algebra on the measurement's precomputed
+    :attr:`~PositionMeasurement.line_of_sight`: it runs for every camera measurement and each model of
+    the IMM, where numpy's small-array calls cost more than the sums.)"""
     los = m.line_of_sight
     if los is None:
         return 0.0
     ox, oy, oz, ux, uy, uz, ax, ay, az, bx, by, bz, rho2, raa, rab, rbb = los
     px, py, pz = position.tolist()
     qx, qy, qz = px - ox, py - oy, pz - oz
-    if qx * ux + qy * uy + qz * uz <= 0.0:
-        return math.inf
-    scale = max(1.0, (qx * qx + qy * qy + qz * qz) / rho2)  # angle errors grow with range; never shrink R
     (p00, p01, p02), (_, p11, p12), (_, _, p22) = P.tolist()
+    along = qx * ux + qy * uy + qz * uz
+    if along < 0.0:
+        var_along = (ux * (p00 * ux + p01 * uy + p02 * uz) + uy * (p01 * ux + p11 * uy + p12 * uz)
+                     + uz * (p02 * ux + p12 * uy + p22 * uz))
+        if along * along > behind_sigmas * behind_sigmas * var_along:
+            return math.inf
+    scale = max(1.0, (qx * qx + qy * qy + qz * qz) / rho2)  # angle errors grow with range; never shrink R
     pa = (p00 * ax + p01 * ay + p02 * az, p01 * ax + p11 * ay + p12 * az, p02 * ax + p12 * ay + p22 * az)
     c00 = ax * pa[0] + ay * pa[1] + az * pa[2] + scale * raa
     c01 = bx * pa[0] + by * pa[1] + bz * pa[2] + scale * rab
@@ -192,6 +199,7 @@ class ConstantVelocityKF:
         self.config = config or KalmanConfig()
         self._gate = self.config.gate_threshold
         self._bearing_gate = -2.0 * math.log1p(-self.config.gate_probability)  # the χ²(2) quantile
+        self._behind_sigmas = math.sqrt(chi2.ppf(self.config.gate_probability, 1))
         self._accel_var = self.config.accel_std**2
         self._F = np.eye(6)
         self.kf = KalmanFilter(dim_x=6, dim_z=3)
@@ -265,8 +273,10 @@ class ConstantVelocityKF:
         d2 = float(y @ Sinv @ y)
         if d2 > self._gate:
             return _Eval("gate", d2)
-        if m.origin is not None and _bearing_d2(m, xp[:3], Pp[:3, :3]) > self._bearing_gate:
-            return _Eval("bearing", d2)
+        if m.origin is not None:
+            b2 = _bearing_d2(m, xp[:3], Pp[:3, :3], self._behind_sigmas)
+            if b2 > self._bearing_gate:
+                return _Eval("bearing", b2)
         k = cfg.physical_sigmas
         jump = m.z - x[:3]
         dist2 = float(jump @ jump)

@@ -225,3 +225,22 @@ def test_bad_inputs_are_rejected_with_the_field_named():
         NavSample(0.0, np.array([math.nan, 0.0, 0.0]), 0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="source 'radar'"):
         p.update_radar(0.0, [PositionMeasurement(0.0, np.zeros(3), np.eye(3), "camera")])
+
+
+def test_camera_measurements_reach_the_tracker_with_their_camera_origin():
+    """The bearing gate needs the camera position; the prediction-oriented covariance rebuilds the
+    measurement, and must keep it."""
+    for orient in (False, True):
+        rng = np.random.default_rng(1)
+        p = Perception(_config(use_radar=False, orient_by_prediction=orient))
+        for k in range(40):
+            t = k * DT
+            p.add_fix(t, OBSERVER)
+            p.update(t, _frame(rng, t, clutter=False, fa_rate=0.0), _nav(rng, t), INTR, MOUNT)
+        track = p.best_track()
+        assert track is not None
+        camera = [m for m, _ in track.kf._hist if m.source == "camera"]
+        assert len(camera) > 20, orient
+        for m in camera:
+            assert m.origin is not None and m.line_of_sight is not None, orient
+            assert np.linalg.norm(m.origin - OBSERVER) < 1.0  # the camera, on the observer

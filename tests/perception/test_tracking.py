@@ -19,6 +19,7 @@ from perception.tracking import (
     TrackManager,
     TrackManagerConfig,
     camera_measurement,
+    make_filter,
     moving_average,
     process_noise,
     radar_measurement,
@@ -259,8 +260,42 @@ def test_a_camera_measurement_is_gated_on_its_bearing_not_only_in_cartesian_spac
     assert kf.assess(_camera_fix(east, target_now, t, range_std_frac=0.9))[0] == "accepted"
     far_along = target_now + 15.0 * (target_now - east.position) / np.linalg.norm(target_now - east.position)
     assert kf.assess(_camera_fix(east, far_along, t, range_std_frac=0.9))[0] == "accepted"  # range: loose
+    # the default filter, the IMM, refuses it as well (its union gate reports the mixture's reason)
+    imm = make_filter(KalmanConfig(motion="imm"), PositionMeasurement(0.0, np.array([42.0, -1.0, 30.6]),
+                                                                      np.diag(sigma**2)))
+    rng = np.random.default_rng(0)
+    for k in range(1, 60):
+        imm.process(PositionMeasurement(k * DT, np.array([42.0, -1.0, 30.6]) + rng.normal(0, 1, 3) * sigma,
+                                        np.diag(sigma**2)))
+    assert not imm.assess(behind)[0] == "accepted" and imm.assess(plain)[0] == "accepted"
     with pytest.raises(ValueError, match="origin"):
         PositionMeasurement(0.0, np.zeros(3), np.eye(3), origin=np.array([0.0, math.nan, 0.0]))
+
+
+def test_the_bearing_gate_across_the_line_and_a_track_collapsed_onto_the_camera() -> None:
+    cam = Mount.from_deg().camera_pose(Pose.from_euler(np.array([0.0, 0.0, 30.0]), 0.0, 0.0, 0.0))
+    kf = ConstantVelocityKF()
+    R = np.eye(3) * 0.2**2
+    for k in range(60):  # a well-known hovering target 30 m ahead
+        kf.process(PositionMeasurement(k * DT, np.array([30.0, 0.0, 30.0]), R))
+    t = 60 * DT
+    x, P = kf.predicted(t)
+    s_across = math.sqrt(P[1, 1] + R[1, 1])
+    # at the track's range, 3.8 σ to the side (d² 14.4): inside the χ²(3) gate (16.3), outside χ²(2) (13.8)
+    side = x[:3] + np.array([0.0, 3.8 * s_across, 0.0])
+    plain = PositionMeasurement(t, side, R)
+    aimed = PositionMeasurement(t, side, R, origin=cam.position)
+    assert kf.assess(plain)[0] == "accepted"
+    reason, d2 = kf.assess(aimed)
+    assert reason == "bearing" and d2 == pytest.approx(3.8**2, rel=0.02)
+    assert kf.assess(PositionMeasurement(t, x[:3] + [0.0, 3.0 * s_across, 0.0], R, origin=cam.position)
+                     )[0] == "accepted"
+    # a track whose range has collapsed to just behind the camera, but with a σ along the line of 30 m,
+    # is not "behind": a good measurement 30 m ahead still gets in
+    lost = ConstantVelocityKF(KalmanConfig(init_speed_std=0.1))
+    lost.process(PositionMeasurement(0.0, cam.position + np.array([-1.0, 0.0, 0.0]), np.diag([30.0**2, 1.0, 1.0])))
+    good = _camera_fix(cam, cam.position + np.array([30.0, 0.0, 0.0]), DT, range_std_frac=0.3)
+    assert lost.assess(good)[0] == "accepted"
 
 
 # ---- track management ---------------------------------------------------------------------------
@@ -430,8 +465,8 @@ def test_the_bearing_gate_algebra_matches_a_plain_numpy_projection() -> None:
         P, R = A @ A.T + 0.1 * np.eye(3), B @ B.T + 0.1 * np.eye(3)
         m = PositionMeasurement(0.0, z, R, origin=origin)
         q = position - origin
-        if q @ u <= 0:
-            assert _bearing_d2(m, position, P) == math.inf
+        if q @ u < 0 and (q @ u) ** 2 > 3.29**2 * (u @ P @ u):
+            assert _bearing_d2(m, position, P, 3.29) == math.inf
             continue
         e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
         e1 /= np.linalg.norm(e1)
@@ -439,4 +474,4 @@ def test_the_bearing_gate_algebra_matches_a_plain_numpy_projection() -> None:
         scale = max(1.0, (q @ q) / np.sum((z - origin) ** 2))
         off = E @ q
         want = off @ np.linalg.solve(E @ (P + scale * R) @ E.T, off)
-        assert _bearing_d2(m, position, P) == pytest.approx(want, rel=1e-9)
+        assert _bearing_d2(m, position, P, 3.29) == pytest.approx(want, rel=1e-9)

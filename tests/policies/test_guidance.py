@@ -37,8 +37,8 @@ def test_pn_accelerates_across_the_sight_line_with_its_rate_and_holds_range_alon
     a = pn(_track(100.0, 0.0, target_vel_fwd=-10.0, target_vel_left=2.0, own_vel_fwd=10.0))
     accel = 3.0 * 10.0 * 0.02  # N x closing speed x sight-line rate
     assert a[1] * 22.0 == pytest.approx(0.5 * accel, rel=1e-4)  # across: own 0 + response_s x accel
-    # along: the target's own speed there (0) + gain x (100 - 25), clipped at full speed
-    assert a[0] == pytest.approx(1.0)
+    # along: the target's own speed there (0) + gain x (100 - 25), limited to what full speed leaves
+    assert a[0] * 22.0 == pytest.approx(math.sqrt(22.0**2 - (0.5 * accel) ** 2), rel=1e-5)
     # drifting right instead: the lead is to the right, by as much
     b = pn(_track(100.0, 0.0, target_vel_fwd=-10.0, target_vel_left=-2.0, own_vel_fwd=10.0))
     assert b[1] == pytest.approx(-a[1], rel=1e-4)
@@ -54,6 +54,35 @@ def test_pn_accelerates_across_the_sight_line_with_its_rate_and_holds_range_alon
     assert pp[1] * 22.0 == pytest.approx(2.0, rel=1e-4) and abs(a[1]) < abs(pp[1])
 
 
+def test_pn_limits_its_horizontal_speed_as_a_whole_and_keeps_the_lead():
+    pn = ProportionalNavigation()
+    # far off the nose (150 m ahead, 40 m right), crossing left: the approach alone would saturate both axes
+    obs = _track(150.0, -40.0, target_vel_left=4.0, own_vel_fwd=10.0)
+    a = pn(obs)
+    v = np.array([a[0], a[1]]) * 22.0
+    assert np.linalg.norm(v) == pytest.approx(22.0, rel=1e-4)  # full speed, not more (no per-axis clip)
+    r = np.array([150.0, -40.0])
+    u = r / np.linalg.norm(r)
+    n = np.array([-u[1], u[0]])
+    rate = (150.0 * 4.0) / (r @ r)  # sight-line rate (rad/s): the target drifts left
+    closing = -(r @ np.array([0.0, 4.0])) / np.linalg.norm(r)  # the relative velocity is (0, 4)
+    lead = (np.array([10.0, 0.0]) @ n) + 0.5 * 3.0 * max(closing, 3.0) * rate
+    assert v @ n == pytest.approx(lead, rel=1e-3)  # the lead across the line survives the limit
+    assert v @ u > 0.0
+
+
+def test_guidance_accepts_numpy_numbers_and_refuses_bad_limits_and_presets():
+    assert ProportionalNavigation(nav_gain=np.float32(4.0)).nav_gain == 4.0
+    from policies.scripted import ObserverLimits
+
+    with pytest.raises(ConfigError, match=r"^max_speed:"):
+        ObserverLimits(max_speed=0.0)
+    with pytest.raises(ConfigError, match=r"^bearing_from:"):
+        type(SCENARIOS["radar_cue"])("x", "hover", (1.0, 2.0), (0.0, 0.0), (10.0, 20.0), bearing_from="East")
+    with pytest.raises(ConfigError, match=r"^control_hz:"):
+        make_policy("radar_cued_search", control_hz=True)
+
+
 def test_pn_keeps_nulling_the_sight_line_rate_when_it_holds_the_stand_off():
     pn = ProportionalNavigation(min_closing=3.0)
     # not closing at all (holding range) and the target crosses: the floor keeps the law alive
@@ -65,7 +94,7 @@ def test_pn_keeps_nulling_the_sight_line_rate_when_it_holds_the_stand_off():
 @pytest.mark.parametrize("field,value", [("nav_gain", 0.0), ("standoff", -5.0), ("response_s", math.nan),
                                          ("min_closing", -1.0), ("gain", math.inf), ("yaw_gain", "2")])
 def test_pn_refuses_bad_gains_by_name(field, value):
-    with pytest.raises(ConfigError, match=field):
+    with pytest.raises(ConfigError, match=rf"^{field}:"):
         ProportionalNavigation(**{field: value})
 
 
@@ -73,7 +102,7 @@ def test_pn_refuses_bad_gains_by_name(field, value):
                                          ("give_up_s", math.nan), ("scan_rate", 0.0), ("chase", HoverAndWatch()),
                                          ("approach_speed", True)])
 def test_search_refuses_bad_settings_by_name(field, value):
-    with pytest.raises(ConfigError, match=field):
+    with pytest.raises(ConfigError, match=rf"^{field}:"):
         RadarCuedSearch(**{field: value})
 
 
@@ -101,12 +130,18 @@ def test_search_chases_a_track_and_flies_to_where_it_was_when_it_is_gone():
     for _ in range(10):
         b = search(_obs(own_altitude=30.0))
     assert math.atan2(b[1], b[0]) > bearing_then
-    # having turned 90 degrees left (yaw rate over dt) the point is now ahead-right of the nose
+    # having turned 90 degrees left (yaw rate over dt) the point is now to the right of the nose
     turned = RadarCuedSearch(dt=0.1)
     turned(_track(40.0, 0.0))
     for _ in range(10):
         c = turned(_obs(own_yaw_rate=math.pi / 2))
     assert c[1] < 0.0 and c[3] < 0.0  # to the right, turning right
+    # the target's height is kept in the dead-reckoned frame, not above the ground under the observer:
+    # flying on level over falling ground (own altitude above ground rising, vertical speed 0), it still
+    # climbs to the target's last height, 5 m above where it was seen from
+    level = RadarCuedSearch(dt=0.1)
+    level(_track(40.0, 0.0, 5.0, own_altitude=30.0))
+    assert level(_obs(own_altitude=50.0))[2] > 0.0
     # arrived (within search_radius): hold still and scan round
     close = RadarCuedSearch(dt=0.1, search_radius=5.0)
     close(_track(3.0, 0.0))
@@ -198,7 +233,7 @@ def test_radar_cue_starts_far_inside_the_radar_beam_and_the_cue_brings_the_obser
                                progress=False)
     (ep,) = result["episodes"]
     assert ep["start_range_m"] > 150.0
-    assert ep["time_to_track_s"] < 0.5  # the radar's first scan
+    assert ep["time_to_track_s"] < 0.5  # the cue: two radar scans at 5 Hz
     # the camera locks on as the observer closes in, after the cue and before the band
     assert ep["time_to_camera_lock_s"] is not None
     assert ep["time_to_track_s"] < ep["time_to_camera_lock_s"] < ep["time_to_standoff_s"]
@@ -209,7 +244,7 @@ def test_the_oracle_has_a_track_from_the_start_and_locks_on_after_five_frames():
     result = evaluate_policies({"pursuit": PurePursuit()}, scenarios=("chase",), episodes=1, seconds=1.0,
                                progress=False)
     (ep,) = result["episodes"]
-    assert ep["time_to_track_s"] == 0.0 and ep["time_to_standoff_s"] == 0.0  # chase starts 20-40 m behind
+    assert ep["time_to_track_s"] == 0.0 and ep["time_to_standoff_s"] == 0.0  # this seed starts inside the band
     assert ep["time_to_camera_lock_s"] == pytest.approx(4 / 30)  # the 5th recorded step, in view from the start
 
 

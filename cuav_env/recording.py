@@ -102,14 +102,16 @@ class EpisodeLog:
 
     @staticmethod
     def _acquisition_metrics(a: np.ndarray, standoff: tuple[float, float]) -> dict[str, Any]:
-        """Seconds from the first recorded step to the first track of any kind (a radar cue counts), to the
-        camera's lock (:data:`CAMERA_LOCK`) and to the first step inside the stand-off band (None: never)."""
+        """Seconds from the first recorded step (a condition met there counts 0 s) to the target's first step
+        in the image, the first track of any kind (a radar cue counts), the camera's lock
+        (:data:`CAMERA_LOCK`) and the first step inside the stand-off band (None: never)."""
         col = EPISODE_COLUMNS.index
         d = a[:, col("distance")]
         m, n = CAMERA_LOCK
         seen = (a[:, col("est_in_view")] > 0.5).astype(float)
         in_window = np.convolve(seen, np.ones(n))[: len(seen)]  # detections in the last n steps
-        first = {"time_to_track_s": a[:, col("est_has_track")] > 0.5,
+        first = {"time_to_first_view_s": a[:, col("in_view")] > 0.5,
+                 "time_to_track_s": a[:, col("est_has_track")] > 0.5,
                  "time_to_camera_lock_s": in_window >= m,
                  "time_to_standoff_s": (d >= standoff[0]) & (d <= standoff[1])}
         return {name: float(a[int(np.argmax(hit)), 0] - a[0, 0]) if hit.any() else None

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
-from perception.validation import ConfigError
+from perception.validation import ConfigError, check_number
 
 EVAL_SEED = 1000
 """The default first evaluation seed: away from the training seeds (0, 1, ...), whose first episodes
@@ -34,9 +33,7 @@ def make_policy(spec: str, standoff: float | None = None, control_hz: float = 30
     if spec == "proportional_navigation":
         return ProportionalNavigation(**held)
     if spec == "radar_cued_search":
-        if isinstance(control_hz, bool) or not (isinstance(control_hz, (int, float)) and math.isfinite(control_hz)
-                                                and control_hz > 0):
-            raise ConfigError("control_hz", f"{control_hz!r} is not allowed; expected a number > 0")
+        check_number("control_hz", control_hz, gt=0.0)
         return RadarCuedSearch(chase=PurePursuit(**held), dt=1.0 / control_hz)
     if spec == "hover_and_watch":
         return HoverAndWatch()

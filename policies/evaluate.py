@@ -47,8 +47,6 @@ def episode_figures(log: EpisodeLog, config: EnvConfig, planned_steps: int | Non
     early crash cannot score well on the steps flown before it."""
     k = config.camera
     metrics = log.metrics(config.reward.standoff, (k.width, k.height))
-    in_view = log.column("in_view") > 0.5
-    t = log.column("t")
     pos = metrics.get("position_error_m") or {}
     planned = max(metrics["steps"], planned_steps or 0)
     flown = metrics["steps"] / planned
@@ -60,8 +58,6 @@ def episode_figures(log: EpisodeLog, config: EnvConfig, planned_steps: int | Non
         "position_rmse_m": pos.get("rmse", math.nan),
         "range_rmse_m": (metrics.get("range_error_m") or {}).get("rmse", math.nan),
         "centring_error_px": metrics["centring_error_px"]["mean"],  # None when never in view
-        # from the episode's first step: a target in view at the start counts 0 s
-        "time_to_first_view_s": float(t[np.argmax(in_view)] - t[0]) if in_view.any() else math.nan,
         "crashed": float(metrics["crash"] is not None),
     })
     return metrics

@@ -7,13 +7,12 @@ unchanged whether the target part comes from the truth (oracle) or from the trac
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from cuav_env.envs.spaces import OBS_FIELDS, OBS_INDEX
-from perception.validation import ConfigError
+from perception.validation import ConfigError, check_number
 
 _SCALE = {name: scale for name, _, scale in OBS_FIELDS}
 
@@ -40,6 +39,29 @@ def standoff_for(band: tuple[float, float]) -> float:
     """The range :class:`PurePursuit` holds for a reward stand-off band: 2.5 m nearer than its middle
     (the range estimate's spread keeps it inside the band on both sides)."""
     return (band[0] + band[1]) / 2.0 - 2.5
+
+
+@dataclass(frozen=True)
+class ObserverLimits:
+    """The observer's limits the action is normalised by (:class:`PurePursuit` carries the same fields)."""
+
+    max_speed: float = 22.0
+    max_climb: float = 8.0
+    max_descent: float = 5.0
+    max_yaw_rate: float = math.radians(180.0)
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "max_climb", "max_descent", "max_yaw_rate"):
+            check_number(name, getattr(self, name), gt=0.0)
+
+
+def _heading_action(vx: float, vy: float, vz: float, yaw: float, p: ObserverLimits | PurePursuit) -> np.ndarray:
+    """A velocity set-point (heading frame, m/s) and a yaw action (-1..1) as the normalised action,
+    with ``p``'s limits (an :class:`ObserverLimits`, or a :class:`PurePursuit`, which has the same four)."""
+    return np.array([
+        _clip(vx / p.max_speed), _clip(vy / p.max_speed),
+        _clip(vz / (p.max_climb if vz >= 0 else p.max_descent)), _clip(yaw),
+    ], dtype=np.float32)
 
 
 @dataclass
@@ -86,43 +108,8 @@ class PurePursuit:
         vx = tv[0] + self.gain * err * ux
         vy = tv[1] + self.gain * err * uy
         vz = tv[2] + self.gain * (up - self.height_offset)
-        bearing = math.atan2(left, fwd)
-        return np.array([
-            _clip(vx / self.max_speed), _clip(vy / self.max_speed),
-            _clip(vz / (self.max_climb if vz >= 0 else self.max_descent)),
-            _turn_to(bearing, obs, self.yaw_gain, self.max_yaw_rate),
-        ], dtype=np.float32)
-
-
-@dataclass(frozen=True)
-class ObserverLimits:
-    """The observer's limits the action is normalised by (:class:`PurePursuit` carries the same fields)."""
-
-    max_speed: float = 22.0
-    max_climb: float = 8.0
-    max_descent: float = 5.0
-    max_yaw_rate: float = math.radians(180.0)
-
-    def __post_init__(self) -> None:
-        for name in ("max_speed", "max_climb", "max_descent", "max_yaw_rate"):
-            _check_gain(name, getattr(self, name))
-
-
-def _check_gain(name: str, value: object, zero_ok: bool = False) -> None:
-    """A :class:`~perception.validation.ConfigError` naming ``name`` unless ``value`` is a finite number > 0
-    (>= 0 with ``zero_ok``)."""
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or value < 0 or (value == 0 and not zero_ok):
-        raise ConfigError(name, f"{value!r} is not allowed; expected a number {'>=' if zero_ok else '>'} 0")
-
-
-def _heading_action(vx: float, vy: float, vz: float, yaw: float, p: ObserverLimits | PurePursuit) -> np.ndarray:
-    """A velocity set-point (heading frame, m/s) and a yaw action (-1..1) as the normalised action,
-    with ``p``'s limits."""
-    return np.array([
-        _clip(vx / p.max_speed), _clip(vy / p.max_speed),
-        _clip(vz / (p.max_climb if vz >= 0 else p.max_descent)), _clip(yaw),
-    ], dtype=np.float32)
+        return _heading_action(vx, vy, vz, _turn_to(math.atan2(left, fwd), obs, self.yaw_gain, self.max_yaw_rate),
+                               self)
 
 
 @dataclass
@@ -152,8 +139,8 @@ class ProportionalNavigation:
 
     def __post_init__(self) -> None:
         for name in ("standoff", "nav_gain", "response_s", "gain", "yaw_gain"):
-            _check_gain(name, getattr(self, name))
-        _check_gain("min_closing", self.min_closing, zero_ok=True)
+            check_number(name, getattr(self, name), gt=0.0)
+        check_number("min_closing", self.min_closing, ge=0.0)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         if _get(obs, "target_has_track") < 0.5:
@@ -210,8 +197,8 @@ class RadarCuedSearch:
             raise ConfigError("chase", f"{type(self.chase).__name__} is not allowed; give a PurePursuit or a "
                               "ProportionalNavigation")
         for name in ("dt", "search_radius", "scan_rate", "give_up_s", "approach_speed"):
-            _check_gain(name, getattr(self, name))
-        _check_gain("extrapolate_s", self.extrapolate_s, zero_ok=True)
+            check_number(name, getattr(self, name), gt=0.0)
+        check_number("extrapolate_s", self.extrapolate_s, ge=0.0)
         self.reset()
 
     def reset(self) -> None:
@@ -240,7 +227,7 @@ class RadarCuedSearch:
             self._lost_s = 0.0
             return self.chase(obs)
         self._lost_s += self.dt
-        limits = self.chase.limits if isinstance(self.chase, ProportionalNavigation) else self.chase
+        limits = self.chase if isinstance(self.chase, PurePursuit) else self.chase.limits
         if self._target is None or self._lost_s > self.give_up_s:
             return _heading_action(0.0, 0.0, 0.0, self.scan_rate / limits.max_yaw_rate, limits)
         goal = self._target + self._target_vel * min(self._lost_s, self.extrapolate_s)

@@ -17,6 +17,9 @@ import numpy as np
 from cuav_env.scenarios.behaviours import MIN_ALTITUDE
 from perception.validation import ConfigError
 
+BEARING_FROM = ("heading", "east")
+"""What a preset's ``bearing_deg`` is measured from: the observer's heading, or east (the world frame)."""
+
 
 @dataclass(frozen=True)
 class ScenarioPreset:
@@ -34,9 +37,6 @@ class ScenarioPreset:
     def __post_init__(self) -> None:
         if self.bearing_from not in BEARING_FROM:
             raise ConfigError("bearing_from", f"{self.bearing_from!r} is not allowed; choose from {list(BEARING_FROM)}")
-
-
-BEARING_FROM = ("heading", "east")
 
 
 SCENARIOS: dict[str, ScenarioPreset] = {

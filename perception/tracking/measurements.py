@@ -46,9 +46,7 @@ class PositionMeasurement:
     source: str = "camera"
     truth_id: int | None = None
     origin: np.ndarray | None = None
-    line_of_sight: tuple[float, ...] | None = field(default=None, init=False, repr=False)
-    """With ``origin``: (origin, unit line of sight u, two unit vectors a, b across it, |z - origin|², and
-    R's across-line parts a·R·a, a·R·b, b·R·b), flat; computed once, read by the filter's bearing gate."""
+    _los: tuple[float, ...] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not is_finite_number(self.t):
@@ -80,12 +78,22 @@ class PositionMeasurement:
                 )
             origin.setflags(write=False)
             object.__setattr__(self, "origin", origin)
-            object.__setattr__(self, "line_of_sight", _line_of_sight(origin, z, R))
         z.setflags(write=False)
         R.setflags(write=False)
         object.__setattr__(self, "t", float(self.t))
         object.__setattr__(self, "z", z)
         object.__setattr__(self, "R", R)
+
+    @property
+    def line_of_sight(self) -> tuple[float, ...] | None:
+        """With ``origin``: (origin, unit line of sight u, two unit vectors a, b across it, |z - origin|², and
+        R's across-line parts a·R·a, a·R·b, b·R·b), flat; None without an origin or with ``z`` at it.
+        Computed on first use (the filter's bearing gate, once the Cartesian gate has passed) and kept."""
+        if self.origin is None:
+            return None
+        if self._los is None:
+            object.__setattr__(self, "_los", _line_of_sight(self.origin, self.z, self.R) or ())
+        return self._los or None
 
 
 def _line_of_sight(origin: np.ndarray, z: np.ndarray, R: np.ndarray) -> tuple[float, ...] | None:

@@ -7,6 +7,9 @@ import argparse
 import json
 from typing import Any
 
+GROUND_CAMERA_HELP = ("a ground pan-tilt camera beside the radar that slews to the cue: default (10 deg lens), wide "
+                      "(20 deg) or perfect (no encoder error); sensor perception modes only")
+
 
 def target_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The ``target`` options given by ``--target``, ``--payload``, ``--target-speed``, ``--flight-plan`` and
@@ -26,6 +29,7 @@ def add_env_arguments(parser: argparse.ArgumentParser, scenario: bool) -> None:
     parser.add_argument("--perception", default=None,
                         help="oracle (default, fastest), classical, learned or surrogate (the learned models' "
                              "measured errors, no networks)")
+    parser.add_argument("--ground-camera", default=None, help=GROUND_CAMERA_HELP)
     parser.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
     parser.add_argument("--payload", default=None, help="none, attached or hanging")
     parser.add_argument("--target-speed", type=float, default=None, help="the target's cruise speed (m/s, default 6)")
@@ -38,8 +42,8 @@ def env_options(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     flags, and those options as plain JSON-able data (every field with ``--config``, the flags alone without)."""
     from cuav_env.config import load_env_config
 
-    overrides: dict[str, Any] = {name: getattr(args, name) for name in ("world", "perception", "weather", "scenario")
-                                 if getattr(args, name, None)}
+    names = ("world", "perception", "weather", "scenario", "ground_camera")
+    overrides: dict[str, Any] = {name: getattr(args, name) for name in names if getattr(args, name, None)}
     target = target_overrides(args)
     if target:
         overrides["target"] = target

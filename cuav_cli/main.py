@@ -7,7 +7,7 @@ import json
 import sys
 
 from cuav_cli.dataset_cmd import add_dataset_parser
-from cuav_cli.env_options import target_overrides
+from cuav_cli.env_options import GROUND_CAMERA_HELP, target_overrides
 from cuav_cli.evaluate_tracking import add_evaluate_parser
 from cuav_cli.perception_cmd import add_evaluate_perception, add_train_parser
 from cuav_cli.policy_cmd import add_evaluate_policy, add_train_policy
@@ -27,7 +27,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     # the built-in showcase unless a config file says otherwise; command-line options win over both
     # (a config file's target options are merged with --target / --payload, not replaced)
     overrides = {} if args.config else json.loads(json.dumps(DEMO_DEFAULTS))
-    for name in ("scenario", "world", "perception"):
+    for name in ("scenario", "world", "perception", "ground_camera"):
         if getattr(args, name):
             overrides[name] = getattr(args, name)
     if args.weather:
@@ -87,6 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--world", default=None, help="flat, blocks, landscape, citypark")
     demo.add_argument("--weather", default=None, nargs="+", help="sunny rainy snowy foggy clear (one per episode)")
     demo.add_argument("--perception", default=None, help="oracle, classical, learned or surrogate")
+    demo.add_argument("--ground-camera", default=None, help=GROUND_CAMERA_HELP)
     demo.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
     demo.add_argument("--payload", default=None, help="none, attached or hanging")
     demo.add_argument("--target-speed", type=float, default=None, help="the target's cruise speed (m/s, default 6)")

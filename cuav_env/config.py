@@ -7,6 +7,7 @@ path (``target.payload``), the value, and what is allowed.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,16 +76,22 @@ def to_rgb(field: str, value: Any) -> tuple[float, float, float]:
     return rgb  # type: ignore[return-value]
 
 
-def to_radar(field: str, value: Any) -> RadarConfig | None:
-    """None (no radar), a preset name, a mapping of RadarConfig fields, or a RadarConfig -> the config."""
-    if value is None or isinstance(value, RadarConfig):
-        return value
-    if isinstance(value, str):
-        return RadarConfig.preset(value, field=field)
-    if isinstance(value, Mapping):
-        return RadarConfig.from_dict(value, path=field)
-    raise ConfigError(field, f"{value!r} is not allowed; give a preset name {sorted(RadarConfig.PRESETS)}, a mapping "
-                             "of RadarConfig fields, or None (no radar)")
+def _optional_config(cls: type[Config], what: str) -> Any:
+    """A converter: None (no such sensor), a preset name, a mapping of ``cls`` fields, or a ``cls`` -> the config."""
+    def convert(field: str, value: Any) -> Any:
+        if value is None or isinstance(value, cls):
+            return value
+        if isinstance(value, str):
+            return cls.preset(value, field=field)
+        if isinstance(value, Mapping):
+            return cls.from_dict(value, path=field)
+        raise ConfigError(field, f"{value!r} is not allowed; give a preset name {sorted(cls.PRESETS)}, a mapping "
+                                 f"of {cls.__name__} fields, or None (no {what})")
+    return convert
+
+
+to_radar = _optional_config(RadarConfig, "radar")
+"""None (no radar), a preset name, a mapping of RadarConfig fields, or a RadarConfig -> the config."""
 
 
 def to_detectors(field: str, value: Any) -> tuple[DetectorConfig, ...]:
@@ -174,6 +181,53 @@ class CameraConfig(Config):
 
 
 @dataclass(frozen=True)
+class GroundCameraConfig(Config):
+    """A fixed pan-tilt camera; pan is the azimuth of the optical axis from east towards north, tilt its
+    elevation above the horizontal (degrees)."""
+
+    # on a mast 3 m north of the default radar (RadarConfig.mounting_location)
+    position: tuple[float, float, float] = option((-150.0, 3.0, 4.0), doc="camera position, world ENU (m); the "
+                                                  "height is above the ground and obstacles under it")
+    width: int = option(1920, ge=16, le=8192, doc="image width (px)")
+    height: int = option(1080, ge=16, le=8192, doc="image height (px)")
+    hfov_deg: float = option(10.0, gt=0.5, lt=120.0, doc="horizontal field of view: 10 deg covers four radar "
+                                                           "elevation sigmas of a fresh cue")
+    fps: float = option(10.0, gt=0.0, le=120.0, doc="frames given to the detector per second")
+    pan_rate_deg_s: float = option(90.0, gt=0.0, doc="fastest pan (deg/s)")
+    tilt_rate_deg_s: float = option(60.0, gt=0.0, doc="fastest tilt (deg/s)")
+    tilt_limits_deg: tuple[float, float] = option((-20.0, 85.0), ge=-90.0, le=90.0, length=2,
+                                                  doc="[lowest, highest] tilt (deg)")
+    home_pan_deg: float = option(0.0, ge=-180.0, le=360.0, doc="pan before there is any cue (deg)")
+    home_tilt_deg: float = option(5.0, ge=-90.0, le=90.0, doc="tilt before there is any cue (deg)")
+    pointing_bias_std_deg: float = option(0.05, ge=0.0, doc="σ of each encoder's per-episode bias (deg)")
+    pointing_noise_std_deg: float = option(0.01, ge=0.0, doc="σ of each encoder reading's white noise (deg)")
+    far: float = option(3000.0, gt=1.0, le=20000.0, doc="far clip plane (m)")
+
+    PRESETS = {
+        "default": {},
+        "wide": {"hfov_deg": 20.0},
+        "perfect": {"pointing_bias_std_deg": 0.0, "pointing_noise_std_deg": 0.0},
+    }
+
+    def validate(self) -> None:
+        lo, hi = self.tilt_limits_deg
+        if not lo < hi:
+            raise ConfigError("tilt_limits_deg", f"{list(self.tilt_limits_deg)!r} is not allowed; expected "
+                                                 "lowest < highest")
+        if not lo <= self.home_tilt_deg <= hi:
+            raise ConfigError("home_tilt_deg", f"{self.home_tilt_deg!r} is not allowed; expected inside "
+                                               f"tilt_limits_deg {list(self.tilt_limits_deg)}")
+
+    @property
+    def pointing_std_deg(self) -> float:
+        """σ of one encoder reading, bias and noise together (what the pipeline should assume)."""
+        return math.hypot(self.pointing_bias_std_deg, self.pointing_noise_std_deg)
+
+
+to_ground_camera = _optional_config(GroundCameraConfig, "ground camera")
+
+
+@dataclass(frozen=True)
 class RewardConfig(Config):
     """Weights of the pursuit reward (see the README's "Reward" section)."""
 
@@ -228,6 +282,11 @@ class EnvConfig(Config):
     radar: RadarConfig | None = option("default", convert=to_radar,
                                        doc="ground radar (cuav_env/sensors/radar.py): a preset name ('default', "
                                            "'perfect'), a mapping of RadarConfig fields, or None (no radar)")
+    ground_camera: GroundCameraConfig | None = option(
+        None, convert=lambda field, value: to_ground_camera(field, value),
+        doc="ground pan-tilt camera beside the radar (cuav_env/sensors/ground_camera.py): a preset name "
+            "('default', 'wide', 'perfect'), a mapping of GroundCameraConfig fields, or None (none); sensor "
+            "perception modes only")
     render_mode: str | None = option(None, choices=(None, "rgb_array"))
     render_view: str = option("onboard", choices=("onboard", "chase"))
     render_size: tuple[int, int] = option((640, 360), ge=16, le=4096, doc="render() width, height (px)")
@@ -242,6 +301,9 @@ class EnvConfig(Config):
             if getattr(self, name) is not None and self.perception != "learned":
                 raise ConfigError(name, f"{getattr(self, name)!r} is not allowed with perception="
                                   f"{self.perception!r}; only perception='learned' runs the learned models")
+        if self.ground_camera is not None and self.perception == "oracle":
+            raise ConfigError("ground_camera", "a ground camera is not allowed with perception='oracle', which reads "
+                                               "no sensor; choose 'classical', 'learned' or 'surrogate'")
         if self.surrogate_model is not None and self.perception != "surrogate":
             raise ConfigError("surrogate_model", f"{self.surrogate_model!r} is not allowed with perception="
                               f"{self.perception!r}; only perception='surrogate' draws from an error model")

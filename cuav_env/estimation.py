@@ -79,9 +79,10 @@ class Estimator(Protocol):
         """Start an episode (draw per-episode biases etc. from ``rng``)."""
 
     def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose,
-               effects: ImageEffects | None = None) -> Estimate:
+               effects: ImageEffects | None = None, ground: Any = None) -> Estimate:
         """One control step. ``truth`` feeds the *simulated sensors* only; ``effects`` are the
-        frame's weather/sensor effects for any pixels the estimator renders."""
+        frame's weather/sensor effects for any pixels the estimator renders; ``ground`` is a ground
+        camera's frame taken at this step (:class:`cuav_env.sensors.ground_camera.GroundFrame`) or None."""
 
 
 class OracleEstimator:
@@ -94,7 +95,7 @@ class OracleEstimator:
         pass
 
     def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose,
-               effects: ImageEffects | None = None) -> Estimate:
+               effects: ImageEffects | None = None, ground: Any = None) -> Estimate:
         return Estimate(
             t=truth.t, has_track=True, in_view=truth.in_view, rel_pos_heading=truth.rel_pos_heading,
             rel_vel_heading=truth.rel_vel_heading, box=truth.box, payload_prob=self.payload_prob,

@@ -107,12 +107,9 @@ class EpisodeLog:
         (:data:`CAMERA_LOCK`) and the first step inside the stand-off band (None: never)."""
         col = EPISODE_COLUMNS.index
         d = a[:, col("distance")]
-        m, n = CAMERA_LOCK
-        seen = (a[:, col("est_in_view")] > 0.5).astype(float)
-        in_window = np.convolve(seen, np.ones(n))[: len(seen)]  # detections in the last n steps
         first = {"time_to_first_view_s": a[:, col("in_view")] > 0.5,
                  "time_to_track_s": a[:, col("est_has_track")] > 0.5,
-                 "time_to_camera_lock_s": in_window >= m,
+                 "time_to_camera_lock_s": _camera_locked(a),
                  "time_to_standoff_s": (d >= standoff[0]) & (d <= standoff[1])}
         return {name: float(a[int(np.argmax(hit)), 0] - a[0, 0]) if hit.any() else None
                 for name, hit in first.items()}
@@ -154,7 +151,23 @@ class EpisodeLog:
                                     "rmse": float(np.sqrt(np.mean(range_err**2)))}
             prob = a[:, col("est_payload_prob")]
             out["final_payload_prob"] = float(prob[-1]) if np.isfinite(prob[-1]) else None
+        # the cue the observer flies to before its own camera has the target: radar (and ground camera) only
+        locked = _camera_locked(a)
+        cue = has & (np.cumsum(locked) == 0)
+        out["cue_position_error_m"] = None
+        if cue.any():
+            err = np.linalg.norm(a[cue][:, col("est_x"):col("est_z") + 1] - a[cue][:, col("tgt_x"):col("tgt_z") + 1],
+                                 axis=1)
+            out["cue_position_error_m"] = {"rmse": float(np.sqrt(np.mean(err**2))), "median": float(np.median(err)),
+                                           "steps": int(cue.sum())}
         return out
+
+
+def _camera_locked(a: np.ndarray) -> np.ndarray:
+    """Per step: whether the camera has the lock (:data:`CAMERA_LOCK`) there."""
+    m, n = CAMERA_LOCK
+    seen = (a[:, EPISODE_COLUMNS.index("est_in_view")] > 0.5).astype(float)
+    return np.convolve(seen, np.ones(n))[: len(seen)] >= m  # detections in the last n steps
 
 
 class VideoWriter:

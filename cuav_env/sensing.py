@@ -38,11 +38,12 @@ from typing import Any
 
 import numpy as np
 
-from cuav_env.config import EnvConfig
+from cuav_env.config import EnvConfig, GroundCameraConfig
 from cuav_env.estimation import UNKNOWN3, Estimate, Estimator, OracleEstimator, heading_std, world_to_heading
 from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
 from cuav_env.sensors.detector import DetectorConfig, DetectorModel, TruthBox
 from cuav_env.sensors.gnss_imu import NavigationConfig, NavigationSensors
+from cuav_env.sensors.ground_camera import GroundFrame
 from cuav_env.sensors.radar import Radar, RadarConfig
 from cuav_env.surrogate import SurrogateModels, placeholder_patches
 from cuav_env.truth import Truth
@@ -53,6 +54,7 @@ from perception.distance.classical import ClassicalDistance
 from perception.geometry import R_FLU_FROM_OPTICAL, Mount, matrix_to_euler, quat_to_matrix
 from perception.pipeline import (
     DistanceEstimator,
+    GroundCameraReading,
     NavigationNoise,
     NavSample,
     PayloadClassifier,
@@ -64,7 +66,7 @@ from perception.tracking import PositionMeasurement
 from perception.types import Detection, ImagePatch
 from perception.validation import ConfigError
 
-__all__ = ["TARGET_RCS_M2", "CameraFrame", "SensorEstimator", "SensorInputs", "make_estimator",
+__all__ = ["TARGET_RCS_M2", "CameraFrame", "GroundCameraInput", "SensorEstimator", "SensorInputs", "make_estimator",
            "navigation_noise"]
 
 TARGET_ID = 1
@@ -117,6 +119,17 @@ class CameraFrame:
 
 
 @dataclass(frozen=True, eq=False)
+class GroundCameraInput:
+    """One ground-camera frame as the pipeline got it: stamp, detections, encoder reading, intrinsics, crops."""
+
+    t: float
+    detections: list[Detection]
+    reading: GroundCameraReading
+    intrinsics: Intrinsics
+    crops: list[ImagePatch] | None = None
+
+
+@dataclass(frozen=True, eq=False)
 class SensorInputs:
     """Everything one :meth:`SensorEstimator.update` gave its pipeline, in order (to feed other pipelines)."""
 
@@ -127,6 +140,7 @@ class SensorInputs:
     radar: tuple[float, list[PositionMeasurement]] | None
     radar_coverage: Callable[[np.ndarray], bool] | None
     result: PerceptionResult | None  # the estimator's own pipeline's result for ``frame``
+    ground: GroundCameraInput | None = None
 
     def feed(self, perception: Perception) -> PerceptionResult | None:
         """Give ``perception`` the same inputs in the same order; its result for the frame (None: no frame)."""
@@ -140,6 +154,9 @@ class SensorInputs:
             res = perception.update(f.t, f.detections, f.nav, f.intrinsics, f.mount, crops=f.crops)
         if self.radar is not None:
             perception.update_radar(self.radar[0], self.radar[1], self.radar_coverage)
+        if self.ground is not None:
+            g = self.ground
+            perception.update_ground_camera(g.t, g.detections, g.reading, g.intrinsics, crops=g.crops)
         return res
 
 
@@ -149,7 +166,8 @@ class SensorEstimator:
     ``navigation``, ``detector`` and ``radar`` are preset names, configs or mappings (``radar=None``:
     no radar). ``perception`` configures the pipeline; its assumed navigation noise is replaced by
     the navigation preset's (the pipeline knows its sensors' data sheet). ``distance`` and
-    ``payload`` plug learned models into the pipeline.
+    ``payload`` plug learned models into the pipeline. ``ground_camera`` (its config) sets the encoder σ
+    the pipeline assumes for a ground camera's frames, which :meth:`update` takes as ``ground``.
     """
 
     def __init__(self, navigation: NavigationConfig | str | Mapping = "consumer",
@@ -158,7 +176,7 @@ class SensorEstimator:
                  perception: PerceptionConfig | str | Mapping | None = None, *, target_rcs: float = 0.05,
                  time_alignment: str = "interpolate", velocity_std: float | str | None = "auto",
                  distance: DistanceEstimator | None = None, payload: PayloadClassifier | None = None,
-                 surrogate: SurrogateModels | None = None):
+                 surrogate: SurrogateModels | None = None, ground_camera: GroundCameraConfig | None = None):
         if time_alignment not in ("interpolate", "hold"):
             raise ValueError(f"time_alignment: {time_alignment!r} is not allowed; choose one of "
                              "['interpolate', 'hold']")
@@ -170,7 +188,10 @@ class SensorEstimator:
         self.detector = self.detectors[0]  # with several, one is drawn per episode
         self.radar_config: RadarConfig | None = None if radar is None else _config(RadarConfig, radar, "radar")
         pcfg = PerceptionConfig() if perception is None else _config(PerceptionConfig, perception, "perception")
-        self.perception_config = pcfg.replace(navigation=navigation_noise(self.navigation_config))
+        pcfg = pcfg.replace(navigation=navigation_noise(self.navigation_config))
+        if ground_camera is not None:  # the pipeline knows the head's data sheet too
+            pcfg = pcfg.replace(ground_pointing_std_deg=ground_camera.pointing_std_deg)
+        self.perception_config = pcfg
         if surrogate is not None:
             if distance is not None or payload is not None:
                 raise ValueError("surrogate: is not allowed beside distance or payload models; it is both")
@@ -256,8 +277,9 @@ class SensorEstimator:
         return out
 
     def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose,
-               effects: ImageEffects | None = None) -> Estimate:
-        """Drive the sensors with this step's truth, run the pipeline, return the belief at ``truth.t``."""
+               effects: ImageEffects | None = None, ground: GroundFrame | None = None) -> Estimate:
+        """Drive the sensors with this step's truth, run the pipeline, return the belief at ``truth.t``.
+        ``ground``: a ground-camera frame taken at this step."""
         t = truth.t
         obs = truth.observer
         self.nav.update(t, obs.position, obs.quaternion)
@@ -300,8 +322,21 @@ class SensorEstimator:
             radar_in = (t, [d.to_measurement() for d in scan])
             coverage = self.radar.in_coverage
             self.perception.update_radar(t, radar_in[1], coverage)
-        self.last_inputs = SensorInputs(t, velocity, fix, frame, radar_in, coverage, result)
+        ground_in = self._ground_frame(ground) if ground is not None else None
+        self.last_inputs = SensorInputs(t, velocity, fix, frame, radar_in, coverage, result, ground_in)
         return self.estimate(t)
+
+    def _ground_frame(self, ground: GroundFrame) -> GroundCameraInput:
+        """Detect in a ground-camera frame and give it to the pipeline (crops only where the pipeline scores
+        pixels with a learned payload classifier)."""
+        gc, tr = ground.camera, ground.truth
+        dets = self._detect(tr, gc.camera)
+        crops = None
+        if self.needs_crops and dets and self.perception.payload is not None:
+            crops = self._patches(dets, gc.camera, ground.pose, ground.effects)
+        g = GroundCameraInput(tr.t, dets, gc.reading(tr.t, self.rng), gc.intrinsics, crops)
+        self.perception.update_ground_camera(g.t, g.detections, g.reading, g.intrinsics, crops=g.crops)
+        return g
 
     def estimate(self, t: float) -> Estimate:
         """The pipeline's belief at ``t`` as an :class:`Estimate` (heading frame from the *estimated* pose)."""
@@ -352,7 +387,7 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
     rcs = TARGET_RCS_M2.get(config.target.model, 0.05)
     if mode == "classical":
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
-                               target_rcs=rcs)
+                               target_rcs=rcs, ground_camera=config.ground_camera)
     if mode == "learned":
         from perception.learned import DEFAULT_DISTANCE, LearnedDistance, LearnedPayload
 
@@ -365,13 +400,14 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
         except ValueError as err:
             raise ConfigError("payload_weights", str(err).removeprefix("weights: ")) from None
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
-                               target_rcs=rcs, distance=distance, payload=payload)
+                               target_rcs=rcs, distance=distance, payload=payload,
+                               ground_camera=config.ground_camera)
     if mode == "surrogate":
         try:
             models = SurrogateModels(config.surrogate_model, target_loaded, TARGET_ID, config.target.model)
         except ValueError as err:
             raise ConfigError("surrogate_model", str(err).removeprefix("error model: ")) from None
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
-                               target_rcs=rcs, surrogate=models)
+                               target_rcs=rcs, surrogate=models, ground_camera=config.ground_camera)
     raise ValueError(f"perception: {mode!r} is not allowed here; choose one of "
                      "['oracle', 'classical', 'learned', 'surrogate']")

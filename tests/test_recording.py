@@ -69,3 +69,29 @@ def test_payload_figures_score_the_belief_against_the_true_label():
     undecided = episode([0.5, 0.6, 0.4], loaded=False)
     assert undecided["payload_decision_s"] is None and undecided["payload_decision_right"] is None
     assert episode([0.5, 0.9], loaded=None)["payload_right_fraction"] is None  # no label, no score
+
+
+def test_the_cue_error_is_the_belief_before_the_camera_first_locks():
+    log = EpisodeLog()
+    log.add(_info(0.0, (20.0, 0.0, 10.0), None), 0.0)  # no belief yet: not counted
+    for k in range(1, 4):  # a radar cue 3 m off and 4 m off, the camera not seeing it
+        log.add(_info(k / 10, (20.0, 0.0, 10.0), (20.0, 3.0 if k < 3 else 4.0, 10.0)), 0.0)
+    for k in range(4, 12):  # the camera detects it every step: the lock comes on the 5th of them (k = 8)
+        info = _info(k / 10, (20.0, 0.0, 10.0), (20.0, 0.5, 10.0))
+        info["estimate"]["in_view"] = True
+        log.add(info, 0.0)
+    m = log.metrics((15.0, 40.0), (640, 360))
+    assert m["time_to_camera_lock_s"] == pytest.approx(0.8)
+    cue = m["cue_position_error_m"]
+    assert cue["steps"] == 3 + 4  # the cue steps and the four detected steps before the lock
+    assert cue["rmse"] == pytest.approx(np.sqrt((9 + 9 + 16 + 4 * 0.25) / 7))
+    assert cue["median"] == pytest.approx(0.5)
+    locked_at_once = EpisodeLog()
+    for k in range(6):
+        info = _info(k / 10, (20.0, 0.0, 10.0), (20.0, 0.5, 10.0))
+        info["estimate"]["in_view"] = True
+        locked_at_once.add(info, 0.0)
+    assert locked_at_once.metrics((15.0, 40.0), (640, 360))["cue_position_error_m"]["steps"] == 4
+    never = EpisodeLog()
+    never.add(_info(0.0, (20.0, 0.0, 10.0), None), 0.0)
+    assert never.metrics((15.0, 40.0), (640, 360))["cue_position_error_m"] is None

@@ -40,6 +40,7 @@ from cuav_env.scenarios.behaviours import Behaviour, FollowPath
 from cuav_env.scenarios.presets import SCENARIOS, path_start, sample_start
 from cuav_env.sensing import make_estimator
 from cuav_env.sensors.camera import CameraPose, ImageEffects
+from cuav_env.sensors.ground_camera import GroundFrame
 from cuav_env.truth import Truth, compute_truth
 
 CRASH_ALTITUDE = 0.3  # m above ground: the observer's legs touch down
@@ -84,6 +85,7 @@ class PursuitEnv(gym.Env):
         self.world, self.observer, self.target = stage.world, stage.observer, stage.target
         self._behaviour = self._behaviour_override or stage.behaviour
         self.camera = stage.camera
+        self.ground_camera = stage.ground_camera
 
     @property
     def behaviour(self) -> Behaviour:
@@ -111,6 +113,9 @@ class PursuitEnv(gym.Env):
         self._use_stage(worlds[int(self.np_random.integers(len(worlds)))] if len(worlds) > 1 else worlds[0])
         self.conditions = draw_conditions(self.config.weather, self.config.sensor, self.np_random, self.config.shadows)
         self.camera.sky, self.camera.lighting = self.conditions.sky, self.conditions.lighting
+        if self.ground_camera is not None:
+            self.ground_camera.camera.sky = self.conditions.sky
+            self.ground_camera.camera.lighting = self.conditions.lighting
         obs_pos, obs_yaw, tgt_pos, tgt_yaw = sample_start(self.scenario, self.np_random,
                                                           self.config.observer.start_altitude)
         if isinstance(self.behaviour, FollowPath):  # a drawn path starts where it was drawn (world heights)
@@ -131,6 +136,9 @@ class PursuitEnv(gym.Env):
         self._last_seen_t = 0.0  # a target never seen counts as lost since the episode start
         self._steps = 0
         self._last_uv: tuple[float, float] | None = None
+        self._ground_truth: Truth | None = None
+        if self.ground_camera is not None:
+            self.ground_camera.reset(self.np_random)
         truth = self._observe_truth()
         self.estimator.reset(self.np_random, truth)
         estimate = self._estimate_now(truth)
@@ -200,8 +208,23 @@ class PursuitEnv(gym.Env):
         k = self.config.camera.exposure_s * self.config.control_hz
         return ((self._last_uv[0] - previous[0]) * k, (self._last_uv[1] - previous[1]) * k)
 
+    def _ground_frame(self, truth: Truth) -> GroundFrame | None:
+        """The ground camera's frame when one is due at this step: its pose and the truth through it."""
+        gc = self.ground_camera
+        if gc is None or not gc.due(truth.t):
+            return None
+        pose = gc.pose()
+        seen = compute_truth(truth.t, gc.camera, pose, truth.observer, self.target, truth.target, exact=True,
+                             hide=self.world.hidden)
+        self._ground_truth = seen
+        return GroundFrame(gc, pose, seen, self.conditions.effects(self._steps, (0.0, 0.0)))
+
     def _estimate_now(self, truth: Truth) -> Estimate:
-        estimate = self.estimator.update(truth, self.camera, self._cam_pose, self.effects())
+        ground = self._ground_frame(truth)
+        estimate = self.estimator.update(truth, self.camera, self._cam_pose, self.effects(), ground=ground)
+        if self.ground_camera is not None and estimate.has_track and estimate.position_world is not None:
+            # the head follows the belief, never the truth
+            self.ground_camera.point_at(np.asarray(estimate.position_world), self.control_dt)
         if estimate.in_view:
             self._last_seen_t = estimate.t
         self._estimate = estimate
@@ -299,7 +322,7 @@ class PursuitEnv(gym.Env):
         return self.conditions.effects(self._steps, self._blur_px)
 
     def _info(self, truth: Truth, est: Estimate, terms: dict[str, float], crashed: str | None) -> dict[str, Any]:
-        return {
+        info = {
             "truth": truth.as_info(self.target.spec.name, self.target_payload.kind),
             "estimate": est.as_info(),
             "reward_terms": terms,
@@ -307,6 +330,19 @@ class PursuitEnv(gym.Env):
             "time": truth.t,
             "step": self._steps,
         }
+        if self.ground_camera is not None:
+            info["ground_camera"] = self._ground_info()
+        return info
+
+    def _ground_info(self) -> dict[str, Any]:
+        """The ground camera's head now and its latest frame's truth (None before its first frame)."""
+        gc, seen = self.ground_camera, self._ground_truth
+        assert gc is not None
+        frame = None
+        if seen is not None:
+            frame = {"t": seen.t, "box": list(seen.box) if seen.box is not None else None, "in_view": seen.in_view,
+                     "distance": seen.distance, "visible_fraction": seen.visible_fraction}
+        return {"pan_deg": math.degrees(gc.pan), "tilt_deg": math.degrees(gc.tilt), "frame": frame}
 
     # ---------------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:

@@ -1,4 +1,4 @@
-"""A stage: one world with its drones, the target's behaviour and the onboard camera.
+"""A stage: one world with its drones, the target's behaviour, the onboard camera and the ground camera.
 
 The env keeps one stage per world it has used; a reset picks the episode's world (a seeded
 choice when ``world`` is a list) and only moves that stage's bodies: nothing is rebuilt.
@@ -16,12 +16,13 @@ from cuav_env.scenarios.behaviours import Behaviour, FollowPath, make_behaviour
 from cuav_env.scenarios.flight_plan import read_flight_plan
 from cuav_env.scenarios.presets import SCENARIOS
 from cuav_env.sensors.camera import Camera
+from cuav_env.sensors.ground_camera import GroundCamera
 from cuav_env.world import World
 
 
 @dataclass
 class Stage:
-    """World, observer, target, target behaviour and camera of one world name."""
+    """World, observer, target, target behaviour, camera and (optional) ground camera of one world name."""
 
     name: str
     world: World
@@ -29,6 +30,7 @@ class Stage:
     target: Drone
     behaviour: Behaviour
     camera: Camera
+    ground_camera: GroundCamera | None = None
 
     def close(self) -> None:
         self.world.close()
@@ -47,4 +49,8 @@ def build_stage(cfg: EnvConfig, world_name: str, payload: Payload) -> Stage:
         behaviour = make_behaviour(SCENARIOS[cfg.scenario].behaviour, cfg.target.speed, clearance=world.clearance)
     camera = Camera(world.client, cfg.camera)
     world.attach(camera)
-    return Stage(world_name, world, observer, target, behaviour, camera)
+    ground = None
+    if cfg.ground_camera is not None:
+        ground = GroundCamera(world.client, cfg.ground_camera, world.lift(cfg.ground_camera.position))
+        world.attach(ground.camera)
+    return Stage(world_name, world, observer, target, behaviour, camera, ground)

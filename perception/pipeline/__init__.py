@@ -19,7 +19,10 @@ detections that arrived with it. For each detection it
    ``coverage_min_width_px`` wide).
 
 Radar detections (world-frame :class:`~perception.tracking.PositionMeasurement`, ``source='radar'``)
-are further scans of the same manager, so camera and radar fuse in one track.
+are further scans of the same manager, so camera and radar fuse in one track. A fixed pan-tilt camera
+on the ground (:meth:`Perception.update_ground_camera`, a :class:`GroundCameraReading` of its surveyed
+position and encoder angles; :mod:`perception.pipeline.ground_camera`) is a third source: its detections
+are converted like the observer camera's, from a pose that needs no navigation filter.
 
 **Fusing a good angle with a poor range.** A camera measurement is a long thin ellipsoid: σ of a
 few centimetres across the line of sight, metres along it. Four choices keep the
@@ -82,12 +85,19 @@ from perception.pipeline.config import NavigationNoise, PerceptionConfig
 from perception.pipeline.interfaces import AimingDistanceEstimator, DistanceEstimator, PayloadClassifier
 from perception.pipeline.own_state import OwnStateFilter
 from perception.pipeline.perception import Perception
-from perception.pipeline.records import CameraObservation, NavSample, PerceptionResult, TargetEstimate
+from perception.pipeline.records import (
+    CameraObservation,
+    GroundCameraReading,
+    NavSample,
+    PerceptionResult,
+    TargetEstimate,
+)
 
 __all__ = [
     "AimingDistanceEstimator",
     "CameraObservation",
     "DistanceEstimator",
+    "GroundCameraReading",
     "NavSample",
     "NavigationNoise",
     "OwnStateFilter",

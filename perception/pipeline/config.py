@@ -89,6 +89,11 @@ class PerceptionConfig(Config):
                                                               "(look changes)")
     coverage_min_width_px: float = option(6.0, ge=0, doc="a track predicted narrower than this in the image "
                                                           "does not count a camera miss (px)")
+    use_ground_camera: bool = option(True, doc="fuse a ground pan-tilt camera's detections when it sends any")
+    ground_pointing_std_deg: float = option(0.051, ge=0, doc="assumed σ of the ground camera's pan and tilt "
+                                                              "encoders, bias and noise together (deg)")
+    ground_position_std_m: float = option(0.05, ge=0, doc="assumed σ of the ground camera's surveyed position (m)")
+    ground_payload: bool = option(True, doc="score the ground camera's crops with the payload classifier too")
     own_filter: bool = option(True, doc="filter the GNSS fixes into an own-position estimate")
     own_position_error: str = option("camera", choices=("camera", "radar"),
                                      doc="where the own-position uncertainty is booked: 'radar' (tracks live in "

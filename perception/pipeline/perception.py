@@ -16,10 +16,17 @@ from perception.distance.classical import ClassicalDistance
 from perception.geometry import Mount, Pose
 from perception.pipeline.camera import calibrate_range, camera_coverage, convert_detection
 from perception.pipeline.config import PerceptionConfig
+from perception.pipeline.ground_camera import convert_ground_detection, ground_camera_pose
 from perception.pipeline.interfaces import AimingDistanceEstimator, DistanceEstimator, PayloadClassifier
 from perception.pipeline.own_state import OwnStateFilter
 from perception.pipeline.payload_belief import fuse_payload, payload_probability
-from perception.pipeline.records import CameraObservation, NavSample, PerceptionResult, TargetEstimate
+from perception.pipeline.records import (
+    CameraObservation,
+    GroundCameraReading,
+    NavSample,
+    PerceptionResult,
+    TargetEstimate,
+)
 from perception.pipeline.track_info import TrackInfo
 from perception.tracking import PositionMeasurement, Track, TrackManager
 from perception.types import Detection, ImagePatch
@@ -52,6 +59,7 @@ class Perception:
         self._aimer = (self.distance if config.use_aim_point and isinstance(self.distance, AimingDistanceEstimator)
                        else None)
         self.payload = payload
+        self._ground_ranger = ClassicalDistance(config.distance)
         self.reset()
 
     def reset(self) -> None:
@@ -181,9 +189,7 @@ class Perception:
             info.last_camera, info.last_camera_t = o, t
             calibrate_range(tr, info, o, t, self.config)
             if self.payload is not None and crop_of[k] is not None:
-                p = float(self.payload.prob_loaded(crop_of[k]))
-                info.payload_logodds = fuse_payload(info.payload_logodds, p, self.config.payload_forgetting)
-                info.payload_n += 1
+                self._add_payload(info, crop_of[k])
         self._forget_dead()
         result.observations = obs
 
@@ -208,6 +214,65 @@ class Perception:
                     self._info_of(tr).last_radar_t = t
             self._forget_dead()
         return self.trusted_tracks()
+
+    def update_ground_camera(self, t: float, detections: Sequence[Detection], reading: GroundCameraReading,
+                             intrinsics: Intrinsics, crops: Sequence[ImagePatch | None] | None = None
+                             ) -> PerceptionResult:
+        """One frame of a fixed pan-tilt camera at ``t`` (:mod:`perception.pipeline.ground_camera`): its
+        detections fuse into the same tracks as a third source; with ``crops`` and ``ground_payload`` the
+        payload classifier scores them too. Returns the converted detections and the trusted tracks."""
+        if not is_finite_number(t):
+            raise ValueError(f"t: {t!r} is not allowed; expected the frame's finite time stamp in seconds")
+        if not isinstance(reading, GroundCameraReading):
+            raise ValueError(f"reading: {reading!r} is not allowed; expected a GroundCameraReading")
+        if not isinstance(intrinsics, Intrinsics):
+            raise ValueError(f"intrinsics: {intrinsics!r} is not allowed; expected an Intrinsics")
+        if detections is None:
+            raise ValueError("detections: None is not allowed; pass [] for a frame without detections")
+        if crops is not None and len(crops) != len(detections):
+            raise ValueError(f"crops: {len(crops)} crops is not allowed for {len(detections)} detections; "
+                             "expected one (or None) per detection")
+        result = PerceptionResult(t)
+        if self.config.use_ground_camera:
+            cam = ground_camera_pose(reading)
+            # the range is the box's alone: the ground lens is far outside a learned regressor's training
+            ranger = self.distance if isinstance(self.distance, ClassicalDistance) else self._ground_ranger
+            obs: list[CameraObservation] = []
+            crop_of: list[ImagePatch | None] = []
+            for i, det in enumerate(detections):
+                if not isinstance(det, Detection):
+                    raise ValueError(f"detections[{i}]: {type(det).__name__} is not allowed; expected a Detection")
+                o = None
+                if det.confidence >= self.config.min_confidence:
+                    o = convert_ground_detection(det, reading, intrinsics, config=self.config, distance=ranger,
+                                                 tracks=self.tracks.tracks, cam=cam)
+                if o is None:
+                    result.rejected.append(det)
+                    continue
+                obs.append(o)
+                crop_of.append(crops[i] if crops is not None else None)
+            before = {tr.id: tr.n_updates for tr in self.tracks.tracks}
+            self.tracks.step(t, [o.measurement for o in obs], camera_coverage(cam, intrinsics, self.config, ranger))
+            by_meas = {id(o.measurement): k for k, o in enumerate(obs)}
+            for tr in self.tracks.tracks:
+                k = _taken(tr, by_meas) if tr.n_updates > before.get(tr.id, 0) else None
+                if k is None:
+                    continue
+                obs[k] = dataclasses.replace(obs[k], track_id=tr.id)
+                info = self._info_of(tr)
+                info.confidences.append(obs[k].detection.confidence)
+                if self.payload is not None and self.config.ground_payload and crop_of[k] is not None:
+                    self._add_payload(info, crop_of[k])
+            self._forget_dead()
+            result.observations = obs
+        result.tracks = self.trusted_tracks()
+        result.best = self.best_track()
+        return result
+
+    def _add_payload(self, info: TrackInfo, crop: ImagePatch) -> None:
+        p = float(self.payload.prob_loaded(crop))  # type: ignore[union-attr]
+        info.payload_logodds = fuse_payload(info.payload_logodds, p, self.config.payload_forgetting)
+        info.payload_n += 1
 
     def _forget_dead(self) -> None:
         alive = {tr.id for tr in self.tracks.tracks}
@@ -268,8 +333,8 @@ class Perception:
             if track is None:
                 return None
         x, P = track.state_at(t)
-        n_cam, n_rad = track.updates_by_source.get("camera", 0), track.updates_by_source.get("radar", 0)
-        source = "fused" if n_cam and n_rad else ("radar" if n_rad else "camera")
+        used = [s for s, n in track.updates_by_source.items() if n]
+        source = "fused" if len(used) > 1 else (used[0] if used else "none")
         info = self._info.get(track.id)
         in_view = info is not None and info.last_camera is not None and info.last_camera_t == self._last_frame_t
         det = info.last_camera.detection if in_view and info.last_camera is not None else None

@@ -1,5 +1,5 @@
-"""The pipeline's plain data: :class:`NavSample` in; :class:`CameraObservation`, :class:`TargetEstimate`
-and :class:`PerceptionResult` out."""
+"""The pipeline's plain data: :class:`NavSample` and :class:`GroundCameraReading` in;
+:class:`CameraObservation`, :class:`TargetEstimate` and :class:`PerceptionResult` out."""
 
 from __future__ import annotations
 
@@ -42,6 +42,30 @@ class NavSample:
         except AttributeError as err:
             raise ValueError(f"reading: {type(reading).__name__} is not allowed; expected a navigation reading "
                              f"with position_world_estimate, roll, pitch, yaw, t_stamp ({err})") from None
+
+
+@dataclass(frozen=True, eq=False)
+class GroundCameraReading:
+    """A fixed pan-tilt camera's state at time ``t``: surveyed position (world ENU, m) and the encoders'
+    pan (azimuth of the optical axis from east towards north) and tilt (elevation above horizontal), rad."""
+
+    t: float
+    position: np.ndarray
+    pan: float
+    tilt: float
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.position, dtype=float).reshape(-1)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"GroundCameraReading.position: {self.position!r} is not allowed; expected 3 finite "
+                             "numbers (m)")
+        for name in ("t", "pan", "tilt"):
+            v = getattr(self, name)
+            if not is_finite_number(v):
+                raise ValueError(f"GroundCameraReading.{name}: {v!r} is not allowed; expected a finite number")
+        if abs(self.tilt) > 0.5 * np.pi:
+            raise ValueError(f"GroundCameraReading.tilt: {self.tilt!r} is not allowed; expected -pi/2 .. pi/2 (rad)")
+        object.__setattr__(self, "position", p)
 
 
 @dataclass(frozen=True, eq=False)

@@ -25,7 +25,8 @@ from perception.geometry import (
 )
 from perception.validation import is_finite_number
 
-SOURCES = ("camera", "radar")
+SOURCES = ("camera", "radar", "ground_camera")
+"""Measurement sources: the observer's camera, the ground radar, the ground pan-tilt camera."""
 METHODS = ("jacobian", "unscented")
 
 
@@ -33,7 +34,7 @@ METHODS = ("jacobian", "unscented")
 class PositionMeasurement:
     """A world-frame position ``z`` (3,) with covariance ``R`` (3, 3) at time ``t`` (s).
 
-    ``source`` is 'camera' or 'radar'. ``truth_id`` is for scoring in simulation only (-1 for
+    ``source`` is one of :data:`SOURCES`. ``truth_id`` is for scoring in simulation only (-1 for
     a false alarm); the tracker never reads it. ``origin`` (3,), when given, is where the sensor
     was (world frame): ``z`` then lies on a line of sight from it, and the filter also gates on
     the bearing (:mod:`perception.tracking.kalman`), which a monocular range σ comparable to the
@@ -156,6 +157,7 @@ def camera_measurement(
     position_cov: np.ndarray | None = None,
     truth_id: int | None = None,
     min_variance: float = 1e-6,
+    source: str = "camera",
 ) -> PositionMeasurement:
     """A world-frame measurement from camera (range, azimuth, elevation) in the camera frame.
 
@@ -167,6 +169,7 @@ def camera_measurement(
     measured roll, pitch, yaw) adds [r]x E Σ Eᵀ [r]xᵀ with r the camera-to-target vector (the
     lever arm from the body centre to the camera is neglected: an error below offset·σ_att).
     ``method`` picks the Jacobian (SPEC §4) or the unscented transform for the conversion.
+    ``source`` names the camera ('camera': the observer's; 'ground_camera': a fixed one).
     """
     _check_method(method)
     rae = np.asarray(rae, dtype=float)
@@ -195,7 +198,7 @@ def camera_measurement(
     if pos is not None:
         R = R + pos
     R = R + min_variance * np.eye(3)
-    return PositionMeasurement(t, camera_pose.position + r_world, R, "camera", truth_id,
+    return PositionMeasurement(t, camera_pose.position + r_world, R, source, truth_id,
                                origin=camera_pose.position)
 
 
@@ -208,6 +211,7 @@ def radar_measurement(
     method: str = "jacobian",
     truth_id: int | None = None,
     min_variance: float = 1e-6,
+    source: str = "camera",
 ) -> PositionMeasurement:
     """A world-frame measurement from a radar detection (rho, theta, phi) in the radar's frame.
 

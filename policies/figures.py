@@ -66,8 +66,10 @@ def plot_policy_comparison(result: Mapping[str, Any], path: Path) -> None:
         if figure.endswith("fraction"):
             ax.set_ylim(0.0, 1.05)
     fig.legend(*axes.flat[0].get_legend_handles_labels(), loc="outside lower center", ncols=len(names))
+    ground = cfg["env_options"].get("ground_camera")
+    sensors = "" if not ground else f", ground camera {ground if isinstance(ground, str) else 'on'}"
     fig.suptitle(f"{cfg['episodes']} seeded episode(s) of {cfg['seconds']:g} s per scenario, perception "
-                 f"{perception}\nbars: mean with its 90 % interval (from 3 episodes on); dots: episodes; red x (top): "
-                 "a crash; n=: episodes where the figure exists")
+                 f"{perception}{sensors}\nbars: mean with its 90 % interval (from 3 episodes on); dots: episodes; "
+                 "red x (top): a crash; n=: episodes where the figure exists")
     fig.savefig(path, dpi=110)
     plt.close(fig)

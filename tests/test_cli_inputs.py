@@ -39,6 +39,11 @@ from cuav_cli.main import main
      "--classes: 'payload' given with --format published"),
     (["evaluate", "perception", "--json", "e.json", "--data", "d", "--generate", "5"],
      "--generate: 5 given with --data 'd'; give one of them"),
+    (["demo", "--ground-camera", "zoom"], "ground_camera: 'zoom' is not a known preset"),
+    (["demo", "--ground-camera", "default", "--perception", "oracle"],
+     "ground_camera: a ground camera is not allowed with perception='oracle'"),
+    (["evaluate", "policy", "--policy", "pure_pursuit", "--ground-camera", "default", "--json", "p.json"],
+     "ground_camera: a ground camera is not allowed with perception='oracle'"),
 ])
 def test_bad_input_is_named_before_any_work(argv, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)

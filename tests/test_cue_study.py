@@ -12,12 +12,14 @@ from perception.validation import ConfigError
 from tests.script_module import load_script
 
 
-def test_cases_cover_every_combination_and_cycle_the_weather():
-    todo = cases(["phantom", "fpv"], ["none", "hanging"], ["flat"], ["sunny", "foggy", "rainy"], 2, 100)
-    assert len(todo) == 8
-    assert {(c.model, c.payload) for c in todo} == {(m, p) for m in ("phantom", "fpv") for p in ("none", "hanging")}
-    assert [c.weather for c in todo[:4]] == ["sunny", "foggy", "rainy", "sunny"]
-    assert len({c.seed for c in todo}) == 8
+def test_cases_cover_every_combination_and_cross_weather_with_world():
+    worlds, weathers = ["flat", "blocks", "landscape", "citypark"], ["sunny", "rainy", "snowy", "foggy"]
+    todo = cases(["phantom", "fpv"], ["none", "hanging"], worlds, weathers, 1, 100)
+    assert len(todo) == 16 and len({c.seed for c in todo}) == 16
+    assert {(c.model, c.payload, c.world) for c in todo} == {
+        (m, p, w) for m in ("phantom", "fpv") for p in ("none", "hanging") for w in worlds}
+    assert {(c.world, c.weather) for c in todo} == {(w, x) for w in worlds for x in weathers}  # a Latin square
+    assert len(cases(["phantom"], ["none"], ["flat"], weathers, 3, 0)) == 3
 
 
 def test_one_pair_scores_both_arms_and_the_camera_sharpens_the_cue(tmp_path):

@@ -245,6 +245,12 @@ class PursuitEnv(gym.Env):
         return self._estimate
 
     @property
+    def ground_truth(self) -> Truth | None:
+        """The truth seen through the ground camera at its latest frame (None: no ground camera or no frame yet)."""
+        self.truth  # noqa: B018 - raises before reset
+        return self._ground_truth
+
+    @property
     def camera_pose(self) -> CameraPose:
         """The onboard camera's pose at the latest step."""
         self.truth  # noqa: B018 - raises before reset

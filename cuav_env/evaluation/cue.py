@@ -45,10 +45,14 @@ class CueCase:
 
 def cases(models: Sequence[str], payloads: Sequence[str], worlds: Sequence[str], weathers: Sequence[str],
           episodes: int, seed: int) -> list[CueCase]:
-    """Every model x payload x world, ``episodes`` times each; the weather cycles through ``weathers``."""
+    """Every model x payload x world, ``episodes`` times each. The weather is a Latin square over the worlds:
+    each (model, payload, repeat) block shifts it by one, so every world meets every weather and neither
+    stands in for the other."""
     out = []
-    for k, (model, payload, world, _) in enumerate(itertools.product(models, payloads, worlds, range(episodes))):
-        out.append(CueCase(model, payload, world, weathers[k % len(weathers)], seed + k))
+    blocks = itertools.product(models, payloads, range(episodes))
+    for b, (model, payload, _) in enumerate(blocks):
+        for w, world in enumerate(worlds):
+            out.append(CueCase(model, payload, world, weathers[(w + b) % len(weathers)], seed + len(out)))
     return out
 
 

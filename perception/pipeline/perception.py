@@ -219,8 +219,9 @@ class Perception:
                              intrinsics: Intrinsics, crops: Sequence[ImagePatch | None] | None = None
                              ) -> PerceptionResult:
         """One frame of a fixed pan-tilt camera at ``t`` (:mod:`perception.pipeline.ground_camera`): its
-        detections fuse into the same tracks as a third source; with ``crops`` and ``ground_payload`` the
-        payload classifier scores them too. Returns the converted detections and the trusted tracks."""
+        detections fuse into the same tracks as a third source (hits only: a frame without the target counts
+        no miss); with ``crops`` and ``ground_payload`` the payload classifier scores them too. Returns the
+        converted detections and the trusted tracks."""
         if not is_finite_number(t):
             raise ValueError(f"t: {t!r} is not allowed; expected the frame's finite time stamp in seconds")
         if not isinstance(reading, GroundCameraReading):
@@ -252,7 +253,9 @@ class Perception:
                 obs.append(o)
                 crop_of.append(crops[i] if crops is not None else None)
             before = {tr.id: tr.n_updates for tr in self.tracks.tracks}
-            self.tracks.step(t, [o.measurement for o in obs], camera_coverage(cam, intrinsics, self.config, ranger))
+            # its frames add evidence only: a slaved camera that does not see the target (a tree or a roof in
+            # the way, fog, a few pixels) must not count misses against the radar's tracks, or it kills them
+            self.tracks.step(t, [o.measurement for o in obs], _never)
             by_meas = {id(o.measurement): k for k, o in enumerate(obs)}
             for tr in self.tracks.tracks:
                 k = _taken(tr, by_meas) if tr.n_updates > before.get(tr.id, 0) else None
@@ -340,6 +343,11 @@ class Perception:
         det = info.last_camera.detection if in_view and info.last_camera is not None else None
         return TargetEstimate(t, track.id, x[:3].copy(), x[3:].copy(), P, source, confirmed, in_view, det,
                               self.payload_prob(track), info.last_camera if info is not None else None)
+
+
+def _never(_position: np.ndarray) -> bool:
+    """A coverage in which no track counts a miss."""
+    return False
 
 
 def _taken(track: Track, by_meas: dict[int, int]) -> int | None:

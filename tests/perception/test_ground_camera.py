@@ -66,10 +66,11 @@ def test_a_centred_detection_is_measured_on_the_optical_axis_with_the_encoder_si
     assert along > 50 * sd  # a monocular range: the long thin ellipsoid
 
 
-def _fly(ground: bool, seed: int, config: PerceptionConfig | None = None) -> tuple[np.ndarray, Perception]:
+def _fly(ground: bool, seed: int, config: PerceptionConfig | None = None, blind: bool = False
+         ) -> tuple[np.ndarray, Perception]:
     """A hovering target 300 m off: radar scans at 5 Hz (σ 2 m in range, 3 m across, 6 m vertical) and, with
-    ``ground``, a ground camera pointed by the belief at 10 Hz with a 0.05 deg encoder bias. Returns the
-    belief's errors (world axes) over the last 4 of 8 s."""
+    ``ground``, a ground camera pointed by the belief at 10 Hz with a 0.05 deg encoder bias (``blind``: its
+    frames hold no detection). Returns the belief's errors (world axes) over the last 4 of 8 s."""
     rng, pixels = np.random.default_rng(seed), np.random.default_rng(seed + 100)  # the same radar noise either way
     per = Perception(config or PerceptionConfig(motion="cv"))
     bias = pixels.normal(0.0, math.radians(0.05), 2)
@@ -83,7 +84,8 @@ def _fly(ground: bool, seed: int, config: PerceptionConfig | None = None) -> tup
             per.update_radar(t, [PositionMeasurement(t, z, R, "radar", 1)])
         if ground and k % 3 == 0:
             reading = GroundCameraReading(t, CAM, pan_tilt[0] + bias[0], pan_tilt[1] + bias[1])
-            per.update_ground_camera(t, [_detection(t, reading, TARGET, pixels, pan_tilt)], reading, INTR)
+            dets = [] if blind else [_detection(t, reading, TARGET, pixels, pan_tilt)]
+            per.update_ground_camera(t, dets, reading, INTR)
         est = per.estimate(t)
         if est is not None:
             pan_tilt = _pointing(est.position)  # the head follows the belief
@@ -115,6 +117,14 @@ def test_turned_off_it_changes_nothing():
     b, _ = _fly(False, 2, off)
     assert per.best_track().updates_by_source["ground_camera"] == 0
     np.testing.assert_array_equal(a, b)
+
+
+def test_a_camera_that_sees_nothing_leaves_the_radar_track_alone():
+    """A tree in front of the lens, fog, a target of a few pixels: its empty frames count no misses."""
+    radar_only, _ = _fly(False, 5)
+    blind, per = _fly(True, 5, blind=True)
+    assert len(radar_only) == 120 and per.best_track() is not None
+    np.testing.assert_array_equal(blind, radar_only)
 
 
 class _Loaded:

@@ -160,3 +160,23 @@ def test_a_second_pipeline_fed_the_same_inputs_reaches_the_same_belief():
     assert own is not None and replay is not None
     np.testing.assert_allclose(replay.position, own.position)
     assert shadow.best_track().updates_by_source["ground_camera"] > 0
+
+
+def test_the_demo_frame_shows_the_ground_cameras_crop_top_left():
+    from cuav_env.envs.views import demo_frame
+
+    env = PursuitEnv(scenario="radar_cue", perception="classical", ground_camera="default")
+    env.reset(seed=0)
+    for _ in range(30):  # the cue after 0.17 s, then the head's slew
+        env.step(ZERO)
+    gc, seen = env.ground_camera, env.ground_truth
+    assert seen is not None and seen.in_view
+    plain = demo_frame(env.camera, env.camera_pose, env.truth, (320, 180), effects=env.effects())
+    shown = demo_frame(env.camera, env.camera_pose, env.truth, (320, 180), effects=env.effects(),
+                       ground=(gc.camera, gc.pose(), seen))
+    env.close()
+    side = 180 // 3
+    inset = (slice(8, 8 + side), slice(8, 8 + side))
+    assert np.abs(shown[inset].astype(int) - plain[inset].astype(int)).mean() > 5
+    rest = (slice(8 + side + 2, 180), slice(0, 320))
+    np.testing.assert_array_equal(shown[rest], plain[rest])

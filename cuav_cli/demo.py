@@ -46,9 +46,8 @@ def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0,
         log.add(info, reward)
         if writer is not None:
             t0 = time.perf_counter()
-            ground = None
-            if env.ground_camera is not None and env.ground_truth is not None:
-                ground = (env.ground_camera.camera, env.ground_camera.pose(), env.ground_truth)
+            g = env.ground_frame  # its latest frame as it was taken: pose, truth and effects together
+            ground = (g.camera.camera, g.pose, g.truth, g.effects) if g is not None else None
             writer.add(demo_frame(env.camera, env.camera_pose, env.truth, video_size, effects=env.effects(),
                                   detection=env.estimate.box, ground=ground))
             render_time += time.perf_counter() - t0

@@ -90,8 +90,8 @@ def _optional_config(cls: type[Config], what: str) -> Any:
     return convert
 
 
+# None (no radar), a preset name, a mapping of RadarConfig fields, or a RadarConfig -> the config
 to_radar = _optional_config(RadarConfig, "radar")
-"""None (no radar), a preset name, a mapping of RadarConfig fields, or a RadarConfig -> the config."""
 
 
 def to_detectors(field: str, value: Any) -> tuple[DetectorConfig, ...]:
@@ -186,13 +186,15 @@ class GroundCameraConfig(Config):
     elevation above the horizontal (degrees)."""
 
     # on a mast 3 m north of the default radar (RadarConfig.mounting_location)
-    position: tuple[float, float, float] = option((-150.0, 3.0, 4.0), doc="camera position, world ENU (m); the "
-                                                  "height is above the ground and obstacles under it")
+    position: tuple[float, float, float] = option((-150.0, 3.0, 4.0), ge=-1e5, le=1e5, length=3,
+                                                  doc="camera position, world ENU (m); the height is above the "
+                                                      "ground and obstacles under it")
     width: int = option(1920, ge=16, le=8192, doc="image width (px)")
     height: int = option(1080, ge=16, le=8192, doc="image height (px)")
     hfov_deg: float = option(10.0, gt=0.5, lt=120.0, doc="horizontal field of view: 10 deg covers four radar "
                                                            "elevation sigmas of a fresh cue")
-    fps: float = option(10.0, gt=0.0, le=120.0, doc="frames given to the detector per second")
+    fps: float = option(10.0, gt=0.0, le=120.0, doc="frames given to the detector per second (at most one per "
+                                                     "control step: fps <= the env's control_hz)")
     pan_rate_deg_s: float = option(90.0, gt=0.0, doc="fastest pan (deg/s)")
     tilt_rate_deg_s: float = option(60.0, gt=0.0, doc="fastest tilt (deg/s)")
     tilt_limits_deg: tuple[float, float] = option((-20.0, 85.0), ge=-90.0, le=90.0, length=2,
@@ -283,7 +285,7 @@ class EnvConfig(Config):
                                        doc="ground radar (cuav_env/sensors/radar.py): a preset name ('default', "
                                            "'perfect'), a mapping of RadarConfig fields, or None (no radar)")
     ground_camera: GroundCameraConfig | None = option(
-        None, convert=lambda field, value: to_ground_camera(field, value),
+        None, convert=to_ground_camera,
         doc="ground pan-tilt camera beside the radar (cuav_env/sensors/ground_camera.py): a preset name "
             "('default', 'wide', 'perfect'), a mapping of GroundCameraConfig fields, or None (none); sensor "
             "perception modes only")
@@ -304,6 +306,10 @@ class EnvConfig(Config):
         if self.ground_camera is not None and self.perception == "oracle":
             raise ConfigError("ground_camera", "a ground camera is not allowed with perception='oracle', which reads "
                                                "no sensor; choose 'classical', 'learned' or 'surrogate'")
+        if self.ground_camera is not None and self.ground_camera.fps > self.control_hz:
+            raise ConfigError("ground_camera.fps", f"{self.ground_camera.fps!r} is not allowed with control_hz "
+                                                   f"{self.control_hz!r}; frames come at control steps: expected <= "
+                                                   "control_hz")
         if self.surrogate_model is not None and self.perception != "surrogate":
             raise ConfigError("surrogate_model", f"{self.surrogate_model!r} is not allowed with perception="
                               f"{self.perception!r}; only perception='surrogate' draws from an error model")

@@ -47,7 +47,7 @@ class Estimate:
     distance: float | None = None
     azimuth: float | None = None  # rad, camera frame
     elevation: float | None = None
-    source: str = "none"  # oracle | camera | radar | fused | none
+    source: str = "none"  # oracle | camera | radar | ground_camera | fused (more than one of them) | none
     # the observer's own velocity (heading frame) and attitude as its navigation estimates them (sensor
     # modes); None: the observation takes the truth (oracle)
     own_vel_heading: Vec3 | None = None

@@ -32,14 +32,14 @@ so a policy can fly to it; otherwise nothing (``has_track`` False).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from cuav_env.config import EnvConfig, GroundCameraConfig
 from cuav_env.estimation import UNKNOWN3, Estimate, Estimator, OracleEstimator, heading_std, world_to_heading
+from cuav_env.sensor_inputs import CameraFrame, GroundCameraInput, SensorInputs
 from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
 from cuav_env.sensors.detector import DetectorConfig, DetectorModel, TruthBox
 from cuav_env.sensors.gnss_imu import NavigationConfig, NavigationSensors
@@ -48,21 +48,17 @@ from cuav_env.sensors.radar import Radar, RadarConfig
 from cuav_env.surrogate import SurrogateModels, placeholder_patches
 from cuav_env.truth import Truth
 from perception.angles import angles_to_pixel
-from perception.camera_model import Intrinsics
 from perception.data import clipped_patch_region
 from perception.distance.classical import ClassicalDistance
 from perception.geometry import R_FLU_FROM_OPTICAL, Mount, matrix_to_euler, quat_to_matrix
 from perception.pipeline import (
     DistanceEstimator,
-    GroundCameraReading,
     NavigationNoise,
     NavSample,
     PayloadClassifier,
     Perception,
     PerceptionConfig,
-    PerceptionResult,
 )
-from perception.tracking import PositionMeasurement
 from perception.types import Detection, ImagePatch
 from perception.validation import ConfigError
 
@@ -104,60 +100,6 @@ def _config(cls: type, value: Any, field: str) -> Any:
         return cls.from_dict(value, path=field)
     raise ValueError(f"{field}: {value!r} is not allowed; expected a {cls.__name__}, a preset name "
                      f"{sorted(cls.PRESETS)} or a mapping")
-
-
-@dataclass(frozen=True, eq=False)
-class CameraFrame:
-    """One camera frame as the pipeline gets it: stamp, detections, interpolated navigation, intrinsics, mount."""
-
-    t: float
-    detections: list[Detection]
-    nav: NavSample | None
-    intrinsics: Intrinsics
-    mount: Mount
-    crops: list[ImagePatch] | None = None  # one full-resolution patch per detection (learned mode)
-
-
-@dataclass(frozen=True, eq=False)
-class GroundCameraInput:
-    """One ground-camera frame as the pipeline got it: stamp, detections, encoder reading, intrinsics, crops."""
-
-    t: float
-    detections: list[Detection]
-    reading: GroundCameraReading
-    intrinsics: Intrinsics
-    crops: list[ImagePatch] | None = None
-
-
-@dataclass(frozen=True, eq=False)
-class SensorInputs:
-    """Everything one :meth:`SensorEstimator.update` gave its pipeline, in order (to feed other pipelines)."""
-
-    t: float
-    velocity: tuple[float, np.ndarray, float] | None
-    fix: tuple[float, np.ndarray] | None
-    frame: CameraFrame | None
-    radar: tuple[float, list[PositionMeasurement]] | None
-    radar_coverage: Callable[[np.ndarray], bool] | None
-    result: PerceptionResult | None  # the estimator's own pipeline's result for ``frame``
-    ground: GroundCameraInput | None = None
-
-    def feed(self, perception: Perception) -> PerceptionResult | None:
-        """Give ``perception`` the same inputs in the same order; its result for the frame (None: no frame)."""
-        if self.velocity is not None:
-            perception.add_velocity(*self.velocity)
-        if self.fix is not None:
-            perception.add_fix(*self.fix)
-        res = None
-        if self.frame is not None:
-            f = self.frame
-            res = perception.update(f.t, f.detections, f.nav, f.intrinsics, f.mount, crops=f.crops)
-        if self.radar is not None:
-            perception.update_radar(self.radar[0], self.radar[1], self.radar_coverage)
-        if self.ground is not None:
-            g = self.ground
-            perception.update_ground_camera(g.t, g.detections, g.reading, g.intrinsics, crops=g.crops)
-        return res
 
 
 class SensorEstimator:
@@ -257,13 +199,13 @@ class SensorEstimator:
             return True
         return False
 
-    def _detect(self, truth: Truth, camera: Camera) -> list[Detection]:
+    def _detect(self, truth: Truth, camera: Camera, rng: np.random.Generator | None = None) -> list[Detection]:
         k = camera.intrinsics
         boxes = []
         if truth.box is not None:
             boxes.append(TruthBox(TARGET_ID, tuple(float(v) for v in truth.box), float(truth.visible_fraction),
                                   bool(truth.truncated)))
-        return self.detector.detect(boxes, truth.t, (k.width, k.height), self.rng)
+        return self.detector.detect(boxes, truth.t, (k.width, k.height), self.rng if rng is None else rng)
 
     # ---- one step ------------------------------------------------------------------------
     def _patches(self, dets: list[Detection], camera: Camera, cam_pose: CameraPose,
@@ -330,11 +272,13 @@ class SensorEstimator:
         """Detect in a ground-camera frame and give it to the pipeline (crops only where the pipeline scores
         pixels with a learned payload classifier)."""
         gc, tr = ground.camera, ground.truth
-        dets = self._detect(tr, gc.camera)
+        dets = self._detect(tr, gc.camera, gc.rng)  # the camera's own stream (GroundCamera.reset)
+        cfg = self.perception.config
         crops = None
-        if self.needs_crops and dets and self.perception.payload is not None:
+        if self.needs_crops and dets and self.perception.payload is not None and cfg.use_ground_camera \
+                and cfg.ground_payload:
             crops = self._patches(dets, gc.camera, ground.pose, ground.effects)
-        g = GroundCameraInput(tr.t, dets, gc.reading(tr.t, self.rng), gc.intrinsics, crops)
+        g = GroundCameraInput(tr.t, dets, gc.reading(tr.t), gc.intrinsics, crops)
         self.perception.update_ground_camera(g.t, g.detections, g.reading, g.intrinsics, crops=g.crops)
         return g
 

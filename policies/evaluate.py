@@ -35,7 +35,8 @@ SUMMARY_FIGURES = ("in_view_fraction", "in_standoff_fraction", "track_fraction",
 """The per-episode figures the summary aggregates (``crashed`` is 0/1, so its mean is the crash rate;
 the fractions and the reward per step are over the planned episode length, a crash's lost time included;
 the payload figures are :meth:`~cuav_env.recording.EpisodeLog.metrics`', over the tracked steps; ``cue_rmse_m``
-is the belief's 3D error over the tracked steps before the camera's lock (the cue the observer flies to); the
+is the belief's 3D error over the tracked steps before the camera's first lock (the cue the observer flies to, and
+the few steps of detections the lock takes; the oracle scores 0); the
 times to a track, to the camera's lock and to the band are from the first step, None where never reached, so their
 summary is over the episodes that reached them: read ``n`` beside the mean)."""
 
@@ -58,7 +59,7 @@ def episode_figures(log: EpisodeLog, config: EnvConfig, planned_steps: int | Non
         "reward_per_step": metrics["total_reward"] / planned,
         "position_rmse_m": pos.get("rmse", math.nan),
         "range_rmse_m": (metrics.get("range_error_m") or {}).get("rmse", math.nan),
-        "cue_rmse_m": (metrics.get("cue_position_error_m") or {}).get("rmse"),  # None: locked at once or no cue
+        "cue_rmse_m": (metrics.get("cue_position_error_m") or {}).get("rmse"),  # None: never a belief
         "centring_error_px": metrics["centring_error_px"]["mean"],  # None when never in view
         "crashed": float(metrics["crash"] is not None),
     })

@@ -136,9 +136,9 @@ class PursuitEnv(gym.Env):
         self._last_seen_t = 0.0  # a target never seen counts as lost since the episode start
         self._steps = 0
         self._last_uv: tuple[float, float] | None = None
-        self._ground_truth: Truth | None = None
-        if self.ground_camera is not None:
-            self.ground_camera.reset(self.np_random)
+        self._ground_frame: GroundFrame | None = None
+        if self.ground_camera is not None:  # its own stream: the other sensors draw the same noise without it
+            self.ground_camera.reset(self.np_random.spawn(1)[0])
         truth = self._observe_truth()
         self.estimator.reset(self.np_random, truth)
         estimate = self._estimate_now(truth)
@@ -208,7 +208,7 @@ class PursuitEnv(gym.Env):
         k = self.config.camera.exposure_s * self.config.control_hz
         return ((self._last_uv[0] - previous[0]) * k, (self._last_uv[1] - previous[1]) * k)
 
-    def _ground_frame(self, truth: Truth) -> GroundFrame | None:
+    def _take_ground_frame(self, truth: Truth) -> GroundFrame | None:
         """The ground camera's frame when one is due at this step: its pose and the truth through it."""
         gc = self.ground_camera
         if gc is None or not gc.due(truth.t):
@@ -216,11 +216,11 @@ class PursuitEnv(gym.Env):
         pose = gc.pose()
         seen = compute_truth(truth.t, gc.camera, pose, truth.observer, self.target, truth.target, exact=True,
                              hide=self.world.hidden)
-        self._ground_truth = seen
-        return GroundFrame(gc, pose, seen, self.conditions.effects(self._steps, (0.0, 0.0)))
+        self._ground_frame = GroundFrame(gc, pose, seen, self.conditions.effects(self._steps, (0.0, 0.0)))
+        return self._ground_frame
 
     def _estimate_now(self, truth: Truth) -> Estimate:
-        ground = self._ground_frame(truth)
+        ground = self._take_ground_frame(truth)
         estimate = self.estimator.update(truth, self.camera, self._cam_pose, self.effects(), ground=ground)
         if self.ground_camera is not None and estimate.has_track and estimate.position_world is not None:
             # the head follows the belief, never the truth
@@ -245,10 +245,11 @@ class PursuitEnv(gym.Env):
         return self._estimate
 
     @property
-    def ground_truth(self) -> Truth | None:
-        """The truth seen through the ground camera at its latest frame (None: no ground camera or no frame yet)."""
+    def ground_frame(self) -> GroundFrame | None:
+        """The ground camera's latest frame: its pose, the truth through it and its image effects (None: no
+        ground camera or no frame yet)."""
         self.truth  # noqa: B018 - raises before reset
-        return self._ground_truth
+        return self._ground_frame
 
     @property
     def camera_pose(self) -> CameraPose:
@@ -342,9 +343,9 @@ class PursuitEnv(gym.Env):
 
     def _ground_info(self) -> dict[str, Any]:
         """The ground camera's head now and its latest frame's truth (None before its first frame)."""
-        gc, seen = self.ground_camera, self._ground_truth
+        gc = self.ground_camera
         assert gc is not None
-        frame = None
+        frame, seen = None, self._ground_frame.truth if self._ground_frame is not None else None
         if seen is not None:
             frame = {"t": seen.t, "box": list(seen.box) if seen.box is not None else None, "in_view": seen.in_view,
                      "distance": seen.distance, "visible_fraction": seen.visible_fraction}

@@ -92,10 +92,10 @@ def _paste(img: np.ndarray, inset: np.ndarray, x: int, y: int, label: str) -> No
 
 def demo_frame(camera: Camera, pose: CameraPose, truth: Truth, size: tuple[int, int] = (960, 540),
                effects: ImageEffects | None = None, detection: tuple[float, float, float, float] | None = None,
-               ground: tuple[Camera, CameraPose, Truth] | None = None) -> np.ndarray:
+               ground: tuple[Camera, CameraPose, Truth, ImageEffects | None] | None = None) -> np.ndarray:
     """Onboard view with the boxes drawn, a full-resolution crop of the target (top right)
-    and a chase view of both drones (bottom right); with ``ground`` (the ground camera, its pose and its
-    latest frame's truth) also that camera's full-resolution crop of the target (top left)."""
+    and a chase view of both drones (bottom right); with ``ground`` (the ground camera, and the pose, truth
+    and image effects of its latest frame) also that camera's full-resolution crop of the target (top left)."""
     w, h = size
     img = draw_overlay(camera.render(pose, size=size, effects=effects).rgb, truth, camera.intrinsics, size,
                        detection=detection)
@@ -104,8 +104,8 @@ def demo_frame(camera: Camera, pose: CameraPose, truth: Truth, size: tuple[int, 
     if crop is not None:
         _paste(img, crop, w - side - 8, 8, "target, 1080p crop")
     if ground is not None:
-        g_camera, g_pose, g_truth = ground
-        g_crop = target_crop(g_camera, g_pose, g_truth, out=side, effects=effects)
+        g_camera, g_pose, g_truth, g_effects = ground
+        g_crop = target_crop(g_camera, g_pose, g_truth, out=side, effects=g_effects)
         if g_crop is not None:
             _paste(img, g_crop, 8, 8, f"ground camera, {g_truth.distance:.0f} m")
     cw, ch = w // 4, h // 4

@@ -4,8 +4,8 @@ the ground pan-tilt camera (``scripts/ground_camera_cue.py``).
 Each episode is the ``radar_cue`` scenario (the target 300-400 m from the radar and the camera beside it)
 with the observer hovering and facing away, so its own camera never sees the target: every belief comes
 from the radar and, in the paired run of the same seed, the ground camera. The pair shares the target's
-start, path, world and weather (the ground camera's encoder draws shift the sensors' noise draws after
-them). Per episode: the belief's 3D / horizontal / vertical error after ``settle_s``, how often the ground
+start, path, world and weather, and the other sensors' noise: the ground camera draws from a stream of
+its own. Per episode: the belief's 3D / horizontal / vertical error after ``settle_s``, how often the ground
 camera had the target in its image and detected it, its box width, and the payload belief from its crops.
 """
 
@@ -46,8 +46,8 @@ class CueCase:
 def cases(models: Sequence[str], payloads: Sequence[str], worlds: Sequence[str], weathers: Sequence[str],
           episodes: int, seed: int) -> list[CueCase]:
     """Every model x payload x world, ``episodes`` times each. The weather is a Latin square over the worlds:
-    each (model, payload, repeat) block shifts it by one, so every world meets every weather and neither
-    stands in for the other."""
+    each (model, payload, repeat) block shifts it by one, so with at least as many blocks as weathers every
+    world meets every weather (as evenly as the counts allow) and neither stands in for the other."""
     out = []
     blocks = itertools.product(models, payloads, range(episodes))
     for b, (model, payload, _) in enumerate(blocks):

@@ -20,14 +20,9 @@ from cuav_env.config import CameraConfig, GroundCameraConfig
 from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
 from cuav_env.truth import Truth
 from perception.camera_model import Intrinsics
-from perception.geometry import Mount, Pose
+from perception.geometry import wrap_angle
+from perception.pipeline.ground_camera import ground_camera_pose
 from perception.pipeline.records import GroundCameraReading
-
-_LEVEL = Mount()
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class GroundCamera:
@@ -51,8 +46,13 @@ class GroundCamera:
         return self.camera.intrinsics
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Back to the home direction; new encoder biases drawn from ``rng``."""
+        """Back to the home direction; ``rng`` is this camera's own generator for the episode (its encoder
+        biases now, its readings' noise and its frames' detector draws later), so the other sensors draw
+        the same noise with the camera as without it."""
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng: {rng!r} is not allowed; expected a numpy.random.Generator")
         c = self.config
+        self.rng = rng
         self.pan, self.tilt = math.radians(c.home_pan_deg), math.radians(c.home_tilt_deg)
         self._bias = rng.standard_normal(2) * math.radians(c.pointing_bias_std_deg)
         self._next_frame = 0
@@ -65,14 +65,14 @@ class GroundCamera:
         return False
 
     def pose(self) -> CameraPose:
-        """The camera's true pose (for projecting and rendering)."""
-        p = _LEVEL.camera_pose(Pose.from_euler(self.position, 0.0, -self.tilt, self.pan))
+        """The camera's true pose (for projecting and rendering): the pipeline's pose of an exact reading."""
+        p = ground_camera_pose(GroundCameraReading(0.0, self.position, self.pan, self.tilt))
         return CameraPose(p.position, p.rotation)
 
-    def reading(self, t: float, rng: np.random.Generator) -> GroundCameraReading:
+    def reading(self, t: float) -> GroundCameraReading:
         """What the encoders report at ``t``: the true angles plus this episode's bias and fresh noise."""
-        noise = rng.standard_normal(2) * math.radians(self.config.pointing_noise_std_deg)
-        pan = _wrap(self.pan + self._bias[0] + noise[0])
+        noise = self.rng.standard_normal(2) * math.radians(self.config.pointing_noise_std_deg)
+        pan = wrap_angle(self.pan + self._bias[0] + noise[0])
         tilt = min(max(self.tilt + self._bias[1] + noise[1], -0.5 * math.pi), 0.5 * math.pi)
         return GroundCameraReading(float(t), self.position.copy(), float(pan), float(tilt))
 
@@ -93,7 +93,7 @@ class GroundCamera:
         want_pan, want_tilt = math.atan2(d[1], d[0]), math.atan2(d[2], horizontal)
         step_pan = math.radians(c.pan_rate_deg_s) * dt
         step_tilt = math.radians(c.tilt_rate_deg_s) * dt
-        self.pan = _wrap(self.pan + float(np.clip(_wrap(want_pan - self.pan), -step_pan, step_pan)))
+        self.pan = wrap_angle(self.pan + float(np.clip(wrap_angle(want_pan - self.pan), -step_pan, step_pan)))
         want_tilt = min(max(want_tilt, self._tilt_lo), self._tilt_hi)
         self.tilt += float(np.clip(want_tilt - self.tilt, -step_tilt, step_tilt))
 

@@ -42,6 +42,11 @@ class NavigationNoise(Config):
         return np.radians([self.roll_std_deg, self.pitch_std_deg, self.yaw_std_deg]) ** 2
 
 
+GROUND_POINTING_STD_DEG = 0.051
+"""σ of the default ground camera's encoders: a 0.05° per-episode bias and 0.01° of noise (cuav_env's
+GroundCameraConfig, whose data sheet the env hands the pipeline)."""
+
+
 @dataclass(frozen=True)
 class PerceptionConfig(Config):
     """Settings of :class:`Perception`; presets ``default`` (camera + radar), ``camera_only``, ``radar_only``."""
@@ -90,8 +95,11 @@ class PerceptionConfig(Config):
     coverage_min_width_px: float = option(6.0, ge=0, doc="a track predicted narrower than this in the image "
                                                           "does not count a camera miss (px)")
     use_ground_camera: bool = option(True, doc="fuse a ground pan-tilt camera's detections when it sends any")
-    ground_pointing_std_deg: float = option(0.051, ge=0, doc="assumed σ of the ground camera's pan and tilt "
-                                                              "encoders, bias and noise together (deg)")
+    ground_pointing_std_deg: float = option(GROUND_POINTING_STD_DEG, ge=0,
+                                            doc="assumed σ of the ground camera's pan and tilt encoders, bias and "
+                                                "noise together (deg; the default head's data sheet); the bias is "
+                                                "treated as white like the rest, so after many frames the track's "
+                                                "across-line σ is optimistic")
     ground_position_std_m: float = option(0.05, ge=0, doc="assumed σ of the ground camera's surveyed position (m)")
     ground_payload: bool = option(True, doc="score the ground camera's crops with the payload classifier too")
     own_filter: bool = option(True, doc="filter the GNSS fixes into an own-position estimate")

@@ -32,6 +32,9 @@ from perception.tracking import PositionMeasurement, Track, TrackManager
 from perception.types import Detection, ImagePatch
 from perception.validation import is_finite_number
 
+READING_TOLERANCE_S = 0.05
+"""Largest difference (s) between a ground camera's frame time and its encoder reading's."""
+
 
 class Perception:
     """Detections, navigation and radar -> tracks of targets in the world frame (see :mod:`perception.pipeline`).
@@ -173,16 +176,9 @@ class Perception:
                 continue
             obs.append(o)
             crop_of.append(crop)
-        before = {tr.id: tr.n_updates for tr in self.tracks.tracks}
-        self.tracks.step(t, [o.measurement for o in obs], camera_coverage(cam, intr, self.config, self.distance))
+        taken = self._scan(t, obs, camera_coverage(cam, intr, self.config, self.distance))
         self._last_frame_t = t
-        by_meas = {id(o.measurement): k for k, o in enumerate(obs)}
-        for tr in self.tracks.tracks:
-            if tr.n_updates <= before.get(tr.id, 0) and tr.id in before:
-                continue
-            k = _taken(tr, by_meas)
-            if k is None:
-                continue
+        for tr, k in taken:
             o = obs[k] = dataclasses.replace(obs[k], track_id=tr.id)
             info = self._info_of(tr)
             info.confidences.append(o.detection.confidence)
@@ -192,6 +188,20 @@ class Perception:
                 self._add_payload(info, crop_of[k])
         self._forget_dead()
         result.observations = obs
+
+    def _scan(self, t: float, obs: Sequence[CameraObservation], in_coverage: Callable[[np.ndarray], bool]
+              ) -> list[tuple[Track, int]]:
+        """One scan of ``obs``' measurements; the (track, index in ``obs``) of each measurement a track took."""
+        before = {tr.id: tr.n_updates for tr in self.tracks.tracks}
+        self.tracks.step(t, [o.measurement for o in obs], in_coverage)
+        by_meas = {id(o.measurement): k for k, o in enumerate(obs)}
+        taken = []
+        for tr in self.tracks.tracks:
+            if tr.n_updates > before.get(tr.id, 0):
+                k = _taken(tr, by_meas)
+                if k is not None:
+                    taken.append((tr, k))
+        return taken
 
     def _info_of(self, tr: Track) -> TrackInfo:
         return self._info.setdefault(tr.id, TrackInfo(deque(maxlen=self.config.confidence_window)))
@@ -219,17 +229,25 @@ class Perception:
                              intrinsics: Intrinsics, crops: Sequence[ImagePatch | None] | None = None
                              ) -> PerceptionResult:
         """One frame of a fixed pan-tilt camera at ``t`` (:mod:`perception.pipeline.ground_camera`): its
-        detections fuse into the same tracks as a third source (hits only: a frame without the target counts
-        no miss); with ``crops`` and ``ground_payload`` the payload classifier scores them too. Returns the
+        detections fuse into the same tracks as a third source. It adds evidence only: a frame without the
+        target counts no miss, and it starts no track (``TrackManagerConfig.initiate_from``), so it cannot
+        keep a track alive on its own. With ``crops`` and ``ground_payload`` the payload classifier scores
+        them too. ``reading`` must be taken within :data:`READING_TOLERANCE_S` of ``t``. Returns the
         converted detections and the trusted tracks."""
         if not is_finite_number(t):
             raise ValueError(f"t: {t!r} is not allowed; expected the frame's finite time stamp in seconds")
         if not isinstance(reading, GroundCameraReading):
             raise ValueError(f"reading: {reading!r} is not allowed; expected a GroundCameraReading")
+        if abs(reading.t - t) > READING_TOLERANCE_S:
+            raise ValueError(f"reading.t: {reading.t!r} is not allowed for a frame at t={t!r}; expected within "
+                             f"{READING_TOLERANCE_S} s (the pipeline does not interpolate the encoders)")
         if not isinstance(intrinsics, Intrinsics):
             raise ValueError(f"intrinsics: {intrinsics!r} is not allowed; expected an Intrinsics")
         if detections is None:
             raise ValueError("detections: None is not allowed; pass [] for a frame without detections")
+        for i, det in enumerate(detections):
+            if not isinstance(det, Detection):
+                raise ValueError(f"detections[{i}]: {type(det).__name__} is not allowed; expected a Detection")
         if crops is not None and len(crops) != len(detections):
             raise ValueError(f"crops: {len(crops)} crops is not allowed for {len(detections)} detections; "
                              "expected one (or None) per detection")
@@ -241,8 +259,6 @@ class Perception:
             obs: list[CameraObservation] = []
             crop_of: list[ImagePatch | None] = []
             for i, det in enumerate(detections):
-                if not isinstance(det, Detection):
-                    raise ValueError(f"detections[{i}]: {type(det).__name__} is not allowed; expected a Detection")
                 o = None
                 if det.confidence >= self.config.min_confidence:
                     o = convert_ground_detection(det, reading, intrinsics, config=self.config, distance=ranger,
@@ -252,15 +268,9 @@ class Perception:
                     continue
                 obs.append(o)
                 crop_of.append(crops[i] if crops is not None else None)
-            before = {tr.id: tr.n_updates for tr in self.tracks.tracks}
-            # its frames add evidence only: a slaved camera that does not see the target (a tree or a roof in
-            # the way, fog, a few pixels) must not count misses against the radar's tracks, or it kills them
-            self.tracks.step(t, [o.measurement for o in obs], _never)
-            by_meas = {id(o.measurement): k for k, o in enumerate(obs)}
-            for tr in self.tracks.tracks:
-                k = _taken(tr, by_meas) if tr.n_updates > before.get(tr.id, 0) else None
-                if k is None:
-                    continue
+            # a slaved camera that does not see the target (a tree or a roof in the way, fog, a few pixels)
+            # must not count misses against the radar's tracks, or it kills them
+            for tr, k in self._scan(t, obs, _never):
                 obs[k] = dataclasses.replace(obs[k], track_id=tr.id)
                 info = self._info_of(tr)
                 info.confidences.append(obs[k].detection.confidence)
@@ -284,7 +294,8 @@ class Perception:
 
     # ---- beliefs -------------------------------------------------------------------------
     def track_confidence(self, track: Track) -> float:
-        """Mean detector confidence of the track's last ``confidence_window`` camera detections (nan: none)."""
+        """Mean detector confidence of the track's last ``confidence_window`` camera detections, the observer's
+        and the ground camera's (nan: none)."""
         info = self._info.get(track.id)
         if info is None or not info.confidences:
             return math.nan

@@ -211,7 +211,6 @@ def radar_measurement(
     method: str = "jacobian",
     truth_id: int | None = None,
     min_variance: float = 1e-6,
-    source: str = "camera",
 ) -> PositionMeasurement:
     """A world-frame measurement from a radar detection (rho, theta, phi) in the radar's frame.
 

@@ -39,6 +39,8 @@ from perception.tracking.measurements import SOURCES, PositionMeasurement
 from perception.validation import Config, ConfigError, is_finite_number, option
 
 _FORBIDDEN = 1e12
+INITIATING = ("camera", "radar")
+"""The sources that start tracks by default: the ground camera only adds to tracks the others began."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +55,9 @@ class TrackManagerConfig(Config):
     max_position_std: float = option(
         50.0, gt=0, doc="a track whose position σ (m, any axis) exceeds this is deleted"
     )
-    initiate_from: tuple[str, ...] = option(SOURCES, doc="sources whose measurements may start tracks")
+    initiate_from: tuple[str, ...] = option(INITIATING, doc="sources whose measurements may start tracks (not the "
+                                                            "ground camera by default: its frames count no "
+                                                            "misses, so a track it began alone would never end)")
 
     PRESETS = {
         "default": {},

@@ -127,6 +127,20 @@ def test_a_camera_that_sees_nothing_leaves_the_radar_track_alone():
     np.testing.assert_array_equal(blind, radar_only)
 
 
+def test_it_starts_no_track_of_its_own():
+    """Its frames count no misses, so a track it began would never end: only the others start tracks."""
+    per = Perception()
+    pan, tilt = _pointing(TARGET)
+    rng = np.random.default_rng(1)
+    for k in range(30):
+        t = 0.1 * k
+        reading = GroundCameraReading(t, CAM, pan, tilt)
+        per.update_ground_camera(t, [_detection(t, reading, TARGET, rng, (pan, tilt))], reading, INTR)
+    assert per.tracks.tracks == [] and per.estimate(3.0) is None
+    with pytest.raises(ValueError, match="reading.t"):
+        per.update_ground_camera(5.0, [], GroundCameraReading(4.0, CAM, pan, tilt), INTR)
+
+
 class _Loaded:
     """A payload classifier that always says 'loaded' with 0.9."""
 

@@ -81,17 +81,37 @@ def test_readings_carry_a_per_episode_bias_and_noise(client):
     biases, noise = [], []
     for _ in range(400):
         gc.reset(rng)
-        r = [gc.reading(0.0, rng) for _ in range(5)]
-        pans = np.degrees([x.pan for x in r]) - math.degrees(gc.pan)
-        biases.append(pans.mean())
-        noise.append(pans.std(ddof=1))
-    assert np.std(biases) == pytest.approx(0.05, rel=0.15)
-    assert np.mean(noise) == pytest.approx(0.01 * 0.94, rel=0.15)  # E[s] of 5 samples is 0.94 sigma
+        r = [gc.reading(0.0) for _ in range(5)]
+        err = np.degrees([[x.pan - gc.pan, x.tilt - gc.tilt] for x in r])  # (5, 2): pan, tilt
+        biases.append(err.mean(axis=0))
+        noise.append(err.std(axis=0, ddof=1))
+    np.testing.assert_allclose(np.std(biases, axis=0), [0.05, 0.05], rtol=0.15)
+    np.testing.assert_allclose(np.mean(noise, axis=0), [0.0094, 0.0094], rtol=0.15)  # E[s] of 5 samples: 0.94 σ
+    assert abs(np.corrcoef(np.array(biases).T)[0, 1]) < 0.15  # pan and tilt biases drawn apart
     perfect = GroundCamera(client, GroundCameraConfig.preset("perfect"))
     perfect.reset(rng)
-    r = perfect.reading(1.5, rng)
+    r = perfect.reading(1.5)
     assert (r.t, r.pan, r.tilt) == (1.5, perfect.pan, perfect.tilt)
     np.testing.assert_array_equal(r.position, perfect.position)
+    with pytest.raises(ValueError, match="rng"):
+        perfect.reset(3)
+
+
+def test_the_pipeline_assumes_the_heads_data_sheet_and_the_same_pose(client):
+    from perception.pipeline import GroundCameraReading
+    from perception.pipeline.config import GROUND_POINTING_STD_DEG
+    from perception.pipeline.ground_camera import ground_camera_pose
+
+    assert GroundCameraConfig().pointing_std_deg == pytest.approx(GROUND_POINTING_STD_DEG, abs=5e-4)
+    gc = GroundCamera(client, GroundCameraConfig(home_pan_deg=-35.0, home_tilt_deg=12.0))
+    exact = ground_camera_pose(GroundCameraReading(0.0, gc.position, gc.pan, gc.tilt))
+    np.testing.assert_allclose(gc.pose().rotation, exact.rotation, atol=1e-12)
+    np.testing.assert_allclose(gc.pose().position, exact.position)
+    env = PursuitEnv(scenario="radar_cue", perception="classical", ground_camera={"pointing_bias_std_deg": 0.2})
+    try:
+        assert env.estimator.perception_config.ground_pointing_std_deg == pytest.approx(math.hypot(0.2, 0.01))
+    finally:
+        env.close()
 
 
 def test_frames_come_at_its_rate(client):
@@ -100,33 +120,46 @@ def test_frames_come_at_its_rate(client):
     assert frames == 30
 
 
-def _cue_errors(ground_camera: str | None, seeds: range) -> tuple[np.ndarray, dict]:
+def _cue_errors(ground_camera: str | None, seeds: range) -> tuple[np.ndarray, dict, list]:
     env = PursuitEnv(scenario="radar_cue", perception="classical", ground_camera=ground_camera)
-    errors = []
+    errors, scans = [], []
     info: dict = {}
-    for seed in seeds:
-        _, info = env.reset(seed=seed)
-        for k in range(120):
-            _, _, _, _, info = env.step(ZERO)
-            pos = info["estimate"].get("position")
-            if k >= 45 and pos is not None:
-                errors.append(np.linalg.norm(np.asarray(pos) - np.asarray(info["truth"]["target_position"])))
-    env.close()
-    return np.asarray(errors), info
+    try:
+        for seed in seeds:
+            _, info = env.reset(seed=seed)
+            for k in range(120):
+                _, _, _, _, info = env.step(ZERO)
+                radar = env.estimator.last_inputs.radar
+                if radar is not None:
+                    scans.append(np.array([m.z for m in radar[1]]))
+                pos = info["estimate"].get("position")
+                if k >= 45 and pos is not None:
+                    errors.append(np.linalg.norm(np.asarray(pos) - np.asarray(info["truth"]["target_position"])))
+    finally:
+        env.close()
+    return np.asarray(errors), info, scans
 
 
 def test_in_the_env_it_follows_the_cue_sees_the_target_and_sharpens_the_belief():
     """radar_cue: the target 300-400 m from the radar, the observer hovering; 2.5-4 s of each episode."""
-    without, _ = _cue_errors(None, range(3))
-    with_camera, info = _cue_errors("default", range(3))
+    without, _, scans_without = _cue_errors(None, range(3))
+    with_camera, info, scans_with = _cue_errors("default", range(3))
     assert len(without) > 100 and len(with_camera) > 100
+    # the camera draws from its own stream: the radar saw exactly the same with it as without it
+    assert len(scans_with) == len(scans_without) > 50
+    for a, b in zip(scans_with, scans_without, strict=True):
+        np.testing.assert_array_equal(a, b)
     assert np.median(with_camera) < 0.5 * np.median(without)
     g = info["ground_camera"]
     assert g["frame"]["in_view"] and 300 < g["frame"]["distance"] < 420
     x0, y0, x1, y1 = g["frame"]["box"]
     assert abs(0.5 * (x0 + x1) - 960) < 200 and abs(0.5 * (y0 + y1) - 540) < 200  # the head keeps it near the centre
     assert info["estimate"]["source"] == "fused"
-    assert "ground_camera" not in PursuitEnv(scenario="radar_cue", perception="classical").reset(seed=0)[1]
+    plain = PursuitEnv(scenario="radar_cue", perception="classical")
+    try:
+        assert "ground_camera" not in plain.reset(seed=0)[1]
+    finally:
+        plain.close()
 
 
 def test_without_a_belief_the_head_stays_home():
@@ -169,11 +202,11 @@ def test_the_demo_frame_shows_the_ground_cameras_crop_top_left():
     env.reset(seed=0)
     for _ in range(30):  # the cue after 0.17 s, then the head's slew
         env.step(ZERO)
-    gc, seen = env.ground_camera, env.ground_truth
-    assert seen is not None and seen.in_view
+    g = env.ground_frame
+    assert g is not None and g.truth.in_view
     plain = demo_frame(env.camera, env.camera_pose, env.truth, (320, 180), effects=env.effects())
     shown = demo_frame(env.camera, env.camera_pose, env.truth, (320, 180), effects=env.effects(),
-                       ground=(gc.camera, gc.pose(), seen))
+                       ground=(g.camera.camera, g.pose, g.truth, g.effects))
     env.close()
     side = 180 // 3
     inset = (slice(8, 8 + side), slice(8, 8 + side))

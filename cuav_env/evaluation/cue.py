@@ -72,7 +72,7 @@ def run_case(case: CueCase, ground_camera: str | None, perception: str, seconds:
     env = PursuitEnv(config)
     try:
         _, info = env.reset(seed=case.seed, options={"observer_start": FACING_AWAY})
-        errors, frames, in_image, detected, widths, observer_seen = [], 0, 0, 0, [], 0
+        errors, frames, in_image, detected, widths, ranges, observer_seen = [], 0, 0, 0, [], [], 0
         prob, decision_s, decision = 0.5, None, None
         t0 = info["time"]
         for _ in range(config.steps_in(seconds)):
@@ -86,6 +86,7 @@ def run_case(case: CueCase, ground_camera: str | None, perception: str, seconds:
                 frames += 1
                 frame = g["frame"]
                 in_image += bool(frame["in_view"])
+                ranges.append(frame["distance"])
                 if frame["in_view"]:
                     widths.append(frame["box"][2] - frame["box"][0])
                 detected += any(d.truth_id == TARGET_ID for d in inputs.ground.detections)
@@ -101,7 +102,9 @@ def run_case(case: CueCase, ground_camera: str | None, perception: str, seconds:
         tracked = np.isfinite(e[:, 0])
         rmse = [float(np.sqrt(np.mean(e[tracked, i] ** 2))) if tracked.any() else None for i in range(3)]
         return {
-            **case.__dict__, "ground_camera": ground_camera, "distance_m": float(info["truth"]["distance"]),
+            **case.__dict__, "ground_camera": ground_camera,
+            "observer_distance_m": float(info["truth"]["distance"]),  # at the end
+            "ground_distance_m": float(np.median(ranges)) if ranges else None,  # from the ground camera, median
             "tracked_fraction": float(tracked.mean()) if len(tracked) else 0.0,
             "error_rmse_m": rmse[0], "horizontal_rmse_m": rmse[1], "vertical_rmse_m": rmse[2],
             "error_median_m": float(np.median(e[tracked, 0])) if tracked.any() else None,
@@ -123,8 +126,8 @@ def _mean(rows: Sequence[dict[str, Any]], key: str) -> dict[str, Any]:
             "median": float(np.median(v)) if len(v) else None}
 
 
-SUMMARY_KEYS = ("error_rmse_m", "horizontal_rmse_m", "vertical_rmse_m", "error_median_m", "tracked_fraction",
-                "ground_in_image_fraction", "ground_detected_fraction", "ground_box_width_px",
+SUMMARY_KEYS = ("ground_distance_m", "error_rmse_m", "horizontal_rmse_m", "vertical_rmse_m", "error_median_m",
+                "tracked_fraction", "ground_in_image_fraction", "ground_detected_fraction", "ground_box_width_px",
                 "payload_decision_s", "payload_decision_right", "payload_final_right")
 
 

@@ -2,11 +2,12 @@
 
 A long-lens camera on a rate-limited pan/tilt head beside the radar. Each control step the head
 turns towards the pipeline's belief about the target (a radar cue or a track: it never reads the
-truth), at most ``pan_rate_deg_s`` / ``tilt_rate_deg_s``; until there is a belief it looks at its
-home direction. Frames come at ``fps``; the env projects (and, in sensor modes, renders) the target's
-box in its full-resolution image, the detector model turns that into detections, and the encoders
-report pan and tilt with a per-episode bias and white noise (:class:`GroundCameraReading`, what the
-pipeline gets). The lens has one focal length (``hfov_deg``): zoom is not modelled.
+truth), at most ``pan_rate_deg_s`` / ``tilt_rate_deg_s``; it starts each episode at its home direction
+and holds still while there is no belief. Frames come at ``fps``: the env measures the target's box in
+its full-resolution image on a small render's mask (trees, buildings and terrain hide it), the detector
+model turns that into detections, and the encoders report pan and tilt with a per-episode bias and
+white noise (:class:`GroundCameraReading`, what the pipeline gets). The lens has one focal length
+(``hfov_deg``): zoom is not modelled; the head has rate limits only (no acceleration, no settling).
 """
 
 from __future__ import annotations

@@ -102,6 +102,11 @@ class PerceptionConfig(Config):
                                                 "across-line σ is optimistic")
     ground_position_std_m: float = option(0.05, ge=0, doc="assumed σ of the ground camera's surveyed position (m)")
     ground_payload: bool = option(True, doc="score the ground camera's crops with the payload classifier too")
+    ground_confirm_deg: float | None = option(0.5, gt=0, doc="a ground-camera detection is used only when one of "
+                                                             "the camera's previous frame lay within this angle of "
+                                                             "it (deg; false alarms do not repeat, a target moves "
+                                                             "a fraction of a degree per frame); None: every one")
+    ground_confirm_s: float = option(0.25, gt=0, doc="the previous frame for that is at most this old (s)")
     own_filter: bool = option(True, doc="filter the GNSS fixes into an own-position estimate")
     own_position_error: str = option("camera", choices=("camera", "radar"),
                                      doc="where the own-position uncertainty is booked: 'radar' (tracks live in "

@@ -78,6 +78,7 @@ class Perception:
         self._best_id: int | None = None
         self._last_frame_t = -math.inf
         self._last_nav: NavSample | None = None
+        self._ground_prev: tuple[float, np.ndarray] | None = None  # last ground frame: time, unit lines of sight
 
     # ---- own position ---------------------------------------------------------------------
     def add_fix(self, t: float, position: np.ndarray) -> None:
@@ -231,9 +232,10 @@ class Perception:
         """One frame of a fixed pan-tilt camera at ``t`` (:mod:`perception.pipeline.ground_camera`): its
         detections fuse into the same tracks as a third source. It adds evidence only: a frame without the
         target counts no miss, and it starts no track (``TrackManagerConfig.initiate_from``), so it cannot
-        keep a track alive on its own. With ``crops`` and ``ground_payload`` the payload classifier scores
-        them too. ``reading`` must be taken within :data:`READING_TOLERANCE_S` of ``t``. Returns the
-        converted detections and the trusted tracks."""
+        keep a track alive on its own; a detection counts only when the previous frame had one along nearly
+        the same line of sight (``ground_confirm_deg``: a false alarm does not repeat). With ``crops`` and
+        ``ground_payload`` the payload classifier scores them too. ``reading`` must be taken within
+        :data:`READING_TOLERANCE_S` of ``t``. Returns the converted detections and the trusted tracks."""
         if not is_finite_number(t):
             raise ValueError(f"t: {t!r} is not allowed; expected the frame's finite time stamp in seconds")
         if not isinstance(reading, GroundCameraReading):
@@ -258,12 +260,16 @@ class Perception:
             ranger = self.distance if isinstance(self.distance, ClassicalDistance) else self._ground_ranger
             obs: list[CameraObservation] = []
             crop_of: list[ImagePatch | None] = []
-            for i, det in enumerate(detections):
+            seen: list[CameraObservation | None] = []
+            for det in detections:
                 o = None
                 if det.confidence >= self.config.min_confidence:
                     o = convert_ground_detection(det, reading, intrinsics, config=self.config, distance=ranger,
                                                  tracks=self.tracks.tracks, cam=cam)
-                if o is None:
+                seen.append(o)
+            repeated = self._repeated_in_ground_frames(t, seen)
+            for i, (det, o) in enumerate(zip(detections, seen, strict=True)):
+                if o is None or not repeated[i]:
                     result.rejected.append(det)
                     continue
                 obs.append(o)
@@ -281,6 +287,20 @@ class Perception:
         result.tracks = self.trusted_tracks()
         result.best = self.best_track()
         return result
+
+    def _repeated_in_ground_frames(self, t: float, seen: Sequence[CameraObservation | None]) -> list[bool]:
+        """Per detection: whether one of the ground camera's previous frame (at most ``ground_confirm_s`` old)
+        lay within ``ground_confirm_deg`` of it; remembers this frame's for the next (``seen``: the converted
+        detections, None where unusable)."""
+        c = self.config
+        dirs = np.array([o.direction for o in seen if o is not None]).reshape(-1, 3)
+        prev, self._ground_prev = self._ground_prev, (t, dirs)
+        if c.ground_confirm_deg is None:
+            return [True] * len(seen)
+        if prev is None or not 0 < t - prev[0] <= c.ground_confirm_s or len(prev[1]) == 0:
+            return [False] * len(seen)
+        cos_max = math.cos(math.radians(c.ground_confirm_deg))
+        return [o is not None and bool(np.max(prev[1] @ o.direction) >= cos_max) for o in seen]
 
     def _add_payload(self, info: TrackInfo, crop: ImagePatch) -> None:
         p = float(self.payload.prob_loaded(crop))  # type: ignore[union-attr]

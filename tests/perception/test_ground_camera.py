@@ -141,6 +141,44 @@ def test_it_starts_no_track_of_its_own():
         per.update_ground_camera(5.0, [], GroundCameraReading(4.0, CAM, pan, tilt), INTR)
 
 
+def _false_alarm(t: float, rng: np.random.Generator) -> Detection:
+    u, v = rng.uniform(100, 1820), rng.uniform(100, 980)
+    return Detection((u - 6, v - 4, u + 6, v + 4), 0.6, t, truth_id=-1)
+
+
+def test_a_false_alarm_that_does_not_repeat_is_not_used():
+    """The target hidden from the ground camera (a roof in the way): only clutter in its frames."""
+    R = np.diag([2.0**2, 3.0**2, 6.0**2])
+    pan, tilt = _pointing(TARGET)
+    used = {}
+    for confirm in (0.5, None):
+        per = Perception(PerceptionConfig(ground_confirm_deg=confirm))
+        rng = np.random.default_rng(3)
+        n = 0
+        for k in range(1, 61):
+            t = k / 10
+            if k % 2 == 0:
+                per.update_radar(t, [PositionMeasurement(t, TARGET + rng.normal(0, 1, 3), R, "radar", 1)])
+            reading = GroundCameraReading(t, CAM, pan, tilt)
+            res = per.update_ground_camera(t, [_false_alarm(t, rng) for _ in range(2)], reading, INTR)
+            n += sum(o.track_id is not None for o in res.observations)
+        used[confirm] = n
+    assert used[0.5] == 0 and used[None] > 0  # without the check some land in the track's gate and move it
+    # the target itself repeats frame to frame, and is used from its second frame on
+    per = Perception()
+    rng = np.random.default_rng(0)
+    for k in range(4):
+        per.update_radar(0.2 * k, [PositionMeasurement(0.2 * k, TARGET, R, "radar", 1)])
+    counts = []
+    for k in range(5):
+        t = 1.0 + 0.1 * k
+        reading = GroundCameraReading(t, CAM, pan, tilt)
+        dets = [_detection(t, reading, TARGET, rng, (pan, tilt)), _false_alarm(t, rng)]
+        counts.append(len(per.update_ground_camera(t, dets, reading, INTR).observations))
+    assert counts == [0, 1, 1, 1, 1]
+    assert per.tracks.tracks[0].updates_by_source["ground_camera"] == 4
+
+
 class _Loaded:
     """A payload classifier that always says 'loaded' with 0.9."""
 
@@ -154,7 +192,7 @@ def _one_frame(per: Perception, crops: bool) -> None:
         per.update_radar(0.2 * k, [PositionMeasurement(0.2 * k, TARGET, R, "radar", 1)])
     pan, tilt = _pointing(TARGET)
     rng = np.random.default_rng(0)
-    for k in range(3):
+    for k in range(4):  # the first frame's detection has no predecessor to repeat: it counts from the second
         t = 0.4 + 0.1 * k
         reading = GroundCameraReading(t, CAM, pan, tilt)
         det = _detection(t, reading, TARGET, rng, (pan, tilt))

@@ -36,7 +36,8 @@ def plot_cue_study(result: Mapping[str, Any], path: Path) -> None:
     ax.set_xticks(x, worlds)
     ax.set_ylabel("belief error RMSE per episode, median (m)")
     ax.set_title("the cue before the observer sees anything")
-    ax.legend(fontsize=8)
+    ax.set_ylim(0, ax.get_ylim()[1] * 1.35)  # room for the legend above the bars
+    ax.legend(fontsize=8, ncols=2, loc="upper center")
 
     ax = axes[0, 1]
     pairs = {(r["seed"]): r for r in alone}
@@ -61,21 +62,25 @@ def plot_cue_study(result: Mapping[str, Any], path: Path) -> None:
     ax.set_title("each episode, the same seed")
 
     ax = axes[1, 0]
-    models = sorted({r["model"] for r in cam})
+    weathers = sorted({r["weather"] for r in cam})
     payloads = sorted({r["payload"] for r in cam})
-    x = np.arange(len(models))
+    x = np.arange(len(weathers))
     for j, payload in enumerate(payloads):
-        right = []
-        for m in models:
-            v = [r["payload_decision_right"] for r in cam if r["model"] == m and r["payload"] == payload]
-            v = [0.0 if d is None else d for d in v]  # no decision counts against it
+        right, counts = [], []
+        for w in weathers:
+            v = [r["payload_decision_right"] for r in cam if r["weather"] == w and r["payload"] == payload]
+            v = [d for d in v if d is not None]  # episodes without a decision (a blind camera) left out
             right.append(np.mean(v) if v else np.nan)
-        ax.bar(x + (j - (len(payloads) - 1) / 2) * 0.8 / len(payloads), right, 0.8 / len(payloads), label=payload)
-    ax.set_xticks(x, models)
-    ax.set_ylim(0, 1.05)
-    ax.set_ylabel("payload decided right (no decision = wrong)")
-    ax.set_title("payload from the ground camera's crops alone")
-    ax.legend(fontsize=8, title="payload")
+            counts.append(len(v))
+        pos = x + (j - (len(payloads) - 1) / 2) * 0.8 / len(payloads)
+        ax.bar(pos, right, 0.8 / len(payloads), label=payload)
+        for px, n in zip(pos, counts, strict=True):
+            ax.text(px, 0.02, f"n={n}", ha="center", fontsize=7, color="black")
+    ax.set_xticks(x, weathers)
+    ax.set_ylim(0, 1.15)
+    ax.set_ylabel("first payload decision right")
+    ax.set_title("payload from the ground camera's crops alone, by weather (episodes that decided)")
+    ax.legend(fontsize=8, title="payload", ncols=3, loc="upper center")
 
     ax = axes[1, 1]
     times = [r["payload_decision_s"] for r in cam if r["payload_decision_s"] is not None]

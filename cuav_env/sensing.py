@@ -40,7 +40,7 @@ import numpy as np
 from cuav_env.config import EnvConfig, GroundCameraConfig
 from cuav_env.estimation import UNKNOWN3, Estimate, Estimator, OracleEstimator, heading_std, world_to_heading
 from cuav_env.sensor_inputs import CameraFrame, GroundCameraInput, SensorInputs
-from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
+from cuav_env.sensors.camera import Camera, CameraPose, FrameClock, ImageEffects
 from cuav_env.sensors.detector import DetectorConfig, DetectorModel, TruthBox
 from cuav_env.sensors.gnss_imu import NavigationConfig, NavigationSensors
 from cuav_env.sensors.ground_camera import GroundFrame
@@ -166,7 +166,7 @@ class SensorEstimator:
 
     def _reset_state(self) -> None:
         self._pending: tuple[float, list[Detection], Mount, list[ImagePatch] | None, Truth] | None = None
-        self._next_frame = 0
+        self._frames = FrameClock()
         self._last_fix_t = -math.inf
         self.last_inputs = None
 
@@ -192,12 +192,6 @@ class SensorEstimator:
         r_body = quat_to_matrix(np.asarray(truth.observer.quaternion, dtype=float))
         roll, pitch, yaw = matrix_to_euler(r_body.T @ cam_pose.rotation @ R_FLU_FROM_OPTICAL.T)
         return Mount(tuple(float(v) for v in camera.config.offset), float(roll), float(pitch), float(yaw))
-
-    def _frame_due(self, t: float, fps: float) -> bool:
-        if t >= self._next_frame / fps - 1e-9:
-            self._next_frame = math.floor(t * fps + 1e-9) + 1
-            return True
-        return False
 
     def _detect(self, truth: Truth, camera: Camera, rng: np.random.Generator | None = None) -> list[Detection]:
         k = camera.intrinsics
@@ -239,7 +233,7 @@ class SensorEstimator:
             fix = (latest.t_stamp, np.asarray(latest.position_world_estimate, dtype=float))
             self.perception.add_fix(*fix)
         captured = None
-        if self._frame_due(t, camera.config.fps):
+        if self._frames.due(t, camera.config.fps):
             dets = self._detect(truth, camera)
             crops = self._patches(dets, camera, cam_pose, effects) if self.needs_crops and dets else None
             captured = (t, dets, self.encoder_mount(truth, camera, cam_pose), crops, truth)

@@ -27,6 +27,23 @@ from perception.geometry import R_FLU_FROM_OPTICAL, euler_to_matrix
 Box = tuple[float, float, float, float]
 
 
+class FrameClock:
+    """A camera's frame times, k / fps: whether a frame is due at ``t``; taking it moves the clock on (a step
+    that lands between two frame times takes the frame it passed)."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self._next = 0
+
+    def due(self, t: float, fps: float) -> bool:
+        if t >= self._next / fps - 1e-9:
+            self._next = math.floor(t * fps + 1e-9) + 1
+            return True
+        return False
+
+
 @dataclass(frozen=True, slots=True)
 class CameraPose:
     """Camera position (world, m) and rotation (camera-to-world, columns = camera axes)."""

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cuav_env.config import CameraConfig, GroundCameraConfig
-from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
+from cuav_env.sensors.camera import Camera, CameraPose, FrameClock, ImageEffects
 from cuav_env.truth import Truth
 from perception.camera_model import Intrinsics
 from perception.geometry import wrap_angle
@@ -56,14 +56,11 @@ class GroundCamera:
         self.rng = rng
         self.pan, self.tilt = math.radians(c.home_pan_deg), math.radians(c.home_tilt_deg)
         self._bias = rng.standard_normal(2) * math.radians(c.pointing_bias_std_deg)
-        self._next_frame = 0
+        self._frames = FrameClock()
 
     def due(self, t: float) -> bool:
         """Whether a frame is due at ``t`` (frames at k / fps); taking it moves the clock on."""
-        if t >= self._next_frame / self.config.fps - 1e-9:
-            self._next_frame = math.floor(t * self.config.fps + 1e-9) + 1
-            return True
-        return False
+        return self._frames.due(t, self.config.fps)
 
     def pose(self) -> CameraPose:
         """The camera's true pose (for projecting and rendering): the pipeline's pose of an exact reading."""

@@ -256,8 +256,8 @@ class Perception:
         result = PerceptionResult(t)
         if self.config.use_ground_camera:
             cam = ground_camera_pose(reading)
-            # the range is the box's alone: the ground lens is far outside a learned regressor's training
-            ranger = self.distance if isinstance(self.distance, ClassicalDistance) else self._ground_ranger
+            # the classical range (config.distance): the ground lens is far outside a learned regressor's training
+            ranger = self._ground_ranger
             obs: list[CameraObservation] = []
             crop_of: list[ImagePatch | None] = []
             seen: list[CameraObservation | None] = []

@@ -11,6 +11,24 @@ GROUND_CAMERA_HELP = ("a ground pan-tilt camera beside the radar that slews to t
                       "(20 deg) or perfect (no encoder error); sensor perception modes only")
 
 
+OTHER_TARGETS_HELP = ("other intruders beside the target, each MODEL or MODEL:PAYLOAD (e.g. inspire mavic:hanging): "
+                      "they fly the scenario's behaviour from their own starts and every sensor sees them; with "
+                      "them, the pipeline is told which one is the target at the start")
+
+
+def other_targets(values: list[str] | None) -> list[dict[str, str]] | None:
+    """``--other-targets`` items (``MODEL`` or ``MODEL:PAYLOAD``) as ``EnvConfig.other_targets`` mappings."""
+    if values is None:
+        return None
+    out = []
+    for k, item in enumerate(values):
+        model, _, payload = item.partition(":")
+        if not model or (":" in item and not payload):
+            raise ValueError(f"--other-targets[{k}]: {item!r} is not allowed; expected MODEL or MODEL:PAYLOAD")
+        out.append({"model": model, **({"payload": payload} if payload else {})})
+    return out
+
+
 def target_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The ``target`` options given by ``--target``, ``--payload``, ``--target-speed``, ``--flight-plan`` and
     ``--flight-plan-curve``."""
@@ -35,6 +53,7 @@ def add_env_arguments(parser: argparse.ArgumentParser, scenario: bool) -> None:
     parser.add_argument("--target-speed", type=float, default=None, help="the target's cruise speed (m/s, default 6)")
     parser.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves")
     parser.add_argument("--flight-plan-curve", type=int, default=None, help="the curve id it flies (default 1)")
+    parser.add_argument("--other-targets", default=None, nargs="+", metavar="MODEL[:PAYLOAD]", help=OTHER_TARGETS_HELP)
 
 
 def env_options(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
@@ -47,5 +66,8 @@ def env_options(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     target = target_overrides(args)
     if target:
         overrides["target"] = target
+    others = other_targets(getattr(args, "other_targets", None))
+    if others is not None:
+        overrides["other_targets"] = others
     config = load_env_config(args.config, **overrides)  # every option checked now, before any work
     return config, json.loads(json.dumps(config.to_dict() if args.config else overrides))

@@ -7,7 +7,7 @@ import json
 import sys
 
 from cuav_cli.dataset_cmd import add_dataset_parser
-from cuav_cli.env_options import GROUND_CAMERA_HELP, target_overrides
+from cuav_cli.env_options import GROUND_CAMERA_HELP, OTHER_TARGETS_HELP, other_targets, target_overrides
 from cuav_cli.evaluate_tracking import add_evaluate_parser
 from cuav_cli.perception_cmd import add_evaluate_perception, add_train_parser
 from cuav_cli.policy_cmd import add_evaluate_policy, add_train_policy
@@ -35,6 +35,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     target_options = target_overrides(args)
     if target_options:
         overrides.setdefault("target", {}).update(target_options)
+    others = other_targets(args.other_targets)
+    if others is not None:
+        overrides["other_targets"] = others
     config = load_env_config(args.config, **overrides)
     out = check_output("out", args.out, folder=True)
     metrics = run_demo(out, config, seed=args.seed, seconds=args.seconds, video=not args.no_video)
@@ -94,6 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves "
                       "instead of the scenario's behaviour")
     demo.add_argument("--flight-plan-curve", type=int, default=None, help="the curve id it flies (default 1)")
+    demo.add_argument("--other-targets", default=None, nargs="+", metavar="MODEL[:PAYLOAD]", help=OTHER_TARGETS_HELP)
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--seconds", type=float, default=60.0, help="episode length (s)")
     demo.add_argument("--no-video", action="store_true", help="skip the MP4 (much faster)")

@@ -99,18 +99,24 @@ def to_detectors(field: str, value: Any) -> tuple[DetectorConfig, ...]:
     items = value if isinstance(value, list | tuple) else (value,)
     if not items:
         raise ConfigError(field, "[] is not allowed; give a preset name, a mapping or a non-empty list")
+    return _config_items(field, items, isinstance(value, list | tuple), DetectorConfig,
+                         lambda name, where: DetectorConfig.preset(name, field=where),
+                         f"a preset name {sorted(DetectorConfig.PRESETS)}")
+
+
+def _config_items(field: str, items: Any, indexed: bool, cls: type[Config], by_name: Any, names: str) -> tuple:
+    """Each item a ``cls``, a name (``by_name(name, where)`` makes it) or a mapping of ``cls`` fields."""
     out = []
     for k, item in enumerate(items):
-        where = f"{field}[{k}]" if isinstance(value, list | tuple) else field
-        if isinstance(item, DetectorConfig):
+        where = f"{field}[{k}]" if indexed else field
+        if isinstance(item, cls):
             out.append(item)
         elif isinstance(item, str):
-            out.append(DetectorConfig.preset(item, field=where))
+            out.append(by_name(item, where))
         elif isinstance(item, Mapping):
-            out.append(DetectorConfig.from_dict(item, path=where))
+            out.append(cls.from_dict(item, path=where))
         else:
-            raise ConfigError(where, f"{item!r} is not allowed; give a preset name {sorted(DetectorConfig.PRESETS)} "
-                                     "or a mapping of DetectorConfig fields")
+            raise ConfigError(where, f"{item!r} is not allowed; give {names} or a mapping of {cls.__name__} fields")
     return tuple(out)
 
 
@@ -228,6 +234,23 @@ class GroundCameraConfig(Config):
 
 to_ground_camera = _optional_config(GroundCameraConfig, "ground camera")
 
+MAX_OTHER_TARGETS = 9
+"""Most other intruders an env flies beside its target (SPEC's S4 has five targets in all)."""
+
+
+def to_other_targets(field: str, value: Any) -> tuple[TargetConfig, ...]:
+    """Other intruders: a list of TargetConfig, mappings of its fields, or drone type names."""
+    if value is None:
+        return ()
+    if isinstance(value, str | Mapping | TargetConfig) or not isinstance(value, list | tuple):
+        raise ConfigError(field, f"{value!r} is not allowed; give a list of drone type names "
+                                 f"{list(TARGET_MODELS)} or of mappings of TargetConfig fields")
+    if len(value) > MAX_OTHER_TARGETS:
+        raise ConfigError(field, f"{len(value)} targets are not allowed; at most {MAX_OTHER_TARGETS}")
+    return _config_items(field, value, True, TargetConfig,
+                         lambda name, where: TargetConfig.from_dict({"model": name}, path=where),
+                         f"a drone type name {list(TARGET_MODELS)}")
+
 
 @dataclass(frozen=True)
 class RewardConfig(Config):
@@ -255,6 +278,15 @@ class EnvConfig(Config):
                                     doc="scene (cuav_env/worlds): flat | blocks | landscape | citypark, or a list "
                                         "to draw one per episode (each is built once, on first use)")
     target: TargetConfig = option(default_factory=TargetConfig)
+    other_targets: tuple[TargetConfig, ...] = option(
+        (), convert=to_other_targets,
+        doc="other intruders flying in the same world (drone type names or mappings of TargetConfig fields): "
+            "each flies the scenario's behaviour from its own start (or its flight_plan curve), is seen by "
+            "every sensor, and is not the one the observer is sent after")
+    designate_target: bool = option(True, doc="with other_targets: at each reset the pipeline is told where the "
+                                              "target is (the operator's designation), and reports the track "
+                                              "nearest to it from then on (perception/pipeline/selection.py); "
+                                              "False: it reports the track it has seen most, whichever intruder")
     observer: ObserverConfig = option(default_factory=ObserverConfig)
     camera: CameraConfig = option(default_factory=CameraConfig)
     reward: RewardConfig = option(default_factory=RewardConfig)
@@ -341,8 +373,15 @@ def _files_from(options: dict[str, Any], folder: Path) -> dict[str, Any]:
     for name in ("payload_weights", "distance_weights", "surrogate_model"):
         if name in out:
             out[name] = resolve(out[name])
-    if isinstance(out.get("target"), Mapping) and "flight_plan" in out["target"]:
-        out["target"] = {**out["target"], "flight_plan": resolve(out["target"]["flight_plan"])}
+    def with_plan(target: Any) -> Any:
+        if isinstance(target, Mapping) and "flight_plan" in target:
+            return {**target, "flight_plan": resolve(target["flight_plan"])}
+        return target
+
+    if "target" in out:
+        out["target"] = with_plan(out["target"])
+    if isinstance(out.get("other_targets"), list | tuple):
+        out["other_targets"] = [with_plan(item) for item in out["other_targets"]]
     return out
 
 
@@ -351,7 +390,7 @@ def load_env_config(source: str | Path | Mapping[str, Any] | None = None, **over
     such as ``target={"model": "fpv"}`` is merged into the source's mapping of that name).
 
     YAML is read with ``yaml.safe_load``: loading a scenario file never executes code. Relative file
-    paths in a YAML file (``payload_weights``, ``distance_weights``, ``target.flight_plan``) are taken
+    paths in a YAML file (``payload_weights``, ``distance_weights``, a target's ``flight_plan``) are taken
     from the file's folder.
     """
     data: dict[str, Any] = {}

@@ -10,6 +10,7 @@ observation layout.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -21,6 +22,10 @@ from cuav_env.truth import Truth
 Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
 UNKNOWN3: Vec3 = (math.inf, math.inf, math.inf)  # the 1-sigma of a target without a track
+TARGET_ID = 1
+"""truth_id of the env's target in detections and radar returns (scoring only)."""
+OTHER_TARGET_ID0 = 2
+"""truth_id of ``EnvConfig.other_targets[0]`` (the next ones count up; scoring only: the pipeline never reads it)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,6 +58,9 @@ class Estimate:
     own_vel_heading: Vec3 | None = None
     own_roll: float | None = None
     own_pitch: float | None = None
+    # scoring only: the truth id (TARGET_ID, OTHER_TARGET_ID0 + k, -1 clutter) most of the
+    # belief's track's measurements came from; None without a track
+    truth_id: int | None = None
 
     def as_info(self) -> dict[str, Any]:
         """Plain-data form for ``info["estimate"]`` (degrees for angles)."""
@@ -69,6 +77,7 @@ class Estimate:
             "elevation_deg": math.degrees(self.elevation) if self.elevation is not None else None,
             "box": list(self.box) if self.box is not None else None,
             "payload_prob": self.payload_prob,
+            "truth_id": self.truth_id,
         }
 
 
@@ -79,10 +88,11 @@ class Estimator(Protocol):
         """Start an episode (draw per-episode biases etc. from ``rng``)."""
 
     def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose,
-               effects: ImageEffects | None = None, ground: Any = None) -> Estimate:
+               effects: ImageEffects | None = None, ground: Any = None, others: Sequence[Truth] = ()) -> Estimate:
         """One control step. ``truth`` feeds the *simulated sensors* only; ``effects`` are the
         frame's weather/sensor effects for any pixels the estimator renders; ``ground`` is a ground
-        camera's frame taken at this step (:class:`cuav_env.sensors.ground_camera.GroundFrame`) or None."""
+        camera's frame taken at this step (:class:`cuav_env.sensors.ground_camera.GroundFrame`) or None;
+        ``others`` are the other intruders' truths (``EnvConfig.other_targets``), which the sensors see too."""
 
 
 class OracleEstimator:
@@ -95,12 +105,13 @@ class OracleEstimator:
         pass
 
     def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose,
-               effects: ImageEffects | None = None, ground: Any = None) -> Estimate:
+               effects: ImageEffects | None = None, ground: Any = None, others: Sequence[Truth] = ()) -> Estimate:
         return Estimate(
             t=truth.t, has_track=True, in_view=truth.in_view, rel_pos_heading=truth.rel_pos_heading,
             rel_vel_heading=truth.rel_vel_heading, box=truth.box, payload_prob=self.payload_prob,
             position_world=truth.target.position, velocity_world=truth.target.velocity,
-            distance=truth.distance, azimuth=truth.azimuth, elevation=truth.elevation, source="oracle")
+            distance=truth.distance, azimuth=truth.azimuth, elevation=truth.elevation, source="oracle",
+            truth_id=TARGET_ID)
 
 
 def world_to_heading(vec: Vec3, yaw: float) -> Vec3:

@@ -16,11 +16,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from cuav_env.estimation import OTHER_TARGET_ID0, TARGET_ID
+
 EPISODE_COLUMNS = ("t", "obs_x", "obs_y", "obs_z", "tgt_x", "tgt_y", "tgt_z", "distance", "azimuth_deg",
                    "elevation_deg", "in_view", "box_x0", "box_y0", "box_x1", "box_y1", "reward",
-                   "est_has_track", "est_x", "est_y", "est_z", "est_payload_prob", "est_in_view")
+                   "est_has_track", "est_x", "est_y", "est_z", "est_payload_prob", "est_in_view", "est_truth_id")
 """Per-step columns; ``est_in_view`` is the estimate's ``in_view``: the estimated target's track took a camera
-detection of the step's frame (no estimate: 0; the oracle: the target in the image)."""
+detection of the step's frame (no estimate: 0; the oracle: the target in the image); ``est_truth_id`` is what
+the estimate's track mostly followed lately (``Estimate.truth_id``: 1 the target, 2.. another intruder, -1
+clutter; nan: no track)."""
 
 CAMERA_LOCK = (5, 7)
 """(M, N): the camera has locked on when the estimate's track took a camera detection in M of the last N steps
@@ -48,7 +52,7 @@ class EpisodeLog:
         self.rows.append((tr["t"], *tr["observer_position"], *tr["target_position"], tr["distance"],
                           tr["azimuth_deg"], tr["elevation_deg"], float(tr["in_view"]), *box, reward,
                           float(bool(est.get("has_track"))), *pos, float(est.get("payload_prob", math.nan)),
-                          float(bool(est.get("in_view")))))
+                          float(bool(est.get("in_view"))), _or_nan(est.get("truth_id"))))
         if info.get("crash"):
             self.crash = info["crash"]
         if "loaded" in tr:
@@ -151,6 +155,7 @@ class EpisodeLog:
                                     "rmse": float(np.sqrt(np.mean(range_err**2)))}
             prob = a[:, col("est_payload_prob")]
             out["final_payload_prob"] = float(prob[-1]) if np.isfinite(prob[-1]) else None
+        out.update(_followed(a, has))
         # the cue the observer flies to before its own camera has the target: radar (and ground camera) only
         locked = _camera_locked(a)
         cue = has & (np.cumsum(locked) == 0)
@@ -161,6 +166,22 @@ class EpisodeLog:
             out["cue_position_error_m"] = {"rmse": float(np.sqrt(np.mean(err**2))), "median": float(np.median(err)),
                                            "steps": int(cue.sum())}
         return out
+
+
+def _or_nan(value: Any) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _followed(a: np.ndarray, has: np.ndarray) -> dict[str, float | None]:
+    """Of the tracked steps whose track's truth is known: the fraction on another intruder and the fraction on
+    anything but the target (another intruder or clutter); None without such steps."""
+    ids = a[:, EPISODE_COLUMNS.index("est_truth_id")]
+    known = has & np.isfinite(ids)
+    if not known.any():
+        return {"other_target_fraction": None, "wrong_track_fraction": None}
+    ids = ids[known]
+    return {"other_target_fraction": float((ids >= OTHER_TARGET_ID0).mean()),
+            "wrong_track_fraction": float((ids != TARGET_ID).mean())}
 
 
 def _camera_locked(a: np.ndarray) -> np.ndarray:

@@ -38,7 +38,16 @@ from typing import Any
 import numpy as np
 
 from cuav_env.config import EnvConfig, GroundCameraConfig
-from cuav_env.estimation import UNKNOWN3, Estimate, Estimator, OracleEstimator, heading_std, world_to_heading
+from cuav_env.estimation import (
+    OTHER_TARGET_ID0,
+    TARGET_ID,
+    UNKNOWN3,
+    Estimate,
+    Estimator,
+    OracleEstimator,
+    heading_std,
+    world_to_heading,
+)
 from cuav_env.sensor_inputs import CameraFrame, GroundCameraInput, SensorInputs
 from cuav_env.sensors.camera import Camera, CameraPose, FrameClock, ImageEffects
 from cuav_env.sensors.detector import DetectorConfig, DetectorModel, TruthBox
@@ -65,8 +74,6 @@ from perception.validation import ConfigError
 __all__ = ["TARGET_RCS_M2", "CameraFrame", "GroundCameraInput", "SensorEstimator", "SensorInputs", "make_estimator",
            "navigation_noise"]
 
-TARGET_ID = 1
-"""truth_id of the env's single target in detections and radar returns (scoring only)."""
 
 VELOCITY_STD_CONSUMER = 0.1
 """σ (m/s) of the autopilot's velocity estimate with consumer GNSS (Doppler velocity, typical 0.05–0.1 m/s)."""
@@ -110,6 +117,9 @@ class SensorEstimator:
     the navigation preset's (the pipeline knows its sensors' data sheet). ``distance`` and
     ``payload`` plug learned models into the pipeline. ``ground_camera`` (its config) sets the encoder σ
     the pipeline assumes for a ground camera's frames, which :meth:`update` takes as ``ground``.
+    ``other_target_rcs``: the radar cross-sections of the other intruders whose truths :meth:`update`
+    takes as ``others``. ``designate_target``: at each reset, hand the pipeline the target's start as the
+    operator's designation (:meth:`Perception.designate`), so that it follows that intruder among several.
     """
 
     def __init__(self, navigation: NavigationConfig | str | Mapping = "consumer",
@@ -118,7 +128,8 @@ class SensorEstimator:
                  perception: PerceptionConfig | str | Mapping | None = None, *, target_rcs: float = 0.05,
                  time_alignment: str = "interpolate", velocity_std: float | str | None = "auto",
                  distance: DistanceEstimator | None = None, payload: PayloadClassifier | None = None,
-                 surrogate: SurrogateModels | None = None, ground_camera: GroundCameraConfig | None = None):
+                 surrogate: SurrogateModels | None = None, ground_camera: GroundCameraConfig | None = None,
+                 other_target_rcs: Sequence[float] = (), designate_target: bool = False):
         if time_alignment not in ("interpolate", "hold"):
             raise ValueError(f"time_alignment: {time_alignment!r} is not allowed; choose one of "
                              "['interpolate', 'hold']")
@@ -145,6 +156,8 @@ class SensorEstimator:
         # plugged-in models look at pixels: render each detection's full-resolution patch then
         self.needs_crops = (distance is not None or payload is not None) and surrogate is None
         self.target_rcs = float(target_rcs)
+        self.other_target_rcs = tuple(float(v) for v in other_target_rcs)
+        self.designate_target = bool(designate_target)
         self.time_alignment = time_alignment
         self.velocity_std = self._velocity_std(velocity_std)
         placeholder = np.random.default_rng(0)  # replaced by the env's generator at reset
@@ -183,6 +196,8 @@ class SensorEstimator:
         if self.surrogate is not None:
             self.surrogate.reset(rng)
         self.perception.reset()
+        if self.designate_target:
+            self.perception.designate(truth.t, np.asarray(truth.target.position, dtype=float))
         self._reset_state()
 
     # ---- sensors -------------------------------------------------------------------------
@@ -193,12 +208,14 @@ class SensorEstimator:
         roll, pitch, yaw = matrix_to_euler(r_body.T @ cam_pose.rotation @ R_FLU_FROM_OPTICAL.T)
         return Mount(tuple(float(v) for v in camera.config.offset), float(roll), float(pitch), float(yaw))
 
-    def _detect(self, truth: Truth, camera: Camera, rng: np.random.Generator | None = None) -> list[Detection]:
+    def _detect(self, truth: Truth, camera: Camera, rng: np.random.Generator | None = None,
+                others: Sequence[Truth] = ()) -> list[Detection]:
         k = camera.intrinsics
         boxes = []
-        if truth.box is not None:
-            boxes.append(TruthBox(TARGET_ID, tuple(float(v) for v in truth.box), float(truth.visible_fraction),
-                                  bool(truth.truncated)))
+        for truth_id, tr in ((TARGET_ID, truth), *((OTHER_TARGET_ID0 + i, o) for i, o in enumerate(others))):
+            if tr.box is not None:
+                boxes.append(TruthBox(truth_id, tuple(float(v) for v in tr.box), float(tr.visible_fraction),
+                                      bool(tr.truncated)))
         return self.detector.detect(boxes, truth.t, (k.width, k.height), self.rng if rng is None else rng)
 
     # ---- one step ------------------------------------------------------------------------
@@ -213,9 +230,13 @@ class SensorEstimator:
         return out
 
     def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose,
-               effects: ImageEffects | None = None, ground: GroundFrame | None = None) -> Estimate:
+               effects: ImageEffects | None = None, ground: GroundFrame | None = None,
+               others: Sequence[Truth] = ()) -> Estimate:
         """Drive the sensors with this step's truth, run the pipeline, return the belief at ``truth.t``.
-        ``ground``: a ground-camera frame taken at this step."""
+        ``ground``: a ground-camera frame taken at this step; ``others``: the other intruders' truths."""
+        if len(others) != len(self.other_target_rcs):
+            raise ValueError(f"others: {len(others)} truths given; this estimator was built for "
+                             f"{len(self.other_target_rcs)} other targets (other_target_rcs)")
         t = truth.t
         obs = truth.observer
         self.nav.update(t, obs.position, obs.quaternion)
@@ -234,7 +255,7 @@ class SensorEstimator:
             self.perception.add_fix(*fix)
         captured = None
         if self._frames.due(t, camera.config.fps):
-            dets = self._detect(truth, camera)
+            dets = self._detect(truth, camera, others=others)
             crops = self._patches(dets, camera, cam_pose, effects) if self.needs_crops and dets else None
             captured = (t, dets, self.encoder_mount(truth, camera, cam_pose), crops, truth)
         if self.time_alignment == "interpolate":
@@ -254,7 +275,10 @@ class SensorEstimator:
         radar_in = None
         coverage = None
         if self.radar is not None and self.radar.due(t):
-            scan = self.radar.scan(t, [(TARGET_ID, np.asarray(truth.target.position, dtype=float), self.target_rcs)])
+            targets = [(TARGET_ID, np.asarray(truth.target.position, dtype=float), self.target_rcs)]
+            targets += [(OTHER_TARGET_ID0 + i, np.asarray(o.target.position, dtype=float), rcs)
+                        for i, (o, rcs) in enumerate(zip(others, self.other_target_rcs, strict=True))]
+            scan = self.radar.scan(t, targets)
             radar_in = (t, [d.to_measurement() for d in scan])
             coverage = self.radar.in_coverage
             self.perception.update_radar(t, radar_in[1], coverage)
@@ -266,7 +290,7 @@ class SensorEstimator:
         """Detect in a ground-camera frame and give it to the pipeline (crops only where the pipeline scores
         pixels with a learned payload classifier)."""
         gc, tr = ground.camera, ground.truth
-        dets = self._detect(tr, gc.camera, gc.rng)  # the camera's own stream (GroundCamera.reset)
+        dets = self._detect(tr, gc.camera, gc.rng, others=ground.others)  # its own stream (GroundCamera.reset)
         cfg = self.perception.config
         crops = None
         if self.needs_crops and dets and self.perception.payload is not None and cfg.use_ground_camera \
@@ -290,6 +314,7 @@ class SensorEstimator:
         if est is None:
             return Estimate(t=t, has_track=False, in_view=False, pos_std_heading=UNKNOWN3, vel_std_heading=UNKNOWN3,
                             source="none", **own_part)
+        track = next((tr for tr in self.perception.tracks.tracks if tr.id == est.track_id), None)
         rel = est.position - own_pos
         rel_v = est.velocity - own_vel
         P = est.covariance
@@ -303,7 +328,8 @@ class SensorEstimator:
             position_world=tuple(est.position.tolist()), velocity_world=tuple(est.velocity.tolist()),
             covariance=P, distance=float(cam.rae[0]) if cam is not None else None,
             azimuth=float(cam.rae[1]) if cam is not None else None,
-            elevation=float(cam.rae[2]) if cam is not None else None, source=est.source, **own_part)
+            elevation=float(cam.rae[2]) if cam is not None else None, source=est.source,
+            truth_id=track.recent_truth_id if track is not None else None, **own_part)
 
 
 def true_centre(truth: Truth, camera: Camera) -> tuple[float, float] | None:
@@ -323,9 +349,13 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
     if mode == "oracle":
         return OracleEstimator(target_loaded)
     rcs = TARGET_RCS_M2.get(config.target.model, 0.05)
+    # with other intruders about, the operator says (unless told not to) which one this observer is sent after
+    many = {"other_target_rcs": [TARGET_RCS_M2.get(tc.model, 0.05) for tc in config.other_targets],
+            "designate_target": bool(config.other_targets) and config.designate_target,
+            "ground_camera": config.ground_camera}
     if mode == "classical":
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
-                               target_rcs=rcs, ground_camera=config.ground_camera)
+                               target_rcs=rcs, **many)
     if mode == "learned":
         from perception.learned import DEFAULT_DISTANCE, LearnedDistance, LearnedPayload
 
@@ -338,14 +368,13 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
         except ValueError as err:
             raise ConfigError("payload_weights", str(err).removeprefix("weights: ")) from None
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
-                               target_rcs=rcs, distance=distance, payload=payload,
-                               ground_camera=config.ground_camera)
+                               target_rcs=rcs, distance=distance, payload=payload, **many)
     if mode == "surrogate":
         try:
             models = SurrogateModels(config.surrogate_model, target_loaded, TARGET_ID, config.target.model)
         except ValueError as err:
             raise ConfigError("surrogate_model", str(err).removeprefix("error model: ")) from None
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
-                               target_rcs=rcs, surrogate=models, ground_camera=config.ground_camera)
+                               target_rcs=rcs, surrogate=models, **many)
     raise ValueError(f"perception: {mode!r} is not allowed here; choose one of "
                      "['oracle', 'classical', 'learned', 'surrogate']")

@@ -31,14 +31,17 @@ Policy = Callable[[np.ndarray], np.ndarray]
 SUMMARY_FIGURES = ("in_view_fraction", "in_standoff_fraction", "track_fraction", "reward_per_step",
                    "position_rmse_m", "range_rmse_m", "cue_rmse_m", "centring_error_px", "time_to_first_view_s",
                    "time_to_track_s", "time_to_camera_lock_s", "time_to_standoff_s",
-                   "payload_right_fraction", "payload_decision_s", "payload_decision_right", "crashed")
+                   "payload_right_fraction", "payload_decision_s", "payload_decision_right",
+                   "other_target_fraction", "wrong_track_fraction", "crashed")
 """The per-episode figures the summary aggregates (``crashed`` is 0/1, so its mean is the crash rate;
 the fractions and the reward per step are over the planned episode length, a crash's lost time included;
 the payload figures are :meth:`~cuav_env.recording.EpisodeLog.metrics`', over the tracked steps; ``cue_rmse_m``
 is the belief's 3D error over the tracked steps before the camera's first lock (the cue the observer flies to, and
 the few steps of detections the lock takes; the oracle scores 0); the
 times to a track, to the camera's lock and to the band are from the first step, None where never reached, so their
-summary is over the episodes that reached them: read ``n`` beside the mean)."""
+summary is over the episodes that reached them: read ``n`` beside the mean; ``other_target_fraction`` and
+``wrong_track_fraction`` are the tracked steps whose track followed another intruder / anything but the target,
+sensor modes)."""
 
 
 def episode_figures(log: EpisodeLog, config: EnvConfig, planned_steps: int | None = None) -> dict[str, Any]:
@@ -191,7 +194,8 @@ def print_summary(result: Mapping[str, Any]) -> None:
     print(f"policy evaluation: {cfg['episodes']} episode(s) x {len(cfg['scenarios'])} scenario(s), "
           f"{cfg['seconds']:g} s each, seeds {cfg['seed']}..{cfg['seed'] + cfg['episodes'] - 1}")
     print(f"  {'policy':24s} {'scenario':16s} {'in view':>8s} {'in band':>8s} {'track':>6s} {'reward/step':>11s} "
-          f"{'3D RMSE m':>9s} {'cue RMSE m':>10s} {'payload ok':>10s} {'to band s':>9s} {'crashes':>7s}")
+          f"{'3D RMSE m':>9s} {'cue RMSE m':>10s} {'payload ok':>10s} {'to band s':>9s} {'on other':>8s} "
+          f"{'crashes':>7s}")
 
     def fmt(s: Mapping[str, Any], name: str, spec: str) -> str:
         return "n/a" if s[name]["mean"] is None else format(s[name]["mean"], spec)
@@ -203,4 +207,5 @@ def print_summary(result: Mapping[str, Any]) -> None:
                   f"{fmt(s, 'reward_per_step', '.3f'):>11s} {fmt(s, 'position_rmse_m', '.2f'):>9s} "
                   f"{fmt(s, 'cue_rmse_m', '.2f'):>10s} "
                   f"{fmt(s, 'payload_right_fraction', '.3f'):>10s} {fmt(s, 'time_to_standoff_s', '.1f'):>9s} "
+                  f"{fmt(s, 'other_target_fraction', '.3f'):>8s} "
                   f"{int(round(s['crashed']['mean'] * s['episodes'])):>7d}")

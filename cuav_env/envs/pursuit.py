@@ -21,8 +21,9 @@ import numpy as np
 import pybullet as p
 
 from cuav_env.config import EnvConfig
-from cuav_env.drones.payload import Payload
+from cuav_env.drones.drone import DroneState
 from cuav_env.envs.conditions import draw_conditions
+from cuav_env.envs.intruders import Intruder, fly_intruders, payload_of, place_intruders
 from cuav_env.envs.rewards import pursuit_reward
 from cuav_env.envs.spaces import (
     OBS_NAMES,
@@ -65,9 +66,7 @@ class PursuitEnv(gym.Env):
         self.control_dt = 1.0 / cfg.control_hz
         self.scenario = SCENARIOS[cfg.scenario]
 
-        tc = cfg.target
-        self.target_payload = Payload(kind=tc.payload, color=tc.payload_color, size=tc.payload_size,
-                                      mass=tc.payload_mass, tether_length=tc.tether_length)
+        self.target_payload = payload_of(cfg.target)
         self._stages: dict[str, Stage] = {}
         self._closed = False
         self._behaviour_override: Behaviour | None = None
@@ -75,6 +74,7 @@ class PursuitEnv(gym.Env):
         self._max_yaw_rate = math.radians(self.observer.spec.max_yaw_rate_deg)
         self.estimator = make_estimator(cfg, self.target_payload.loaded)
         self._truth: Truth | None = None
+        self._intruder_truths: tuple[Truth, ...] = ()
         self._estimate: Estimate | None = None
 
     def _use_stage(self, name: str) -> None:
@@ -86,6 +86,7 @@ class PursuitEnv(gym.Env):
         self._behaviour = self._behaviour_override or stage.behaviour
         self.camera = stage.camera
         self.ground_camera = stage.ground_camera
+        self.intruders: tuple[Intruder, ...] = stage.intruders
 
     @property
     def behaviour(self) -> Behaviour:
@@ -139,6 +140,9 @@ class PursuitEnv(gym.Env):
         self._ground_frame: GroundFrame | None = None
         if self.ground_camera is not None:  # its own stream: the other sensors draw the same noise without it
             self.ground_camera.reset(self.np_random.spawn(1)[0])
+        if self.intruders:  # their own stream too: the target starts and flies as it would without them
+            place_intruders(self.intruders, self.scenario, self.np_random.spawn(1)[0], obs_pos, obs_yaw, tgt_pos,
+                            self.world.lift, self.world.clearance)
         truth = self._observe_truth()
         self.estimator.reset(self.np_random, truth)
         estimate = self._estimate_now(truth)
@@ -165,6 +169,7 @@ class PursuitEnv(gym.Env):
                                                   spec.max_descent, self._max_yaw_rate)
         self.observer.command_velocity(vx, vy, vz, yaw_rate)
         self.behaviour.update(self.world.time, self.target, truth.target, truth.observer)
+        fly_intruders(self.intruders, self.world.time, [tr.target for tr in self._intruder_truths], truth.observer)
         self.world.step(cfg.substeps)
         self._steps += 1
 
@@ -192,8 +197,12 @@ class PursuitEnv(gym.Env):
         cam_pose = self.camera.pose(observer.position, observer.quaternion)
         self._blur_px = self._motion_blur(cam_pose, target.position)
         exact = self.config.perception != "oracle"  # sensor modes need the mask box and visibility
+        hide = self.world.hidden if exact else None
         truth = compute_truth(self.world.time, self.camera, cam_pose, observer, self.target, target, exact=exact,
-                              hide=self.world.hidden if exact else None)
+                              hide=hide)
+        self._intruder_truths = tuple(
+            compute_truth(self.world.time, self.camera, cam_pose, observer, it.drone, it.drone.read_state(),
+                          exact=exact, hide=hide) for it in self.intruders)
         self._truth = truth
         self._cam_pose = cam_pose
         return truth
@@ -216,12 +225,16 @@ class PursuitEnv(gym.Env):
         pose = gc.pose()
         seen = compute_truth(truth.t, gc.camera, pose, truth.observer, self.target, truth.target, exact=True,
                              hide=self.world.hidden)
-        self._ground_frame = GroundFrame(gc, pose, seen, self.conditions.effects(self._steps, (0.0, 0.0)))
+        others = tuple(compute_truth(truth.t, gc.camera, pose, truth.observer, it.drone, tr.target, exact=True,
+                                     hide=self.world.hidden) for it, tr in zip(self.intruders, self._intruder_truths,
+                                                                               strict=True))
+        self._ground_frame = GroundFrame(gc, pose, seen, self.conditions.effects(self._steps, (0.0, 0.0)), others)
         return self._ground_frame
 
     def _estimate_now(self, truth: Truth) -> Estimate:
         ground = self._take_ground_frame(truth)
-        estimate = self.estimator.update(truth, self.camera, self._cam_pose, self.effects(), ground=ground)
+        estimate = self.estimator.update(truth, self.camera, self._cam_pose, self.effects(), ground=ground,
+                                         others=self._intruder_truths)
         if self.ground_camera is not None and estimate.has_track and estimate.position_world is not None:
             # the head follows the belief, never the truth
             self.ground_camera.point_at(np.asarray(estimate.position_world), self.control_dt)
@@ -243,6 +256,12 @@ class PursuitEnv(gym.Env):
         self.truth  # noqa: B018 - raises before reset
         assert self._estimate is not None
         return self._estimate
+
+    @property
+    def intruder_truths(self) -> tuple[Truth, ...]:
+        """Ground truth of each of ``other_targets`` at the latest step, as the onboard camera sees it."""
+        self.truth  # noqa: B018 - raises before reset
+        return self._intruder_truths
 
     @property
     def ground_frame(self) -> GroundFrame | None:
@@ -276,10 +295,14 @@ class PursuitEnv(gym.Env):
         q = truth.observer.quaternion
         if 1.0 - 2.0 * (q[0] * q[0] + q[1] * q[1]) < MAX_TILT_COS:
             return "tilt"
-        reach = 0.5 * (self.observer.spec.span + self.target.spec.span)
-        tp = truth.target.position
-        if (ox - tp[0]) ** 2 + (oy - tp[1]) ** 2 + (oz - tp[2]) ** 2 < reach * reach:
-            return "collision"
+        drones: list[tuple[float, DroneState]] = [(self.target.spec.span, truth.target)]
+        drones += [(it.drone.spec.span, tr.target) for it, tr in zip(self.intruders, self._intruder_truths,
+                                                                       strict=True)]
+        for span, state in drones:
+            reach = 0.5 * (self.observer.spec.span + span)
+            tp = state.position
+            if (ox - tp[0]) ** 2 + (oy - tp[1]) ** 2 + (oz - tp[2]) ** 2 < reach * reach:
+                return "collision"
         return None
 
     def _vector(self, truth: Truth, est: Estimate) -> np.ndarray:
@@ -339,6 +362,10 @@ class PursuitEnv(gym.Env):
         }
         if self.ground_camera is not None:
             info["ground_camera"] = self._ground_info()
+        if self.intruders:
+            info["other_targets"] = [
+                {**tr.as_info(it.model, it.payload.kind), "truth_id": it.truth_id}
+                for it, tr in zip(self.intruders, self._intruder_truths, strict=True)]
         return info
 
     def _ground_info(self) -> dict[str, Any]:
@@ -363,7 +390,8 @@ class PursuitEnv(gym.Env):
         if self.config.render_view == "chase":
             return chase_view(self.camera, truth, (w, h))
         frame = self.camera.render(self._cam_pose, size=(w, h), effects=self.effects())
-        return draw_overlay(frame.rgb, truth, self.camera.intrinsics, (w, h), detection=self._estimate.box)
+        return draw_overlay(frame.rgb, truth, self.camera.intrinsics, (w, h), detection=self._estimate.box,
+                            others=[tr.box for tr in self._intruder_truths if tr.box is not None])
 
     def close(self) -> None:
         for stage in self._stages.values():

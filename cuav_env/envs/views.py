@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -13,6 +14,7 @@ from perception.camera_model import Intrinsics
 
 BOX_COLOR = (255, 60, 40)
 TRUTH_COLOR = (60, 220, 90)
+OTHER_TARGET_COLOR = (255, 210, 40)
 
 
 def _box(img: np.ndarray, box: tuple[float, ...], sx: float, sy: float, color: tuple[int, int, int], pad: int
@@ -23,11 +25,15 @@ def _box(img: np.ndarray, box: tuple[float, ...], sx: float, sy: float, color: t
 
 
 def draw_overlay(rgb: np.ndarray, truth: Truth, intrinsics: Intrinsics, size: tuple[int, int],
-                 detection: tuple[float, float, float, float] | None = None) -> np.ndarray:
-    """Draw the detection box (red; the truth box in green when it differs) and a status line."""
+                 detection: tuple[float, float, float, float] | None = None,
+                 others: Sequence[tuple[float, float, float, float]] = ()) -> np.ndarray:
+    """Draw the detection box (red; the truth box in green when it differs), the other intruders' truth
+    boxes (yellow) and a status line."""
     img = np.ascontiguousarray(rgb)
     w, h = size
     sx, sy = w / intrinsics.width, h / intrinsics.height
+    for box in others:
+        _box(img, box, sx, sy, OTHER_TARGET_COLOR, 5)
     if detection is not None:
         _box(img, detection, sx, sy, BOX_COLOR, 3)  # padded so tiny boxes stay visible
     if truth.box is not None and truth.box != detection:

@@ -1,8 +1,8 @@
 """Scenario presets: where the observer and the target start and how the target flies.
 
-S1–S4 with several pairs (and the ground PTZ camera) are not built; these are the single
-observer / single target situations. ``radar_cue`` is SPEC §1's opening: the target starts beyond
-the camera's reach, inside the default ground radar's beam, so the radar's cue is all the observer
+These are single-observer situations; ``EnvConfig.other_targets`` adds intruders beside the target
+(drawn from the same preset, :mod:`cuav_env.envs.intruders`). ``radar_cue`` is SPEC §1's opening: the
+target starts beyond the camera's reach, inside the default ground radar's beam, so the radar's cue is all the observer
 has until it is close enough to see it.
 """
 
@@ -71,13 +71,20 @@ def sample_start(preset: ScenarioPreset, rng: np.random.Generator, observer_alti
     """Observer position and yaw, target position and yaw for one episode."""
     yaw = math.radians(rng.uniform(*preset.observer_yaw_deg))
     observer = np.array([0.0, 0.0, observer_altitude])
+    target, target_yaw = sample_target_start(preset, rng, observer, yaw)
+    return observer, yaw, target, target_yaw
+
+
+def sample_target_start(preset: ScenarioPreset, rng: np.random.Generator, observer: np.ndarray,
+                        observer_yaw: float) -> tuple[np.ndarray, float]:
+    """A target's start position (height above ground) and yaw for an observer at ``observer`` facing
+    ``observer_yaw`` (rad)."""
     dist = rng.uniform(*preset.range_m)
     drawn = math.radians(rng.uniform(*preset.bearing_deg))
-    bearing = drawn if preset.bearing_from == "east" else yaw + drawn
+    bearing = drawn if preset.bearing_from == "east" else observer_yaw + drawn
     alt = rng.uniform(*preset.target_altitude)
-    target = np.array([dist * math.cos(bearing), dist * math.sin(bearing), alt])
-    target_yaw = bearing + rng.uniform(-0.5, 0.5)
-    return observer, yaw, target, target_yaw
+    target = np.array([observer[0] + dist * math.cos(bearing), observer[1] + dist * math.sin(bearing), alt])
+    return target, bearing + rng.uniform(-0.5, 0.5)
 
 
 PATH_OBSERVER_BEHIND_M = 30.0

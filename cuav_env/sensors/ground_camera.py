@@ -105,3 +105,4 @@ class GroundFrame:
     pose: CameraPose
     truth: Truth
     effects: ImageEffects | None = None
+    others: tuple[Truth, ...] = ()  # the other intruders seen through it (EnvConfig.other_targets)

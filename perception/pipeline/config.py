@@ -107,6 +107,12 @@ class PerceptionConfig(Config):
                                                              "it (deg; false alarms do not repeat, a target moves "
                                                              "a fraction of a degree per frame); None: every one")
     ground_confirm_s: float = option(0.25, gt=0, doc="the previous frame for that is at most this old (s)")
+    designation_gate_m: float = option(15.0, gt=0, doc="after Perception.designate: how far (m) a track may be "
+                                                        "from the designated intruder's expected position to be "
+                                                        "reported as it")
+    designation_gate_speed_m_s: float = option(10.0, ge=0, doc="the gate's growth (m per s since the designated "
+                                                                "intruder's last reported state)")
+    designation_gate_max_m: float = option(150.0, gt=0, doc="the gate's cap (m)")
     own_filter: bool = option(True, doc="filter the GNSS fixes into an own-position estimate")
     own_position_error: str = option("camera", choices=("camera", "radar"),
                                      doc="where the own-position uncertainty is booked: 'radar' (tracks live in "

@@ -27,6 +27,7 @@ from perception.pipeline.records import (
     PerceptionResult,
     TargetEstimate,
 )
+from perception.pipeline.selection import TrackSelector
 from perception.pipeline.track_info import TrackInfo
 from perception.tracking import PositionMeasurement, Track, TrackManager
 from perception.types import Detection, ImagePatch
@@ -63,6 +64,8 @@ class Perception:
                        else None)
         self.payload = payload
         self._ground_ranger = ClassicalDistance(config.distance)
+        self._selector = TrackSelector(config.designation_gate_m, config.designation_gate_speed_m_s,
+                                       config.designation_gate_max_m)
         self.reset()
 
     def reset(self) -> None:
@@ -75,7 +78,7 @@ class Perception:
         self.tracks = TrackManager(tcfg)
         self._info: dict[int, TrackInfo] = {}
         self._own = OwnStateFilter(self.config.own_accel_std)
-        self._best_id: int | None = None
+        self._selector.reset()
         self._last_frame_t = -math.inf
         self._last_nav: NavSample | None = None
         self._ground_prev: tuple[float, np.ndarray] | None = None  # last ground frame: time, unit lines of sight
@@ -334,23 +337,22 @@ class Perception:
         """The confirmed tracks that pass the confidence test, oldest first."""
         return [tr for tr in self.tracks.tracks if self.trusted(tr)]
 
+    def designate(self, t: float, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """Report the intruder at ``position`` (world) at ``t`` from now on, among several
+        (:mod:`perception.pipeline.selection`); :meth:`reset` forgets it."""
+        self._selector.designate(t, position, velocity)
+
     def best_track(self) -> Track | None:
-        """The trusted track with the most updates, keeping the previous choice while it is trusted."""
-        trusted = self.trusted_tracks()
-        if not trusted:
-            self._best_id = None
-            return None
-        for tr in trusted:
-            if tr.id == self._best_id:
-                return tr
-        best = max(trusted, key=lambda tr: (tr.n_updates, -tr.id))
-        self._best_id = best.id
-        return best
+        """The trusted track with the most updates, keeping the previous choice while it is trusted; after
+        :meth:`designate`, the trusted track nearest the designated intruder's expected position (gated)."""
+        return self._selector.best(self.trusted_tracks(), self.tracks.tracks)
 
     def radar_cue(self) -> Track | None:
-        """A tentative track with at least ``cue_min_updates`` radar updates (the most), or None."""
-        cands = [tr for tr in self.tracks.tracks if tr.updates_by_source.get("radar", 0) >= self.config.cue_min_updates]
-        return max(cands, key=lambda tr: (tr.updates_by_source["radar"], -tr.id)) if cands else None
+        """A tentative track with at least ``cue_min_updates`` radar updates (the most; after :meth:`designate`,
+        the nearest to the designated intruder, gated), or None."""
+        counts = {tr.id: tr.updates_by_source.get("radar", 0) for tr in self.tracks.tracks}
+        cands = [tr for tr in self.tracks.tracks if counts[tr.id] >= self.config.cue_min_updates]
+        return self._selector.cue(cands, counts)
 
     def payload_prob(self, track: Track) -> float:
         """P(loaded) of a track from its fused classifier outputs (0.5 without any)."""
@@ -366,6 +368,7 @@ class Perception:
             track, confirmed = self.radar_cue(), False
             if track is None:
                 return None
+        self._selector.note(track, t)
         x, P = track.state_at(t)
         used = [s for s, n in track.updates_by_source.items() if n]
         source = "fused" if len(used) > 1 else (used[0] if used else "none")

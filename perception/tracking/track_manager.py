@@ -38,6 +38,9 @@ from perception.tracking.kalman import KalmanConfig
 from perception.tracking.measurements import SOURCES, PositionMeasurement
 from perception.validation import Config, ConfigError, is_finite_number, option
 
+RECENT_TRUTH_UPDATES = 30
+"""Measurements :attr:`Track.recent_truth_id` looks back over (one second of camera frames)."""
+
 _FORBIDDEN = 1e12
 INITIATING = ("camera", "radar")
 """The sources that start tracks by default: the ground camera only adds to tracks the others began."""
@@ -88,11 +91,13 @@ class Track:
         self.updates_by_source = {s: 0 for s in SOURCES}
         self.updates_by_source[first.source] += 1
         self.truth_ids: dict[int, int] = {}
+        self._recent_truth_ids: deque[int] = deque(maxlen=RECENT_TRUTH_UPDATES)
         self._note_truth(first)
 
     def _note_truth(self, m: PositionMeasurement) -> None:
         if m.truth_id is not None:
             self.truth_ids[m.truth_id] = self.truth_ids.get(m.truth_id, 0) + 1
+            self._recent_truth_ids.append(m.truth_id)
 
     @property
     def confirmed(self) -> bool:
@@ -133,6 +138,17 @@ class Track:
     def majority_truth_id(self) -> int | None:
         """Simulation scoring only: the truth id that gave most of the track's measurements."""
         return max(self.truth_ids, key=self.truth_ids.__getitem__) if self.truth_ids else None
+
+    @property
+    def recent_truth_id(self) -> int | None:
+        """Simulation scoring only: the truth id that gave most of the last ``RECENT_TRUTH_UPDATES``
+        measurements (a track that swapped onto another target says so within that many updates)."""
+        if not self._recent_truth_ids:
+            return None
+        counts: dict[int, int] = {}
+        for k in self._recent_truth_ids:
+            counts[k] = counts.get(k, 0) + 1
+        return max(counts, key=lambda k: (counts[k], k == self._recent_truth_ids[-1]))
 
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(x, P) predicted to ``t`` (the current state when t is not after :attr:`t`)."""

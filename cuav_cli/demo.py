@@ -49,7 +49,8 @@ def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0,
             g = env.ground_frame  # its latest frame as it was taken: pose, truth and effects together
             ground = (g.camera.camera, g.pose, g.truth, g.effects) if g is not None else None
             writer.add(demo_frame(env.camera, env.camera_pose, env.truth, video_size, effects=env.effects(),
-                                  detection=env.estimate.box, ground=ground))
+                                  detection=env.estimate.box, ground=ground,
+                                  others=[tr.box for tr in env.intruder_truths if tr.box is not None]))
             render_time += time.perf_counter() - t0
         if terminated or truncated:
             break
@@ -65,6 +66,7 @@ def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0,
         "world": list(config.world),
         "perception": config.perception,
         "target": config.target.model,
+        "other_targets": [{"model": tc.model, "payload": tc.payload} for tc in config.other_targets],
         "payload": config.target.payload,
         "policy": "PurePursuit",
         "seed": seed,
@@ -77,6 +79,8 @@ def run_demo(out: Path, config: EnvConfig, seed: int = 0, seconds: float = 60.0,
     plot_episode(log, out / "trajectory.png", config.reward.standoff,
                  title=(config.scenario if plan is None else f"flight plan {Path(plan).name}, curve "
                         f"{config.target.flight_plan_curve}")
-                 + f": observer chasing a {config.target.model} (seed {seed})")
+                 + f": observer chasing a {config.target.model}"
+                 + (f" among {len(config.other_targets)} other intruders" if config.other_targets else "")
+                 + f" (seed {seed})")
     write_json(out / "metrics.json", metrics)
     return metrics

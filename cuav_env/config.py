@@ -8,7 +8,7 @@ path (``target.payload``), the value, and what is allowed.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -104,7 +104,8 @@ def to_detectors(field: str, value: Any) -> tuple[DetectorConfig, ...]:
                          f"a preset name {sorted(DetectorConfig.PRESETS)}")
 
 
-def _config_items(field: str, items: Any, indexed: bool, cls: type[Config], by_name: Any, names: str) -> tuple:
+def _config_items(field: str, items: Any, indexed: bool, cls: type[Config], by_name: Callable[[str, str], Any],
+                  names: str) -> tuple:
     """Each item a ``cls``, a name (``by_name(name, where)`` makes it) or a mapping of ``cls`` fields."""
     out = []
     for k, item in enumerate(items):
@@ -342,6 +343,13 @@ class EnvConfig(Config):
             raise ConfigError("ground_camera.fps", f"{self.ground_camera.fps!r} is not allowed with control_hz "
                                                    f"{self.control_hz!r}; frames come at control steps: expected <= "
                                                    "control_hz")
+        plans = [(self.target.flight_plan, self.target.flight_plan_curve)]
+        for k, tc in enumerate(self.other_targets):
+            if tc.flight_plan is not None and (tc.flight_plan, tc.flight_plan_curve) in plans:
+                raise ConfigError(f"other_targets[{k}].flight_plan_curve", f"{tc.flight_plan_curve!r} is not allowed: "
+                                  "the target or an earlier intruder flies that curve of that file (they would start "
+                                  "inside each other); give each its own curve")
+            plans.append((tc.flight_plan, tc.flight_plan_curve))
         if self.surrogate_model is not None and self.perception != "surrogate":
             raise ConfigError("surrogate_model", f"{self.surrogate_model!r} is not allowed with perception="
                               f"{self.perception!r}; only perception='surrogate' draws from an error model")

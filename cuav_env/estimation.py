@@ -58,8 +58,8 @@ class Estimate:
     own_vel_heading: Vec3 | None = None
     own_roll: float | None = None
     own_pitch: float | None = None
-    # scoring only: the truth id (TARGET_ID, OTHER_TARGET_ID0 + k, -1 clutter) most of the
-    # belief's track's measurements came from; None without a track
+    # scoring only: the truth id (TARGET_ID, OTHER_TARGET_ID0 + k, -1 clutter) most of the belief's track's
+    # recent measurements came from (Track.recent_truth_id); None without a track
     truth_id: int | None = None
 
     def as_info(self) -> dict[str, Any]:

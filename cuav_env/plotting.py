@@ -14,7 +14,8 @@ from cuav_env.recording import EpisodeLog  # noqa: E402
 
 
 def plot_episode(log: EpisodeLog, path: Path, standoff: tuple[float, float], title: str = "") -> None:
-    """Top view of both paths, altitude, range (with the stand-off band) and camera angles."""
+    """Top view of the paths (other intruders' too), altitude, range (with the stand-off band) and camera
+    angles."""
     t = log.column("t")
     ox, oy, oz = log.column("obs_x"), log.column("obs_y"), log.column("obs_z")
     tx, ty, tz = log.column("tgt_x"), log.column("tgt_y"), log.column("tgt_z")
@@ -29,6 +30,10 @@ def plot_episode(log: EpisodeLog, path: Path, standoff: tuple[float, float], tit
     estimated = tracked.any() and not np.allclose(np.nan_to_num(ex[tracked]), tx[tracked])  # not the oracle
     if estimated:
         ax.plot(ex, ey, color="tab:purple", lw=0.9, ls="--", label="target, as estimated")
+    for k, path_k in enumerate(log.other_paths):
+        xy = np.asarray(path_k)
+        ax.plot(xy[:, 0], xy[:, 1], color="goldenrod", lw=1.0, alpha=0.8, label="other intruders" if k == 0 else None)
+        ax.scatter(xy[-1:, 0], xy[-1:, 1], color="goldenrod", marker="s", s=20, zorder=3)
     ax.plot(ox, oy, color="tab:blue", lw=1.6, label="observer")
     for k in range(0, len(t), max(1, len(t) // 12)):  # sight lines at regular times
         ax.plot([ox[k], tx[k]], [oy[k], ty[k]], color="0.6", lw=0.6, ls=":")

@@ -43,6 +43,7 @@ class EpisodeLog:
     rows: list[tuple[float, ...]] = field(default_factory=list)
     crash: str | None = None
     loaded: bool | None = None  # the target's true payload label (from info["truth"])
+    other_paths: list[list[tuple[float, float, float]]] = field(default_factory=list)  # per other intruder
 
     def add(self, info: dict[str, Any], reward: float) -> None:
         tr = info["truth"]
@@ -53,6 +54,10 @@ class EpisodeLog:
                           tr["azimuth_deg"], tr["elevation_deg"], float(tr["in_view"]), *box, reward,
                           float(bool(est.get("has_track"))), *pos, float(est.get("payload_prob", math.nan)),
                           float(bool(est.get("in_view"))), _or_nan(est.get("truth_id"))))
+        for k, other in enumerate(info.get("other_targets") or ()):
+            if k == len(self.other_paths):
+                self.other_paths.append([])
+            self.other_paths[k].append(tuple(other["target_position"]))
         if info.get("crash"):
             self.crash = info["crash"]
         if "loaded" in tr:

@@ -118,8 +118,9 @@ class SensorEstimator:
     ``payload`` plug learned models into the pipeline. ``ground_camera`` (its config) sets the encoder σ
     the pipeline assumes for a ground camera's frames, which :meth:`update` takes as ``ground``.
     ``other_target_rcs``: the radar cross-sections of the other intruders whose truths :meth:`update`
-    takes as ``others``. ``designate_target``: at each reset, hand the pipeline the target's start as the
-    operator's designation (:meth:`Perception.designate`), so that it follows that intruder among several.
+    takes as ``others``. ``designate_target``: at each reset, hand the pipeline the target's start position
+    and velocity as the operator's designation (:meth:`Perception.designate`), so that it follows that
+    intruder among several.
     """
 
     def __init__(self, navigation: NavigationConfig | str | Mapping = "consumer",
@@ -178,7 +179,8 @@ class SensorEstimator:
         return float(value)
 
     def _reset_state(self) -> None:
-        self._pending: tuple[float, list[Detection], Mount, list[ImagePatch] | None, Truth] | None = None
+        self._pending: tuple[float, list[Detection], Mount, list[ImagePatch] | None, Truth, tuple[Truth, ...]
+                             ] | None = None
         self._frames = FrameClock()
         self._last_fix_t = -math.inf
         self.last_inputs = None
@@ -197,7 +199,8 @@ class SensorEstimator:
             self.surrogate.reset(rng)
         self.perception.reset()
         if self.designate_target:
-            self.perception.designate(truth.t, np.asarray(truth.target.position, dtype=float))
+            self.perception.designate(truth.t, np.asarray(truth.target.position, dtype=float),
+                                      np.asarray(truth.target.velocity, dtype=float))
         self._reset_state()
 
     # ---- sensors -------------------------------------------------------------------------
@@ -257,19 +260,20 @@ class SensorEstimator:
         if self._frames.due(t, camera.config.fps):
             dets = self._detect(truth, camera, others=others)
             crops = self._patches(dets, camera, cam_pose, effects) if self.needs_crops and dets else None
-            captured = (t, dets, self.encoder_mount(truth, camera, cam_pose), crops, truth)
+            captured = (t, dets, self.encoder_mount(truth, camera, cam_pose), crops, truth, tuple(others))
         if self.time_alignment == "interpolate":
             todo, self._pending = self._pending, captured
         else:
             todo = captured
         frame, result = None, None
         if todo is not None:
-            t_f, dets, mount, crops, frame_truth = todo
+            t_f, dets, mount, crops, frame_truth, frame_others = todo
             reading = self.nav.interpolated(t_f, t_now=t)
             nav = NavSample.from_reading(reading, t_f) if reading is not None else None
             frame = CameraFrame(t_f, dets, nav, camera.intrinsics, mount, crops)
             if self.surrogate is not None:  # the surrogate models read the truth, not pixels
-                self.surrogate.begin_frame(t_f, frame_truth.distance, dets, true_centre(frame_truth, camera))
+                self.surrogate.begin_frame(t_f, frame_truth.distance, dets, true_centre(frame_truth, camera), others={
+                    OTHER_TARGET_ID0 + i: (o.distance, true_centre(o, camera)) for i, o in enumerate(frame_others)})
                 crops = placeholder_patches(dets)
             result = self.perception.update(t_f, dets, nav, camera.intrinsics, mount, crops=crops)
         radar_in = None
@@ -371,7 +375,9 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
                                target_rcs=rcs, distance=distance, payload=payload, **many)
     if mode == "surrogate":
         try:
-            models = SurrogateModels(config.surrogate_model, target_loaded, TARGET_ID, config.target.model)
+            models = SurrogateModels(config.surrogate_model, target_loaded, TARGET_ID, config.target.model,
+                                     others=[(OTHER_TARGET_ID0 + i, tc.payload != "none", tc.model)
+                                             for i, tc in enumerate(config.other_targets)])
         except ValueError as err:
             raise ConfigError("surrogate_model", str(err).removeprefix("error model: ")) from None
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,

@@ -68,6 +68,10 @@ def plot_policy_comparison(result: Mapping[str, Any], path: Path) -> None:
     fig.legend(*axes.flat[0].get_legend_handles_labels(), loc="outside lower center", ncols=len(names))
     ground = cfg["env_options"].get("ground_camera")
     sensors = "" if not ground else f", ground camera {ground if isinstance(ground, str) else 'on'}"
+    others = cfg["env_options"].get("other_targets") or []
+    if others:
+        told = "designated" if cfg["env_options"].get("designate_target", True) else "not designated"
+        sensors += f", {len(others)} other intruder{'s' if len(others) > 1 else ''} (target {told})"
     fig.suptitle(f"{cfg['episodes']} seeded episode(s) of {cfg['seconds']:g} s per scenario, perception "
                  f"{perception}{sensors}\nbars: mean with its 90 % interval (from 3 episodes on); dots: episodes; "
                  "red x (top): a crash; n=: episodes where the figure exists")

@@ -172,3 +172,56 @@ def test_the_command_line_reads_other_targets():
     config, plain = env_options(parser.parse_args(["--other-targets", "fpv:attached", "--perception", "surrogate"]))
     assert config.other_targets[0].payload == "attached"
     assert plain["other_targets"] == [{"model": "fpv", "payload": "attached"}]
+
+
+def test_flying_into_an_intruder_is_a_collision():
+    env = PursuitEnv(other_targets=["inspire"])
+    env.reset(seed=0)
+    obs_pos = env.truth.observer.position
+    env.intruders[0].drone.reset((obs_pos[0] + 0.2, obs_pos[1], obs_pos[2]), 0.0)
+    _, _, terminated, _, info = env.step(ZERO)
+    assert terminated and info["crash"] == "collision"
+    env.close()
+
+
+def test_each_reset_designates_the_target_anew_and_only_with_intruders():
+    env = PursuitEnv(perception="surrogate", other_targets=["mavic"])
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        ref = env.estimator.perception._selector._reference
+        assert ref is not None and ref.t == env.truth.t
+        assert ref.position == pytest.approx(env.truth.target.position)
+    env.close()
+    for kwargs in ({}, {"other_targets": ["mavic"], "designate_target": False}):
+        env = PursuitEnv(perception="surrogate", **kwargs)
+        env.reset(seed=0)
+        assert not env.estimator.perception._selector.designated
+        env.close()
+
+
+def test_surrogate_mode_ranges_an_intruder_around_its_own_truth():
+    """The error model's draws for an intruder's detections are around that intruder's range (the focal-length
+    fallback, which it got before it was modelled, is 0.39 short in log range for this Inspire)."""
+    env = PursuitEnv(scenario="chase", perception="surrogate", other_targets=["inspire"])
+    env.reset(seed=1000)
+    log_ratios = []
+    for _ in range(60):
+        env.step(ZERO)
+        result = env.estimator.last_inputs.result
+        for ob in result.observations if result is not None else ():
+            if ob.detection.truth_id == OTHER_TARGET_ID0:  # frames are one step old: the range moves < 0.3 m
+                log_ratios.append(np.log(ob.rae[0] / ob.range_scale / env.intruder_truths[0].distance))
+    assert len(log_ratios) > 20
+    assert abs(np.median(log_ratios)) < 0.05
+    env.close()
+
+
+def test_two_intruders_may_not_fly_the_same_curve(tmp_path):
+    a = np.array([[0.0, 0.0, 30.0], [50.0, 0.0, 30.0]])
+    plan = str(write_flight_plan(tmp_path / "plan.txt", {1: a, 2: a + [0.0, 40.0, 0.0]}))
+    with pytest.raises(ConfigError, match=r"other_targets\[1\].flight_plan_curve: 2 is not allowed"):
+        EnvConfig.from_dict({"target": {"flight_plan": plan},
+                             "other_targets": [{"flight_plan": plan, "flight_plan_curve": 2},
+                                               {"flight_plan": plan, "flight_plan_curve": 2}]})
+    with pytest.raises(ConfigError, match=r"other_targets\[0\].flight_plan_curve: 1 is not allowed"):
+        EnvConfig.from_dict({"target": {"flight_plan": plan}, "other_targets": [{"flight_plan": plan}]})

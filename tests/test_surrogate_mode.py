@@ -141,3 +141,29 @@ def test_the_surrogate_leaves_the_env_draws_of_the_other_modes_alone():
     (t_classical, d_classical), (t_surrogate, d_surrogate) = flown("classical"), flown("surrogate")
     assert np.array_equal(t_classical, t_surrogate) and d_classical == d_surrogate
     assert any(d for d in d_surrogate)  # the target was detected, so the surrogate drew
+
+
+def test_other_intruders_are_drawn_from_their_own_label_and_stream():
+    """An intruder's detection is ranged around its own truth and scored by its own label; the target's draws are
+    those of the same seed without it."""
+    alone = SurrogateModels(_model(), loaded=True, target_id=1)
+    crowd = SurrogateModels(_model(), loaded=True, target_id=1, others=[(2, False, None)])
+    alone.reset(np.random.default_rng(3))
+    crowd.reset(np.random.default_rng(3))
+    other_probs = []
+    for k in range(300):
+        t = float(k)
+        target = Detection((100.0, 100.0, 120.0, 110.0), 0.9, t, truth_id=1)
+        other = Detection((500.0, 100.0, 520.0, 110.0), 0.9, t, truth_id=2)
+        alone.begin_frame(t, 50.0, [target])
+        crowd.begin_frame(t, 50.0, [other, target], others={2: (80.0, None)})
+        d_other, _ = crowd.distance.estimate(other, None, INTR)  # drawn first: the target's stream is its own
+        assert abs(np.log(d_other / 80.0)) <= 0.05
+        other_probs.append(crowd.payload.prob_loaded(placeholder_patches([other])[0]))
+        assert crowd.distance.estimate(target, None, INTR) == alone.distance.estimate(target, None, INTR)
+        assert crowd.payload.prob_loaded(placeholder_patches([target])[0]) == \
+            alone.payload.prob_loaded(placeholder_patches([target])[0])
+    # unloaded: P(loaded) drawn from the model's unloaded distribution, not the unknown 0.5
+    assert max(other_probs) < 0.5
+    with pytest.raises(ValueError, match="truth_id 1 is not allowed twice"):
+        SurrogateModels(_model(), loaded=True, target_id=1, others=[(1, False, None)])

@@ -10,7 +10,6 @@ without them.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -59,6 +58,7 @@ class Intruder:
 
     @property
     def model(self) -> str:
+        """The intruder's drone type."""
         return self.drone.spec.name
 
 
@@ -108,14 +108,3 @@ def fly_intruders(intruders: Sequence[Intruder], t: float, states: Sequence[Dron
     """One control step of each intruder's behaviour (``states``: their states at the last step)."""
     for it, state in zip(intruders, states, strict=True):
         it.behaviour.update(t, it.drone, state, observer)
-
-
-def closest_intruder(intruders: Sequence[Intruder], states: Sequence[DroneState], position: Sequence[float]
-                     ) -> tuple[Intruder, float] | None:
-    """The intruder nearest ``position`` and its distance (m), or None without any."""
-    best = None
-    for it, st in zip(intruders, states, strict=True):
-        d = math.dist(st.position, position)
-        if best is None or d < best[1]:
-            best = (it, d)
-    return best

@@ -98,13 +98,15 @@ def _paste(img: np.ndarray, inset: np.ndarray, x: int, y: int, label: str) -> No
 
 def demo_frame(camera: Camera, pose: CameraPose, truth: Truth, size: tuple[int, int] = (960, 540),
                effects: ImageEffects | None = None, detection: tuple[float, float, float, float] | None = None,
-               ground: tuple[Camera, CameraPose, Truth, ImageEffects | None] | None = None) -> np.ndarray:
-    """Onboard view with the boxes drawn, a full-resolution crop of the target (top right)
-    and a chase view of both drones (bottom right); with ``ground`` (the ground camera, and the pose, truth
-    and image effects of its latest frame) also that camera's full-resolution crop of the target (top left)."""
+               ground: tuple[Camera, CameraPose, Truth, ImageEffects | None] | None = None,
+               others: Sequence[tuple[float, float, float, float]] = ()) -> np.ndarray:
+    """Onboard view with the boxes drawn (``others``: the other intruders' truth boxes), a full-resolution crop
+    of the target (top right) and a chase view of both drones (bottom right); with ``ground`` (the ground
+    camera, and the pose, truth and image effects of its latest frame) also that camera's full-resolution crop
+    of the target (top left)."""
     w, h = size
     img = draw_overlay(camera.render(pose, size=size, effects=effects).rgb, truth, camera.intrinsics, size,
-                       detection=detection)
+                       detection=detection, others=others)
     side = h // 3
     crop = target_crop(camera, pose, truth, out=side, effects=effects)
     if crop is not None:

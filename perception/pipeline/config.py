@@ -127,6 +127,9 @@ class PerceptionConfig(Config):
     }
 
     def validate(self) -> None:
+        if self.designation_gate_max_m < self.designation_gate_m:
+            raise ConfigError("designation_gate_max_m", f"{self.designation_gate_max_m!r} is not allowed; expected "
+                                                        f">= designation_gate_m ({self.designation_gate_m!r})")
         if not (self.use_camera or self.use_radar):
             raise ConfigError("use_camera", "False is not allowed together with use_radar False; "
                                             "enable at least one sensor")

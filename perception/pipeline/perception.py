@@ -344,15 +344,16 @@ class Perception:
 
     def best_track(self) -> Track | None:
         """The trusted track with the most updates, keeping the previous choice while it is trusted; after
-        :meth:`designate`, the trusted track nearest the designated intruder's expected position (gated)."""
+        :meth:`designate`, the track nearest the designated intruder's expected position (gated), once it is
+        trusted (:mod:`perception.pipeline.selection`)."""
         return self._selector.best(self.trusted_tracks(), self.tracks.tracks)
 
     def radar_cue(self) -> Track | None:
         """A tentative track with at least ``cue_min_updates`` radar updates (the most; after :meth:`designate`,
-        the nearest to the designated intruder, gated), or None."""
+        the one nearest to the designated intruder when no unconfirmed track is nearer, gated), or None."""
         counts = {tr.id: tr.updates_by_source.get("radar", 0) for tr in self.tracks.tracks}
         cands = [tr for tr in self.tracks.tracks if counts[tr.id] >= self.config.cue_min_updates]
-        return self._selector.cue(cands, counts)
+        return self._selector.cue(cands, counts, self.tracks.tracks)
 
     def payload_prob(self, track: Track) -> float:
         """P(loaded) of a track from its fused classifier outputs (0.5 without any)."""

@@ -6,13 +6,15 @@ about that would follow whichever one the sensors saw most, so an operator (or t
 sends the observer) can **designate** one: a world position at a time. From then on:
 
 - the reported track is kept while it stays trusted;
-- otherwise the candidate is the track, trusted or not, nearest to where the designated intruder is
-  expected (the last reported state carried forward at constant velocity), inside a gate that grows with
-  the time since that state (up to a cap); it is reported once it is trusted, and nothing is reported
-  while the nearest one is still tentative (a trusted track farther away is not taken meanwhile);
-- a track that was trusted while the designated one was being reported, farther than ``gate_m`` from
-  it, is a different intruder and is never taken for it (a second track on the same intruder, which a
-  tracker may start after a jump, lies close to the first and is not excluded).
+- otherwise the candidate is the track, trusted or not yet confirmed, nearest to where the designated
+  intruder is expected (the last reported state carried forward at constant velocity), inside a gate that
+  grows with the time since that state (up to a cap); it is reported once it is trusted, and nothing is
+  reported while the nearest one is still unconfirmed (a trusted track farther away is not taken meanwhile,
+  neither as a track nor as a radar cue);
+- a track that took a measurement of the same scan as the designated one while that one was being
+  reported, farther than ``gate_m`` from it, is a different intruder and is never taken for it (two
+  tracks updated by one scan are two objects; a second track on the designated intruder, which a tracker
+  may start after a jump while the first coasts, is not updated together with it and stays eligible).
 
 So losing the designated intruder reports nothing (the observer holds its last belief's course or
 searches) rather than another intruder.
@@ -56,6 +58,7 @@ class TrackSelector:
 
     @property
     def designated(self) -> bool:
+        """Whether an intruder has been designated since the last reset."""
         return self._reference is not None
 
     def designate(self, t: float, position: Sequence[float], velocity: Sequence[float] | None = None) -> None:
@@ -81,14 +84,18 @@ class TrackSelector:
         gate = min(self.gate_m + self.gate_speed_m_s * (t - ref.t), self.gate_max_m)
         return float(np.linalg.norm(track.state_at(t)[0][:3] - expected)) - gate
 
-    def _nearest(self, tracks: Sequence[Track]) -> Track | None:
-        inside = [(self._miss(tr), tr.id, tr) for tr in tracks if tr.id not in self._not_designated]
+    def _nearest(self, usable: Sequence[Track], tracks: Sequence[Track]) -> Track | None:
+        """The track nearest the expected position, inside the gate, among the ``usable`` ones and the not yet
+        confirmed ones of ``tracks`` (a confirmed track that is not usable cannot hold the report back)."""
+        ids = {tr.id for tr in usable}
+        pool = [*usable, *(tr for tr in tracks if tr.id not in ids and not tr.confirmed)]
+        inside = [(self._miss(tr), tr.id, tr) for tr in pool if tr.id not in self._not_designated]
         inside = [c for c in inside if c[0] <= 0.0]
         return min(inside, key=lambda c: (c[0], c[1]))[2] if inside else None
 
     def best(self, trusted: Sequence[Track], tracks: Sequence[Track] = ()) -> Track | None:
         """The reported track among the ``trusted`` ones (oldest first), or None; ``tracks`` are all the
-        pipeline's tracks (the tentative ones matter after a designation)."""
+        pipeline's tracks (the unconfirmed ones matter after a designation)."""
         if not trusted:
             self._best_id = None
             return None
@@ -99,7 +106,7 @@ class TrackSelector:
                 return tr
         if self._reference is not None:
             trusted_ids = {tr.id for tr in trusted}
-            nearest = self._nearest([*trusted, *(tr for tr in tracks if tr.id not in trusted_ids)])
+            nearest = self._nearest(trusted, tracks)
             best = nearest if nearest is not None and nearest.id in trusted_ids else None
             self._best_id = best.id if best is not None else None
             if best is not None:
@@ -110,19 +117,24 @@ class TrackSelector:
         return best
 
     def _exclude_others(self, chosen: Track, trusted: Sequence[Track]) -> None:
-        """Trusted tracks well apart from the reported one are other intruders."""
-        t = max([chosen.t, *(o.t for o in trusted)])
+        """Trusted tracks updated by the same scan as the reported one, well apart from it, are other
+        intruders."""
+        t = chosen.last_update_t
         here = chosen.state_at(t)[0][:3]
         for o in trusted:
-            if o.id != chosen.id and float(np.linalg.norm(o.state_at(t)[0][:3] - here)) > self.gate_m:
+            if o.id != chosen.id and o.last_update_t == t \
+                    and float(np.linalg.norm(o.state_at(t)[0][:3] - here)) > self.gate_m:
                 self._not_designated.add(o.id)
 
-    def cue(self, candidates: Sequence[Track], radar_updates: dict[int, int]) -> Track | None:
-        """The reported radar cue among ``candidates`` (``radar_updates``: each one's radar update count)."""
+    def cue(self, candidates: Sequence[Track], radar_updates: dict[int, int], tracks: Sequence[Track] = ()
+            ) -> Track | None:
+        """The reported radar cue among ``candidates`` (``radar_updates``: each one's radar update count);
+        after a designation, the nearest eligible track of all ``tracks`` when it is a candidate."""
+        if self._reference is not None:
+            nearest = self._nearest(candidates, tracks)
+            return nearest if nearest is not None and any(nearest is c for c in candidates) else None
         if not candidates:
             return None
-        if self._reference is not None:
-            return self._nearest(candidates)
         return max(candidates, key=lambda tr: (radar_updates[tr.id], -tr.id))
 
     def note(self, track: Track, t: float) -> None:

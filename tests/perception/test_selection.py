@@ -15,17 +15,22 @@ from perception.tracking import PositionMeasurement
 
 @dataclass
 class FakeTrack:
-    """What the selector reads of a track: id, time, updates and a constant-velocity state."""
+    """What the selector reads of a track: id, time, updates, status and a constant-velocity state."""
 
     id: int
     position: tuple[float, float, float]
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     t: float = 0.0
     n_updates: int = 10
+    confirmed: bool = False  # only read for the tracks that are not trusted
     x: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         self.x = np.array([*self.position, *self.velocity], dtype=float)
+
+    @property
+    def last_update_t(self) -> float:
+        return self.t
 
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         x = self.x.copy()
@@ -62,7 +67,18 @@ def test_a_nearer_tentative_track_holds_the_report_back():
     trusted_far = FakeTrack(1, (30, 0, 30))  # inside the gate, 10 m off
     tentative_near = FakeTrack(2, (40.5, 0, 30))
     assert sel.best([trusted_far], [trusted_far, tentative_near]) is None
+    # nor does the radar cue hand the report to the farther track meanwhile
+    assert sel.cue([trusted_far], {1: 5, 2: 0}, [trusted_far, tentative_near]) is None
     assert sel.best([trusted_far, tentative_near], [trusted_far, tentative_near]) is tentative_near
+
+
+def test_a_confirmed_but_untrusted_track_does_not_hold_the_report_back():
+    """A low-confidence camera track (confirmed, never trusted) near the expected position blocks nothing."""
+    sel = selector()
+    sel.designate(0.0, (40.0, 0.0, 30.0))
+    trusted = FakeTrack(1, (30, 0, 30))
+    doubtful = FakeTrack(2, (40.5, 0, 30), confirmed=True)
+    assert sel.best([trusted], [trusted, doubtful]) is trusted
 
 
 def test_the_gate_grows_with_time_and_is_capped():
@@ -91,15 +107,28 @@ def test_the_expected_position_moves_with_the_last_reported_velocity():
 def test_another_intruder_seen_beside_the_designated_one_is_never_taken_for_it():
     sel = selector()
     sel.designate(0.0, (0.0, 0.0, 30.0))
-    mine, other = FakeTrack(1, (0, 0, 30)), FakeTrack(2, (25, 0, 30))
-    duplicate = FakeTrack(3, (3, 0, 30))  # a second track on the designated intruder
-    assert sel.best([mine, other, duplicate], [mine, other, duplicate]) is mine
+    mine, other = FakeTrack(1, (0, 0, 30)), FakeTrack(2, (25, 0, 30))  # both updated by the scan at t = 0
+    assert sel.best([mine, other], [mine, other]) is mine
     sel.note(mine, 0.0)
     # the designated track is lost: the other intruder is nearest the expected position but known to be
-    # another one; the duplicate, close to the designated track, may take over
+    # another one (two tracks updated by one scan are two objects)
     other_near = FakeTrack(2, (1, 0, 30), t=0.5)
     assert sel.best([other_near], [other_near]) is None
-    assert sel.best([other_near, duplicate], [other_near, duplicate]) is duplicate
+    assert sel.cue([other_near], {2: 9}, [other_near]) is None
+    fresh = FakeTrack(4, (2, 0, 30), t=0.5)
+    assert sel.best([other_near, fresh], [other_near, fresh]) is fresh
+
+
+def test_a_second_track_on_the_designated_intruder_stays_eligible():
+    """A tracker may start a second track on the intruder while the first coasts on a wrong prediction, 20 m
+    off: the two are never updated by the same scan, so the second is not taken for another intruder."""
+    sel = selector()
+    sel.designate(0.0, (0.0, 0.0, 30.0), (5.0, 0.0, 0.0))
+    coasting = FakeTrack(1, (0, 0, 30), velocity=(5.0, 0.0, 0.0), t=0.0)
+    assert sel.best([coasting], [coasting]) is coasting
+    second = FakeTrack(2, (20, 0, 30), t=0.4)  # updated after the first's last update
+    assert sel.best([coasting, second], [coasting, second]) is coasting
+    assert sel.best([second], [second]) is second  # the first is lost
 
 
 def test_radar_cue_after_a_designation_is_the_nearest_gated_one():
@@ -107,9 +136,19 @@ def test_radar_cue_after_a_designation_is_the_nearest_gated_one():
     counts = {1: 9, 2: 3}
     far, near = FakeTrack(1, (100, 0, 30)), FakeTrack(2, (5, 0, 30))
     assert sel.cue([far, near], counts) is far  # most radar updates
+    assert sel.cue([], counts) is None
     sel.designate(0.0, (0.0, 0.0, 30.0))
-    assert sel.cue([far, near], counts) is near
-    assert sel.cue([far], counts) is None
+    assert sel.cue([far, near], counts, [far, near]) is near
+    assert sel.cue([far], counts, [far]) is None
+
+
+def test_the_gate_cap_may_not_be_below_the_gate():
+    from perception.pipeline import PerceptionConfig
+    from perception.validation import ConfigError
+
+    with pytest.raises(ConfigError, match=r"designation_gate_max_m: 10.0 is not allowed; expected >= "
+                                          r"designation_gate_m \(15.0\)"):
+        PerceptionConfig(designation_gate_max_m=10.0)
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -258,6 +258,7 @@ def test_camera_lock_needs_five_detections_in_seven_steps():
         row[EPISODE_COLUMNS.index("t")] = k / 30
         row[EPISODE_COLUMNS.index("distance")] = 100.0
         row[EPISODE_COLUMNS.index("est_in_view")] = float(seen)
+        row[EPISODE_COLUMNS.index("est_truth_id")] = float("nan")
         log.rows.append(tuple(row))
     figures = log.metrics((15.0, 40.0), (1920, 1080))
     window = [sum(pattern[max(0, k - 6):k + 1]) for k in range(len(pattern))]

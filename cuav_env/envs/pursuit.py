@@ -46,6 +46,9 @@ from cuav_env.truth import Truth, compute_truth
 
 CRASH_ALTITUDE = 0.3  # m above ground: the observer's legs touch down
 MAX_TILT_COS = math.cos(math.radians(80.0))
+MAX_MOTION_BLUR_PX = 100.0
+"""Longest motion-blur streak (full-resolution px): a target passing beside the lens projects far outside the
+image, where its image motion is meaningless (it once asked for a 120,000 px kernel)."""
 
 
 class PursuitEnv(gym.Env):
@@ -215,7 +218,9 @@ class PursuitEnv(gym.Env):
         if previous is None or self._last_uv is None:
             return (0.0, 0.0)
         k = self.config.camera.exposure_s * self.config.control_hz
-        return ((self._last_uv[0] - previous[0]) * k, (self._last_uv[1] - previous[1]) * k)
+        bx, by = (self._last_uv[0] - previous[0]) * k, (self._last_uv[1] - previous[1]) * k
+        scale = min(1.0, MAX_MOTION_BLUR_PX / max(math.hypot(bx, by), 1e-12))
+        return (bx * scale, by * scale)
 
     def _take_ground_frame(self, truth: Truth) -> GroundFrame | None:
         """The ground camera's frame when one is due at this step: its pose and the truth through it."""

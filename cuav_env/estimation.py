@@ -28,6 +28,11 @@ OTHER_TARGET_ID0 = 2
 """truth_id of ``EnvConfig.other_targets[0]`` (the next ones count up; scoring only: the pipeline never reads it)."""
 
 
+def other_target_id(k: int) -> int:
+    """truth_id of ``EnvConfig.other_targets[k]``."""
+    return OTHER_TARGET_ID0 + k
+
+
 @dataclass(frozen=True, slots=True)
 class Estimate:
     """The observer's belief about one target at one instant.

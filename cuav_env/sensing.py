@@ -39,13 +39,13 @@ import numpy as np
 
 from cuav_env.config import EnvConfig, GroundCameraConfig
 from cuav_env.estimation import (
-    OTHER_TARGET_ID0,
     TARGET_ID,
     UNKNOWN3,
     Estimate,
     Estimator,
     OracleEstimator,
     heading_std,
+    other_target_id,
     world_to_heading,
 )
 from cuav_env.sensor_inputs import CameraFrame, GroundCameraInput, SensorInputs
@@ -215,7 +215,7 @@ class SensorEstimator:
                 others: Sequence[Truth] = ()) -> list[Detection]:
         k = camera.intrinsics
         boxes = []
-        for truth_id, tr in ((TARGET_ID, truth), *((OTHER_TARGET_ID0 + i, o) for i, o in enumerate(others))):
+        for truth_id, tr in ((TARGET_ID, truth), *((other_target_id(i), o) for i, o in enumerate(others))):
             if tr.box is not None:
                 boxes.append(TruthBox(truth_id, tuple(float(v) for v in tr.box), float(tr.visible_fraction),
                                       bool(tr.truncated)))
@@ -273,14 +273,14 @@ class SensorEstimator:
             frame = CameraFrame(t_f, dets, nav, camera.intrinsics, mount, crops)
             if self.surrogate is not None:  # the surrogate models read the truth, not pixels
                 self.surrogate.begin_frame(t_f, frame_truth.distance, dets, true_centre(frame_truth, camera), others={
-                    OTHER_TARGET_ID0 + i: (o.distance, true_centre(o, camera)) for i, o in enumerate(frame_others)})
+                    other_target_id(i): (o.distance, true_centre(o, camera)) for i, o in enumerate(frame_others)})
                 crops = placeholder_patches(dets)
             result = self.perception.update(t_f, dets, nav, camera.intrinsics, mount, crops=crops)
         radar_in = None
         coverage = None
         if self.radar is not None and self.radar.due(t):
             targets = [(TARGET_ID, np.asarray(truth.target.position, dtype=float), self.target_rcs)]
-            targets += [(OTHER_TARGET_ID0 + i, np.asarray(o.target.position, dtype=float), rcs)
+            targets += [(other_target_id(i), np.asarray(o.target.position, dtype=float), rcs)
                         for i, (o, rcs) in enumerate(zip(others, self.other_target_rcs, strict=True))]
             scan = self.radar.scan(t, targets)
             radar_in = (t, [d.to_measurement() for d in scan])
@@ -354,12 +354,12 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
         return OracleEstimator(target_loaded)
     rcs = TARGET_RCS_M2.get(config.target.model, 0.05)
     # with other intruders about, the operator says (unless told not to) which one this observer is sent after
-    many = {"other_target_rcs": [TARGET_RCS_M2.get(tc.model, 0.05) for tc in config.other_targets],
+    shared = {"other_target_rcs": [TARGET_RCS_M2.get(tc.model, 0.05) for tc in config.other_targets],
             "designate_target": bool(config.other_targets) and config.designate_target,
             "ground_camera": config.ground_camera}
     if mode == "classical":
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
-                               target_rcs=rcs, **many)
+                               target_rcs=rcs, **shared)
     if mode == "learned":
         from perception.learned import DEFAULT_DISTANCE, LearnedDistance, LearnedPayload
 
@@ -372,15 +372,15 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
         except ValueError as err:
             raise ConfigError("payload_weights", str(err).removeprefix("weights: ")) from None
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
-                               target_rcs=rcs, distance=distance, payload=payload, **many)
+                               target_rcs=rcs, distance=distance, payload=payload, **shared)
     if mode == "surrogate":
         try:
             models = SurrogateModels(config.surrogate_model, target_loaded, TARGET_ID, config.target.model,
-                                     others=[(OTHER_TARGET_ID0 + i, tc.payload != "none", tc.model)
+                                     others=[(other_target_id(i), tc.payload != "none", tc.model)
                                              for i, tc in enumerate(config.other_targets)])
         except ValueError as err:
             raise ConfigError("surrogate_model", str(err).removeprefix("error model: ")) from None
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
-                               target_rcs=rcs, surrogate=models, **many)
+                               target_rcs=rcs, surrogate=models, **shared)
     raise ValueError(f"perception: {mode!r} is not allowed here; choose one of "
                      "['oracle', 'classical', 'learned', 'surrogate']")

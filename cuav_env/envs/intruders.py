@@ -19,7 +19,7 @@ from cuav_env.config import EnvConfig, TargetConfig
 from cuav_env.drones.catalog import get_spec
 from cuav_env.drones.drone import Drone, DroneState
 from cuav_env.drones.payload import Payload
-from cuav_env.estimation import OTHER_TARGET_ID0
+from cuav_env.estimation import other_target_id
 from cuav_env.scenarios.behaviours import Behaviour, FollowPath, make_behaviour
 from cuav_env.scenarios.flight_plan import read_flight_plan
 from cuav_env.scenarios.presets import ScenarioPreset, path_start, sample_target_start
@@ -48,10 +48,8 @@ def behaviour_of(tc: TargetConfig, scenario_behaviour: str, clearance: Callable[
 
 @dataclass
 class Intruder:
-    """One other intruder of a stage: its config, payload, drone, behaviour and truth id."""
+    """One other intruder of a stage: its drone (with its payload), behaviour and truth id."""
 
-    config: TargetConfig
-    payload: Payload
     drone: Drone
     behaviour: Behaviour
     truth_id: int
@@ -66,10 +64,8 @@ def build_intruders(cfg: EnvConfig, world: World, scenario_behaviour: str) -> tu
     """The other targets of ``cfg`` built in ``world`` (once per world), parked apart until the first reset."""
     out = []
     for k, tc in enumerate(cfg.other_targets):
-        payload = payload_of(tc)
-        drone = world.add_drone(get_spec(tc.model), payload, position=(30.0, 10.0 * (k + 1), 30.0))
-        out.append(Intruder(tc, payload, drone, behaviour_of(tc, scenario_behaviour, world.clearance),
-                            OTHER_TARGET_ID0 + k))
+        drone = world.add_drone(get_spec(tc.model), payload_of(tc), position=(30.0, 10.0 * (k + 1), 30.0))
+        out.append(Intruder(drone, behaviour_of(tc, scenario_behaviour, world.clearance), other_target_id(k)))
     return tuple(out)
 
 
@@ -81,7 +77,7 @@ def place_intruders(intruders: Sequence[Intruder], preset: ScenarioPreset, rng: 
     closer than ``MIN_SEPARATION_M`` to the observer, the target or an earlier intruder (a preset too
     small for that many keeps each one's farthest draw)."""
     observer = np.asarray(observer_start, dtype=float)
-    taken = [observer, np.asarray(target_start, dtype=float)]
+    taken = [observer, np.asarray(target_start, dtype=float)]  # starts so far
     for it in intruders:
         if isinstance(it.behaviour, FollowPath):
             _, _, pos, yaw = path_start(it.behaviour.points, clearance)
@@ -100,7 +96,7 @@ def place_intruders(intruders: Sequence[Intruder], preset: ScenarioPreset, rng: 
         pos = np.asarray(pos, dtype=float)
         taken.append(pos)
         it.drone.reset(tuple(pos), yaw)
-        it.behaviour.reset(rng, pos, np.asarray(observer_start, dtype=float))
+        it.behaviour.reset(rng, pos, observer)
 
 
 def fly_intruders(intruders: Sequence[Intruder], t: float, states: Sequence[DroneState], observer: DroneState

@@ -21,7 +21,6 @@ import numpy as np
 import pybullet as p
 
 from cuav_env.config import EnvConfig
-from cuav_env.drones.drone import DroneState
 from cuav_env.envs.conditions import draw_conditions
 from cuav_env.envs.intruders import Intruder, fly_intruders, payload_of, place_intruders
 from cuav_env.envs.rewards import pursuit_reward
@@ -300,10 +299,9 @@ class PursuitEnv(gym.Env):
         q = truth.observer.quaternion
         if 1.0 - 2.0 * (q[0] * q[0] + q[1] * q[1]) < MAX_TILT_COS:
             return "tilt"
-        drones: list[tuple[float, DroneState]] = [(self.target.spec.span, truth.target)]
-        drones += [(it.drone.spec.span, tr.target) for it, tr in zip(self.intruders, self._intruder_truths,
-                                                                       strict=True)]
-        for span, state in drones:
+        spans = [self.target.spec.span, *(it.drone.spec.span for it in self.intruders)]
+        states = [truth.target, *(tr.target for tr in self._intruder_truths)]
+        for span, state in zip(spans, states, strict=True):
             reach = 0.5 * (self.observer.spec.span + span)
             tp = state.position
             if (ox - tp[0]) ** 2 + (oy - tp[1]) ** 2 + (oz - tp[2]) ** 2 < reach * reach:
@@ -369,7 +367,7 @@ class PursuitEnv(gym.Env):
             info["ground_camera"] = self._ground_info()
         if self.intruders:
             info["other_targets"] = [
-                {**tr.as_info(it.model, it.payload.kind), "truth_id": it.truth_id}
+                {**tr.as_info(it.model, it.drone.payload.kind), "truth_id": it.truth_id}
                 for it, tr in zip(self.intruders, self._intruder_truths, strict=True)]
         return info
 

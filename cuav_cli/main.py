@@ -12,6 +12,7 @@ from cuav_cli.evaluate_tracking import add_evaluate_parser
 from cuav_cli.perception_cmd import add_evaluate_perception, add_train_parser
 from cuav_cli.policy_cmd import add_evaluate_policy, add_train_policy
 from cuav_cli.speed_cmd import add_evaluate_speed
+from cuav_cli.team_cmd import add_evaluate_team
 from perception.validation import ConfigError, check_number, check_output
 
 MAX_DEMO_SECONDS = 3600.0
@@ -117,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_evaluate_perception(evaluations)
     add_evaluate_speed(evaluations)
     add_evaluate_policy(evaluations)
+    add_evaluate_team(evaluations)
     return parser
 
 

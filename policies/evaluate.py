@@ -114,6 +114,30 @@ def summarise(episodes: Sequence[Mapping[str, Any]], seed: int = 0) -> dict[str,
     return out
 
 
+def check_policy(field: str, policy: Any) -> None:
+    """``policy`` maps the vector observation to an action (ConfigError naming ``field`` otherwise)."""
+    if not callable(policy):
+        raise ConfigError(field, f"{policy!r} is not callable; a policy maps an observation to an action")
+    trained_on = (getattr(policy, "env_options", None) or {}).get("obs_mode", "vector")
+    if trained_on != "vector":
+        raise ConfigError(field, f"was trained on obs_mode {trained_on!r}; the evaluation flies policies from the "
+                          "'vector' observation")
+
+
+def check_run(scenarios: Sequence[str], episodes: int, seed: int, seconds: float) -> tuple[str, ...]:
+    """The evaluation's scenarios, episodes, first seed and episode length checked; the scenarios as a tuple."""
+    check_number("episodes", episodes, ge=1, integer=True)
+    check_number("seed", seed, ge=0, integer=True)
+    check_number("seconds", seconds, gt=0.0, le=3600.0)
+    scenarios = tuple(scenarios)
+    if not scenarios:
+        raise ConfigError("scenarios", "() is not allowed; give at least one scenario")
+    for s in scenarios:
+        if s not in SCENARIOS:
+            raise ConfigError("scenarios", f"{s!r} is not allowed; choose from {sorted(SCENARIOS)}")
+    return scenarios
+
+
 def evaluate_policies(policies: Mapping[str, Policy], env_options: Mapping[str, Any] | None = None,
                       scenarios: Sequence[str] = ("chase", "evasive", "hover"), episodes: int = 5,
                       seed: int = EVAL_SEED,
@@ -127,22 +151,8 @@ def evaluate_policies(policies: Mapping[str, Policy], env_options: Mapping[str, 
     if not policies:
         raise ConfigError("policies", "{} is not allowed; give at least one policy")
     for name, policy in policies.items():
-        if not callable(policy):
-            raise ConfigError(f"policies.{name}", f"{policy!r} is not callable; a policy maps an observation "
-                              "to an action")
-        trained_on = (getattr(policy, "env_options", None) or {}).get("obs_mode", "vector")
-        if trained_on != "vector":
-            raise ConfigError(f"policies.{name}", f"was trained on obs_mode {trained_on!r}; the evaluation flies "
-                              "policies from the 'vector' observation")
-    check_number("episodes", episodes, ge=1, integer=True)
-    check_number("seed", seed, ge=0, integer=True)
-    check_number("seconds", seconds, gt=0.0, le=3600.0)
-    scenarios = tuple(scenarios)
-    if not scenarios:
-        raise ConfigError("scenarios", "() is not allowed; give at least one scenario")
-    for s in scenarios:
-        if s not in SCENARIOS:
-            raise ConfigError("scenarios", f"{s!r} is not allowed; choose from {sorted(SCENARIOS)}")
+        check_policy(f"policies.{name}", policy)
+    scenarios = check_run(scenarios, episodes, seed, seconds)
     options = dict(env_options or {})
     if "scenario" in options:
         raise ConfigError("env_options.scenario", "is set per scenario; pass scenarios=... instead")

@@ -367,16 +367,16 @@ def test_in_sensor_modes_the_own_state_is_the_navigations_in_the_targets_frame()
 def test_motion_blur_of_a_target_beside_the_lens_is_capped():
     """A target passing beside the lens projects thousands of pixels out; its image motion must not ask the
     renderer for a kernel that size (an intruder chase once asked for 120,000 px)."""
-    from cuav_env.envs.pursuit import MAX_MOTION_BLUR_PX
+    from cuav_env.envs.onboard import MAX_MOTION_BLUR_PX, image_motion
 
     e = PursuitEnv(render_mode="rgb_array", render_size=(160, 90))
     e.reset(seed=0)
     pose = e.camera_pose
     ahead = pose.position + pose.rotation @ np.array([0.0, 0.0, 5.0])  # optical axis: +z
     beside = pose.position + pose.rotation @ np.array([4.0, 0.0, 0.55])  # just past the near plane, 4 m aside
-    e._last_uv = None
-    e._motion_blur(pose, tuple(ahead))
-    bx, by = e._motion_blur(pose, tuple(beside))
+    k = e.config.camera.exposure_s * e.config.control_hz
+    _, uv = image_motion(e.camera, pose, tuple(ahead), None, k)
+    (bx, by), _ = image_motion(e.camera, pose, tuple(beside), uv, k)
     assert math.hypot(bx, by) == pytest.approx(MAX_MOTION_BLUR_PX)
     assert bx > 0 and abs(by) < 1e-6 * abs(bx)  # the direction is kept
     e.close()

@@ -23,31 +23,18 @@ import pybullet as p
 from cuav_env.config import EnvConfig
 from cuav_env.envs.conditions import draw_conditions
 from cuav_env.envs.intruders import Intruder, fly_intruders, payload_of, place_intruders
+from cuav_env.envs.onboard import box_uv, crash_reason, image_motion, observation, observation_vector
 from cuav_env.envs.rewards import pursuit_reward
-from cuav_env.envs.spaces import (
-    OBS_NAMES,
-    TIME_SINCE_SEEN_CAP,
-    action_space,
-    action_to_setpoint,
-    observation_space,
-    parse_action,
-    scale_observation,
-)
+from cuav_env.envs.spaces import OBS_NAMES, action_space, action_to_setpoint, observation_space, parse_action
 from cuav_env.envs.stage import Stage, build_stage
-from cuav_env.envs.views import chase_view, crop_around, draw_overlay
-from cuav_env.estimation import Estimate, world_to_heading
+from cuav_env.envs.views import chase_view, draw_overlay
+from cuav_env.estimation import Estimate
 from cuav_env.scenarios.behaviours import Behaviour, FollowPath
 from cuav_env.scenarios.presets import SCENARIOS, path_start, sample_start
 from cuav_env.sensing import make_estimator
 from cuav_env.sensors.camera import CameraPose, ImageEffects
 from cuav_env.sensors.ground_camera import GroundFrame
 from cuav_env.truth import Truth, compute_truth
-
-CRASH_ALTITUDE = 0.3  # m above ground: the observer's legs touch down
-MAX_TILT_COS = math.cos(math.radians(80.0))
-MAX_MOTION_BLUR_PX = 100.0
-"""Longest motion-blur streak (full-resolution px): a target passing beside the lens projects far outside the
-image, where its image motion is meaningless (it once asked for a 120,000 px kernel)."""
 
 
 class PursuitEnv(gym.Env):
@@ -197,7 +184,9 @@ class PursuitEnv(gym.Env):
     def _observe_truth(self) -> Truth:
         observer, target = self.observer.read_state(), self.target.read_state()
         cam_pose = self.camera.pose(observer.position, observer.quaternion)
-        self._blur_px = self._motion_blur(cam_pose, target.position)
+        exposure_frames = self.config.camera.exposure_s * self.config.control_hz
+        self._blur_px, self._last_uv = image_motion(self.camera, cam_pose, target.position, self._last_uv,
+                                                    exposure_frames)
         exact = self.config.perception != "oracle"  # sensor modes need the mask box and visibility
         hide = self.world.hidden if exact else None
         truth = compute_truth(self.world.time, self.camera, cam_pose, observer, self.target, target, exact=exact,
@@ -208,18 +197,6 @@ class PursuitEnv(gym.Env):
         self._truth = truth
         self._cam_pose = cam_pose
         return truth
-
-    def _motion_blur(self, cam_pose: CameraPose, target_position: tuple[float, float, float]
-                     ) -> tuple[float, float]:
-        """Image motion of the target's centre since the last frame, scaled to the exposure."""
-        uv, z = self.camera.project(np.asarray([target_position]), cam_pose)
-        previous, self._last_uv = self._last_uv, (tuple(uv[0]) if z[0] > 0 else None)
-        if previous is None or self._last_uv is None:
-            return (0.0, 0.0)
-        k = self.config.camera.exposure_s * self.config.control_hz
-        bx, by = (self._last_uv[0] - previous[0]) * k, (self._last_uv[1] - previous[1]) * k
-        scale = min(1.0, MAX_MOTION_BLUR_PX / max(math.hypot(bx, by), 1e-12))
-        return (bx * scale, by * scale)
 
     def _take_ground_frame(self, truth: Truth) -> GroundFrame | None:
         """The ground camera's frame when one is due at this step: its pose and the truth through it."""
@@ -280,74 +257,22 @@ class PursuitEnv(gym.Env):
         self.truth  # noqa: B018 - raises before reset
         return self._cam_pose
 
-    def _time_since_seen(self, t: float) -> float:
-        return min(TIME_SINCE_SEEN_CAP, t - self._last_seen_t)
-
     def _box_uv(self, box: tuple[float, float, float, float] | None) -> tuple[float, float]:
-        if box is None:
-            return 0.0, 0.0
-        k = self.camera.intrinsics
-        x0, y0, x1, y1 = box
-        return (0.5 * (x0 + x1) - k.cx) / (0.5 * k.width), (0.5 * (y0 + y1) - k.cy) / (0.5 * k.height)
+        return box_uv(self.camera.intrinsics, box)
 
     def _crash_reason(self, truth: Truth) -> str | None:
-        ox, oy, oz = truth.observer.position
-        if oz - self.world.ground_height(ox, oy) < CRASH_ALTITUDE:
-            return "ground"
-        if oz - self.world.clearance(ox, oy) < CRASH_ALTITUDE:
-            return "obstacle"  # a tree, rock or building
-        q = truth.observer.quaternion
-        if 1.0 - 2.0 * (q[0] * q[0] + q[1] * q[1]) < MAX_TILT_COS:
-            return "tilt"
-        spans = [self.target.spec.span, *(it.drone.spec.span for it in self.intruders)]
-        states = [truth.target, *(tr.target for tr in self._intruder_truths)]
-        for span, state in zip(spans, states, strict=True):
-            reach = 0.5 * (self.observer.spec.span + span)
-            tp = state.position
-            if (ox - tp[0]) ** 2 + (oy - tp[1]) ** 2 + (oz - tp[2]) ** 2 < reach * reach:
-                return "collision"
-        return None
-
-    def _vector(self, truth: Truth, est: Estimate) -> np.ndarray:
-        """Target part from the estimate; observer part from the navigation's estimate where the estimate
-        carries one (sensor modes: velocity and attitude), else, and for the yaw rate and the height above
-        ground (the flight controller's gyro and altimeter, taken as exact), from the truth."""
-        box_u, box_v = self._box_uv(est.box)
-        width = (est.box[2] - est.box[0]) if est.box is not None else 0.0
-        obs_state = truth.observer
-        if est.own_vel_heading is not None:  # sensor modes set the three together
-            own_vel, roll, pitch = est.own_vel_heading, est.own_roll, est.own_pitch
-        else:
-            q = obs_state.quaternion
-            own_vel = world_to_heading(obs_state.velocity, truth.observer_yaw)
-            roll = math.atan2(2 * (q[3] * q[0] + q[1] * q[2]), 1 - 2 * (q[0] * q[0] + q[1] * q[1]))
-            pitch = math.asin(max(-1.0, min(1.0, 2 * (q[3] * q[1] - q[2] * q[0]))))
-        ox, oy, oz = obs_state.position
-        values = [
-            *est.rel_pos_heading, *est.rel_vel_heading, *est.pos_std_heading, *est.vel_std_heading,
-            1.0 if est.in_view else 0.0, box_u, box_v, width,
-            self._time_since_seen(est.t),
-            est.payload_prob,
-            1.0 if est.has_track else 0.0,
-            *own_vel,
-            roll, pitch, obs_state.angular_velocity[2],
-            oz - self.world.ground_height(ox, oy),
-            *self._prev_action,
-        ]
-        return scale_observation(values)
+        bodies = [(self.target.spec.span, truth.target),
+                  *((it.drone.spec.span, tr.target) for it, tr in zip(self.intruders, self._intruder_truths,
+                                                                     strict=True))]
+        return crash_reason(self.world, self.observer.spec.span, truth.observer, bodies)
 
     def _observation(self, truth: Truth, est: Estimate) -> np.ndarray | dict[str, np.ndarray]:
         """The observation in the configured ``obs_mode``."""
-        mode = self.config.obs_mode
-        if mode == "vector":
-            return self._vector(truth, est)
-        if mode == "image":
-            return self.camera.render(self._cam_pose, size=self.config.image_size, effects=self.effects()).rgb
-        side = self.config.crop_size
-        crop = np.zeros((side, side, 3), dtype=np.uint8)
-        if est.box is not None:
-            crop = crop_around(self.camera, self._cam_pose, est.box, side, self.effects())
-        return {"vector": self._vector(truth, est), "crop": crop}
+        cfg = self.config
+        vector = observation_vector(self.world, self.camera.intrinsics, truth, est, self._prev_action,
+                                    self._last_seen_t)
+        return observation(cfg.obs_mode, vector, self.camera, self._cam_pose, self.effects(), est.box,
+                           cfg.image_size, cfg.crop_size)
 
     def effects(self) -> ImageEffects:
         """Weather and sensor effects of the current frame, with the motion blur of the

@@ -1,0 +1,93 @@
+"""``cuav evaluate team``: one policy on every observer of a team (logic in :mod:`policies.team_evaluate`)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from cuav_cli.env_options import add_env_arguments, env_options, other_targets
+from perception.validation import check_output
+from policies import EVAL_SEED
+
+
+def _cmd_evaluate_team(args: argparse.Namespace) -> int:
+    from cuav_env.recording import write_json
+    from policies import make_policy
+    from policies.scripted import standoff_for
+    from policies.team_evaluate import evaluate_team
+    from policies.team_figures import plot_team_episode
+
+    json_path = check_output("json", args.json, folder=False)
+    out = check_output("out", args.out, folder=True)
+    config, env = env_options(args)
+    env.pop("scenario", None)  # set per scenario (--scenarios)
+    options: dict[str, Any] = {"targets": other_targets(args.targets).copy() if args.targets else None,
+                               "spacing_m": args.spacing, "env": env}
+    options = {k: v for k, v in options.items() if v is not None}
+    standoff = standoff_for(config.reward.standoff)
+    make_policy(args.policy, standoff=standoff, control_hz=config.control_hz)  # a bad name fails before any work
+    figures: list[Path] = []
+
+    def plot_first(scenario: str, i: int, logs: Mapping[str, Any]) -> None:
+        if i == 0:
+            figures.append(out / f"team_{scenario}.png")
+            plot_team_episode(logs, figures[-1], config.reward.standoff,
+                              title=f"{args.policy} on each of {len(logs)} observers, scenario {scenario}, seed "
+                                    f"{args.seed}, perception {config.perception}")
+
+    result = evaluate_team(lambda agent: make_policy(args.policy, standoff=standoff, control_hz=config.control_hz),
+                           options, scenarios=args.scenarios, episodes=args.episodes, seed=args.seed,
+                           seconds=args.seconds, on_episode=plot_first)
+    result["command"] = "cuav " + shlex.join(args.argv)
+    result["policy"] = args.policy
+    write_json(json_path, result)
+    print_team_summary(result)
+    print(f"wrote {json_path}, {', '.join(str(f) for f in figures)}")
+    return 0
+
+
+def print_team_summary(result: Mapping[str, Any]) -> None:
+    """The summary as text: one row per scenario, per observer and overall."""
+    cfg = result["config"]
+    print(f"team evaluation: {cfg['pairs']} observer/target pairs ({', '.join(cfg['targets'])}), "
+          f"{cfg['episodes']} episode(s) x {len(cfg['scenarios'])} scenario(s), {cfg['seconds']:g} s each, seeds "
+          f"{cfg['seed']}..{cfg['seed'] + cfg['episodes'] - 1}; episodes where observers collided: "
+          f"{result['collision_episodes']}")
+    print(f"  {'':16s} {'in view':>8s} {'in band':>8s} {'track':>6s} {'3D RMSE m':>9s} {'on other':>8s} "
+          f"{'crashes':>7s}")
+
+    def fmt(s: Mapping[str, Any], name: str, spec: str) -> str:
+        return "n/a" if s[name]["mean"] is None else format(s[name]["mean"], spec)
+
+    rows = [*((f"scenario {k}", s) for k, s in result["by_scenario"].items()),
+            *((f"observer_{k}", s) for k, s in result["by_observer"].items()), ("all", result["overall"])]
+    for label, s in rows:
+        print(f"  {label:16s} {fmt(s, 'in_view_fraction', '.3f'):>8s} {fmt(s, 'in_standoff_fraction', '.3f'):>8s} "
+              f"{fmt(s, 'track_fraction', '.3f'):>6s} {fmt(s, 'position_rmse_m', '.2f'):>9s} "
+              f"{fmt(s, 'other_target_fraction', '.3f'):>8s} {int(round(s['crashed']['mean'] * s['episodes'])):>7d}")
+
+
+def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
+    """``cuav evaluate team`` (joins the ``evaluate`` sub-commands)."""
+    ev = evaluations.add_parser("team", help="one observer per target in one airspace (SPEC S1/S3/S4): a policy on "
+                                             "every observer over seeded episodes; JSON + PNG")
+    ev.add_argument("--policy", default="pure_pursuit",
+                    help="pure_pursuit (default), proportional_navigation, radar_cued_search, hover_and_watch or a "
+                         ".zip from cuav train policy; every observer flies its own copy")
+    ev.add_argument("--targets", nargs="+", default=None, metavar="MODEL[:PAYLOAD]",
+                    help="one observer is sent after each (default phantom phantom; 1 to 5)")
+    ev.add_argument("--spacing", type=float, default=None, help="the observers start at least this far apart "
+                                                                 "(m, default 40)")
+    ev.add_argument("--json", required=True, help="write the results here")
+    ev.add_argument("--out", default="runs/evaluate_team", help="folder for the figures (the first episode of each "
+                                                                "scenario)")
+    ev.add_argument("--scenarios", nargs="+", default=["chase"], help="scenario presets (default chase)")
+    ev.add_argument("--episodes", type=int, default=5, help="episodes per scenario (default 5)")
+    ev.add_argument("--seed", type=int, default=EVAL_SEED, help=f"episode i is reset with seed + i (default "
+                                                                  f"{EVAL_SEED})")
+    ev.add_argument("--seconds", type=float, default=30.0, help="episode length (s, default 30)")
+    add_env_arguments(ev, scenario=False)
+    ev.set_defaults(func=_cmd_evaluate_team)

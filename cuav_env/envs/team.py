@@ -1,0 +1,346 @@
+"""``TeamPursuitEnv``: one observer per target in one airspace, as a PettingZoo ``ParallelEnv``.
+
+SPEC §6's S1 (two observers, two targets; hovering observers are a policy, :class:`HoverAndWatch`),
+S3 (two observer/target pairs) and S4 (five). Observer ``observer_i`` is sent after ``targets[i]``; all
+drones fly in one world through the same dynamics, every camera sees every drone, and each observer's
+own sensors and perception pipeline (:func:`~cuav_env.sensing.make_estimator`, one per observer) take the
+other targets as other intruders, with the operator's designation of its own target at each reset
+(``env.designate_target``). Each observer's observation, action, reward and ``info`` are those of
+:class:`~cuav_env.envs.pursuit.PursuitEnv` (the same functions, :mod:`cuav_env.envs.onboard`).
+
+What is shared and what is not: the weather and lighting are drawn once per episode; each observer's
+detector, navigation sensors and radar draw their own noise (the radar's detections of one target are
+therefore not the same report for two observers). The detector model reports the targets and intruders,
+not the other observers: they are the operator's own fleet, whose positions it knows (they are in the
+pixels and can hide a target). An observer that has crashed or lost its target is done; its drone is
+commanded to hover for the rest of the episode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from cuav_env.config import EnvConfig
+from cuav_env.drones.catalog import get_spec
+from cuav_env.drones.drone import Drone
+from cuav_env.envs.conditions import draw_conditions
+from cuav_env.envs.intruders import Intruder, fly_intruders, payload_of, place_intruders
+from cuav_env.envs.onboard import box_uv, crash_reason, image_motion, observation, observation_vector
+from cuav_env.envs.rewards import pursuit_reward
+from cuav_env.envs.spaces import action_space, action_to_setpoint, observation_space, parse_action
+from cuav_env.envs.stage import Stage, build_stage
+from cuav_env.envs.team_starts import draw_pair_starts
+from cuav_env.envs.views import draw_overlay
+from cuav_env.estimation import Estimate, Estimator, other_target_id
+from cuav_env.scenarios.behaviours import Behaviour
+from cuav_env.scenarios.presets import SCENARIOS
+from cuav_env.sensing import make_estimator
+from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
+from cuav_env.team_config import TeamConfig
+from cuav_env.truth import Truth, compute_truth
+
+Action = tuple[float, float, float, float]
+
+
+@dataclass
+class TeamStage:
+    """One world with every pair's drones and every observer's camera (built once per world)."""
+
+    stage: Stage
+    observers: tuple[Drone, ...]
+    cameras: tuple[Camera, ...]
+    targets: tuple[Drone, ...]
+    behaviours: tuple[Behaviour, ...]
+
+    @property
+    def intruders(self) -> tuple[Intruder, ...]:
+        """The drones nobody is sent after (``env.other_targets``): the stage's intruders after the targets."""
+        return self.stage.intruders[len(self.targets) - 1:]
+
+
+def build_team_stage(cfg: TeamConfig, world_name: str) -> TeamStage:
+    """The world ``world_name`` with target 0 as its target, the other targets and ``env.other_targets`` as its
+    intruders, and one observer and camera per target."""
+    stage = build_stage(cfg.world_config(), world_name, payload_of(cfg.targets[0]))
+    world, env = stage.world, cfg.env
+    observers, cameras = [stage.observer], [stage.camera]
+    for i in range(1, cfg.pairs):
+        observers.append(world.add_drone(get_spec(env.observer.model), position=(0.0, -10.0 * i, 30.0)))
+        cameras.append(Camera(world.client, env.camera))
+        world.attach(cameras[-1])
+    paired = stage.intruders[:cfg.pairs - 1]
+    return TeamStage(stage, tuple(observers), tuple(cameras), (stage.target, *(it.drone for it in paired)),
+                     (stage.behaviour, *(it.behaviour for it in paired)))
+
+
+@dataclass
+class Seat:
+    """What one observer remembers between steps."""
+
+    estimator: Estimator
+    prev_action: Action = (0.0, 0.0, 0.0, 0.0)
+    last_uv: tuple[float, float] | None = None
+    blur_px: tuple[float, float] = (0.0, 0.0)
+    last_seen_t: float = 0.0
+    crash_charged: bool = False
+    done: bool = False
+    truth: Truth | None = None
+    others: tuple[Truth, ...] = field(default_factory=tuple)  # the other targets, then the intruders
+    cam_pose: CameraPose | None = None
+    estimate: Estimate | None = None
+
+
+class TeamPursuitEnv(ParallelEnv):
+    """Observer/target pairs in one world. Keyword arguments are the fields of
+    :class:`~cuav_env.team_config.TeamConfig` (``env`` a mapping of :class:`EnvConfig` fields)."""
+
+    metadata = {"name": "cuav_team_pursuit_v0", "render_modes": ["rgb_array"], "render_fps": 30,
+                "is_parallelizable": True}
+
+    def __init__(self, config: TeamConfig | None = None, **kwargs: Any):
+        if config is not None and kwargs:
+            raise ValueError("TeamPursuitEnv: pass either config or keyword arguments, not both")
+        self.config = config if config is not None else TeamConfig.from_dict(kwargs)
+        cfg, env = self.config, self.config.env
+        self.render_mode = env.render_mode
+        self.metadata = {**self.metadata, "render_fps": env.control_hz}
+        self.possible_agents = [f"observer_{i}" for i in range(cfg.pairs)]
+        self.agents: list[str] = []
+        self._observation_space = observation_space(env.obs_mode, env.image_size, env.crop_size)
+        self._action_space = action_space()
+        self.observation_spaces = dict.fromkeys(self.possible_agents, self._observation_space)
+        self.action_spaces = dict.fromkeys(self.possible_agents, self._action_space)
+        self.scenario = SCENARIOS[env.scenario]
+        self.control_dt = 1.0 / env.control_hz
+        self._observer_configs: tuple[EnvConfig, ...] = tuple(cfg.observer_config(i) for i in range(cfg.pairs))
+        self._stages: dict[str, TeamStage] = {}
+        self._closed = False
+        self.np_random, _ = seeding.np_random(None)
+        self._use_stage(env.world[0])
+        self._max_yaw_rate = math.radians(self.team.observers[0].spec.max_yaw_rate_deg)
+        self.seats = [Seat(make_estimator(c, payload_of(c.target).loaded)) for c in self._observer_configs]
+        self._steps = 0
+
+    def observation_space(self, agent: str) -> gym.Space:
+        return self._observation_space
+
+    def action_space(self, agent: str) -> gym.Space:
+        return self._action_space
+
+    def _use_stage(self, name: str) -> None:
+        if name not in self._stages:
+            self._stages[name] = build_team_stage(self.config, name)
+        self.team = self._stages[name]
+        self.world = self.team.stage.world
+
+    # ---------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """Start an episode: draw the world, the conditions and every pair's start from ``seed``."""
+        if self._closed:
+            raise ValueError("reset: this env was closed; make a new one to run more episodes")
+        if options:
+            gym.logger.warn(f"TeamPursuitEnv.reset: options {sorted(options)} ignored; it takes none")
+        if seed is not None:
+            self.np_random, _ = seeding.np_random(seed)
+        env, rng = self.config.env, self.np_random
+        self._use_stage(env.world[int(rng.integers(len(env.world)))] if len(env.world) > 1 else env.world[0])
+        team, world = self.team, self.world
+        self.conditions = draw_conditions(env.weather, env.sensor, rng, env.shadows)
+        for camera in team.cameras:
+            camera.sky, camera.lighting = self.conditions.sky, self.conditions.lighting
+        starts = draw_pair_starts(self.scenario, rng, team.behaviours, env.observer.start_altitude,
+                                  self.config.spacing_m, self.config.spread_m, world.lift, world.clearance)
+        world.reset_time()
+        for s, observer, target, behaviour in zip(starts, team.observers, team.targets, team.behaviours,
+                                                  strict=True):
+            observer.reset(tuple(s.observer), s.observer_yaw)
+            target.reset(tuple(s.target), s.target_yaw)
+            behaviour.reset(rng, s.target, s.observer)
+        if team.intruders:
+            place_intruders(team.intruders, self.scenario, rng.spawn(1)[0], starts[0].observer,
+                            starts[0].observer_yaw, starts[0].target, world.lift, world.clearance)
+        self.agents = list(self.possible_agents)
+        self._steps = 0
+        for seat in self.seats:
+            seat.prev_action, seat.last_uv, seat.last_seen_t = (0.0, 0.0, 0.0, 0.0), None, 0.0
+            seat.crash_charged = seat.done = False
+        observations, infos = {}, {}
+        for i, seat in enumerate(self.seats):
+            truth = self._observe(i)
+            seat.estimator.reset(rng, truth)
+            self._estimate(i)
+            observations[self.possible_agents[i]] = self._observation(i)
+            infos[self.possible_agents[i]] = self._info(i, {}, None)
+        return observations, infos
+
+    def step(self, actions: dict[str, Any]
+             ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict]]:
+        """Advance every drone one control step; ``actions`` holds one action per live agent."""
+        if self._closed:
+            raise ValueError("step: this env was closed; make a new one to run more episodes")
+        if not self.agents:
+            raise ValueError("step: every observer is done; call reset()")
+        unknown = set(actions) - set(self.agents)
+        missing = set(self.agents) - set(actions)
+        if unknown or missing:
+            raise ValueError(f"step actions: {sorted(unknown)} not allowed, {sorted(missing)} missing; give one "
+                             f"action for each live agent {self.agents}")
+        team, env = self.team, self.config.env
+        acts: dict[int, Action] = {}
+        for i, (seat, observer) in enumerate(zip(self.seats, team.observers, strict=True)):
+            assert seat.truth is not None
+            if seat.done:
+                observer.command_velocity(0.0, 0.0, 0.0, 0.0)
+                continue
+            acts[i] = act = parse_action(actions[self.possible_agents[i]])
+            spec = observer.spec
+            observer.command_velocity(*action_to_setpoint(act, seat.truth.observer_yaw, spec.max_speed,
+                                                          spec.max_climb, spec.max_descent, self._max_yaw_rate))
+        t = self.world.time
+        observers = [o.read_state() for o in team.observers]  # a done observer's truth is no longer kept
+        for target, behaviour, observer in zip(team.targets, team.behaviours, observers, strict=True):
+            behaviour.update(t, target, target.read_state(), observer)  # each reacts to its own observer
+        fly_intruders(team.intruders, t, [it.drone.read_state() for it in team.intruders], observers[0])
+        self.world.step(env.substeps)
+        self._steps += 1
+        out: tuple[dict, dict, dict, dict, dict] = ({}, {}, {}, {}, {})
+        truncated = self._steps >= self.config.max_steps
+        for i in acts:
+            seat, agent = self.seats[i], self.possible_agents[i]
+            truth = self._observe(i)
+            crashed = self._crash_reason(i)
+            bu, bv = box_uv(team.cameras[i].intrinsics, truth.box)
+            reward, terms = pursuit_reward(env.reward, in_view=truth.in_view, box_u=bu, box_v=bv,
+                                           distance=truth.distance, action=acts[i], prev_action=seat.prev_action,
+                                           crashed=crashed is not None and not seat.crash_charged)
+            seat.crash_charged = seat.crash_charged or crashed is not None
+            seat.prev_action = acts[i]
+            estimate = self._estimate(i)
+            lost = env.lost_timeout_s is not None and estimate.t - seat.last_seen_t >= env.lost_timeout_s
+            info = self._info(i, terms, crashed)
+            info["lost"] = lost
+            seat.done = crashed is not None or lost or truncated
+            for d, value in zip(out, (self._observation(i), float(reward), crashed is not None or lost, truncated,
+                                      info), strict=True):
+                d[agent] = value
+        for i in acts:
+            if self.seats[i].done:
+                self.agents.remove(self.possible_agents[i])
+        return out
+
+    # ---------------------------------------------------------------------------------
+    def _observe(self, i: int) -> Truth:
+        """Observer ``i``'s truth of its target and of every other target and intruder, through its camera."""
+        team, seat, env = self.team, self.seats[i], self.config.env
+        observer = team.observers[i].read_state()
+        camera = team.cameras[i]
+        pose = camera.pose(observer.position, observer.quaternion)
+        target = team.targets[i].read_state()
+        seat.blur_px, seat.last_uv = image_motion(camera, pose, target.position, seat.last_uv,
+                                                  env.camera.exposure_s * env.control_hz)
+        exact = env.perception != "oracle"
+        hide = self.world.hidden if exact else None
+        t = self.world.time
+        others = [d for k, d in enumerate(team.targets) if k != i] + [it.drone for it in team.intruders]
+        seat.truth = compute_truth(t, camera, pose, observer, team.targets[i], target, exact=exact, hide=hide)
+        seat.others = tuple(compute_truth(t, camera, pose, observer, d, d.read_state(), exact=exact, hide=hide)
+                            for d in others)
+        seat.cam_pose = pose
+        return seat.truth
+
+    def _crash_reason(self, i: int) -> str | None:
+        team, seat = self.team, self.seats[i]
+        assert seat.truth is not None
+        drones = [*team.targets, *(it.drone for it in team.intruders),
+                  *(o for k, o in enumerate(team.observers) if k != i)]
+        return crash_reason(self.world, team.observers[i].spec.span, seat.truth.observer,
+                            [(d.spec.span, d.read_state()) for d in drones])
+
+    def _estimate(self, i: int) -> Estimate:
+        seat = self.seats[i]
+        assert seat.truth is not None and seat.cam_pose is not None
+        seat.estimate = seat.estimator.update(seat.truth, self.team.cameras[i], seat.cam_pose, self._effects(i),
+                                              others=seat.others)
+        if seat.estimate.in_view:
+            seat.last_seen_t = seat.estimate.t
+        return seat.estimate
+
+    def _effects(self, i: int) -> ImageEffects:
+        return self.conditions.effects(self._steps, self.seats[i].blur_px)
+
+    def _observation(self, i: int) -> np.ndarray | dict[str, np.ndarray]:
+        seat, env, camera = self.seats[i], self.config.env, self.team.cameras[i]
+        assert seat.truth is not None and seat.estimate is not None and seat.cam_pose is not None
+        vector = observation_vector(self.world, camera.intrinsics, seat.truth, seat.estimate, seat.prev_action,
+                                    seat.last_seen_t)
+        return observation(env.obs_mode, vector, camera, seat.cam_pose, self._effects(i), seat.estimate.box,
+                           env.image_size, env.crop_size)
+
+    def _info(self, i: int, terms: dict[str, float], crashed: str | None) -> dict[str, Any]:
+        seat, team, cfg = self.seats[i], self.team, self._observer_configs[i]
+        assert seat.truth is not None and seat.estimate is not None
+        others = [d for k, d in enumerate(team.targets) if k != i] + [it.drone for it in team.intruders]
+        return {
+            "truth": seat.truth.as_info(cfg.target.model, cfg.target.payload),
+            "estimate": seat.estimate.as_info(),
+            "reward_terms": terms,
+            "crash": crashed,
+            "time": seat.truth.t,
+            "step": self._steps,
+            "target_index": i,
+            "other_targets": [{**tr.as_info(d.spec.name, d.payload.kind), "truth_id": other_target_id(k)}
+                              for k, (d, tr) in enumerate(zip(others, seat.others, strict=True))],
+        }
+
+    # ---------------------------------------------------------------------------------
+    def truth(self, agent: str) -> Truth:
+        """``agent``'s truth of its target at the latest step."""
+        seat = self.seats[self._index(agent)]
+        if seat.truth is None:
+            raise RuntimeError("TeamPursuitEnv: call reset() first")
+        return seat.truth
+
+    def estimate(self, agent: str) -> Estimate:
+        """``agent``'s belief about its target at the latest step."""
+        self.truth(agent)
+        seat = self.seats[self._index(agent)]
+        assert seat.estimate is not None
+        return seat.estimate
+
+    def _index(self, agent: str) -> int:
+        if agent not in self.possible_agents:
+            raise ValueError(f"agent: {agent!r} is not allowed; choose from {self.possible_agents}")
+        return self.possible_agents.index(agent)
+
+    def render(self) -> np.ndarray | None:
+        """RGB uint8: every observer's onboard image with its boxes, tiled two across."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None; pass env={'render_mode': 'rgb_array'}")
+            return None
+        w, h = self.config.env.render_size
+        tiles = []
+        for seat, camera in zip(self.seats, self.team.cameras, strict=True):
+            assert seat.truth is not None and seat.estimate is not None, "call reset() before render()"
+            frame = camera.render(seat.cam_pose, size=(w, h), effects=self.conditions.effects(self._steps,
+                                                                                              seat.blur_px))
+            tiles.append(draw_overlay(frame.rgb, seat.truth, camera.intrinsics, (w, h), detection=seat.estimate.box,
+                                      others=[tr.box for tr in seat.others if tr.box is not None]))
+        cols = 1 if len(tiles) == 1 else 2
+        while len(tiles) % cols:
+            tiles.append(np.zeros_like(tiles[0]))
+        rows = [np.concatenate(tiles[r:r + cols], axis=1) for r in range(0, len(tiles), cols)]
+        return np.concatenate(rows, axis=0)
+
+    def close(self) -> None:
+        for team in self._stages.values():
+            team.stage.close()
+        self._stages.clear()
+        self._closed = True

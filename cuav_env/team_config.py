@@ -1,0 +1,78 @@
+"""Configuration of a team: one observer per target in one airspace (SPEC §6's S1, S3 and S4).
+
+Every observer carries the same sensors and perception (``env``, an :class:`~cuav_env.config.EnvConfig`);
+observer ``i`` is sent after ``targets[i]`` and sees the other targets, and ``env.other_targets``, as
+other intruders.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from cuav_env.config import MAX_OTHER_TARGETS, EnvConfig, TargetConfig, to_other_targets
+from perception.validation import Config, ConfigError, option
+
+MAX_PAIRS = 5
+"""SPEC §6's S4: five observer/target pairs."""
+
+
+def to_team_targets(field: str, value: Any) -> tuple[TargetConfig, ...]:
+    """The team's targets: a list of drone type names, mappings of TargetConfig fields or TargetConfigs."""
+    if isinstance(value, list | tuple) and not 1 <= len(value) <= MAX_PAIRS:
+        raise ConfigError(field, f"{len(value)} targets are not allowed; give 1 to {MAX_PAIRS} (one observer each)")
+    return to_other_targets(field, value)
+
+
+@dataclass(frozen=True)
+class TeamConfig(Config):
+    """Observer/target pairs flying at once in one world."""
+
+    targets: tuple[TargetConfig, ...] = option(("phantom", "phantom"), convert=to_team_targets,
+                                               doc="one observer is sent after each (drone type names or mappings "
+                                                   f"of TargetConfig fields; 1 to {MAX_PAIRS})")
+    env: EnvConfig = option(default_factory=EnvConfig,
+                            doc="every observer's sensors, perception, world, weather, scenario and reward "
+                                "(its target is replaced by targets[i])")
+    spacing_m: float = option(40.0, ge=0.0, le=500.0,
+                              doc="the observers start at least this far apart (redrawn up to 50 times)")
+    spread_m: float = option(100.0, gt=0.0, le=1000.0,
+                             doc="observers after the first start within this radius of the first's start")
+    max_steps: int = option(1800, ge=1, le=10**7, doc="steps before every observer is truncated")
+
+    def validate(self) -> None:
+        env = self.env
+        if env.target != TargetConfig():
+            raise ConfigError("env.target", "is not allowed in a team: each observer's target is one of targets")
+        if env.ground_camera is not None:
+            raise ConfigError("env.ground_camera", "is not allowed in a team yet (its head follows one observer's "
+                                                   "belief); give None")
+        total = len(self.targets) - 1 + len(env.other_targets)
+        if total > MAX_OTHER_TARGETS:
+            raise ConfigError("env.other_targets", f"{len(env.other_targets)} intruders beside {len(self.targets)} "
+                              f"targets are not allowed; at most {MAX_OTHER_TARGETS + 1} drones besides the observers")
+        if self.spread_m < self.spacing_m and len(self.targets) > 1:
+            raise ConfigError("spread_m", f"{self.spread_m!r} is not allowed below spacing_m {self.spacing_m!r}")
+        self.world_config()  # one file curve per drone, checked by EnvConfig
+
+    @property
+    def pairs(self) -> int:
+        """Number of observer/target pairs."""
+        return len(self.targets)
+
+    def world_config(self) -> EnvConfig:
+        """The env config the world is built from: target 0 as the target, the others and ``env.other_targets``
+        as intruders."""
+        return self.observer_config(0)
+
+    def observer_config(self, i: int) -> EnvConfig:
+        """Observer ``i``'s view of the airspace: ``targets[i]`` is its target, every other drone an intruder
+        (the other targets in order, then ``env.other_targets``)."""
+        others = self.targets[:i] + self.targets[i + 1:] + self.env.other_targets
+        try:
+            return dataclasses.replace(self.env, target=self.targets[i], other_targets=others)
+        except ConfigError as err:
+            if err.field.startswith("other_targets["):  # an intruder's index: name the team's field
+                raise ConfigError("targets", f"two drones fly one curve of one file: {err}") from None
+            raise err.under("env") from None

@@ -1,0 +1,234 @@
+"""One observer per target in one airspace (TeamPursuitEnv, SPEC §6's S1/S3/S4): the PettingZoo API, config
+errors, starts, seeding, each observer on its own target, collisions between observers, done agents."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+
+from cuav_env.config import ConfigError
+from cuav_env.envs.intruders import MIN_SEPARATION_M
+from cuav_env.envs.team import TeamPursuitEnv
+from cuav_env.estimation import TARGET_ID
+from cuav_env.scenarios.flight_plan import write_flight_plan
+from cuav_env.team_config import MAX_PAIRS, TeamConfig
+from policies.scripted import PurePursuit
+
+HOVER = np.zeros(4, dtype=np.float32)
+
+
+def test_passes_the_pettingzoo_parallel_api_test():
+    env = TeamPursuitEnv(targets=["phantom", "mavic"])
+    with pytest.warns(UserWarning, match=r"options \['options'\] ignored; it takes none"):
+        parallel_api_test(env, num_cycles=40)
+    env.close()
+
+
+@pytest.mark.parametrize(("options", "match"), [
+    ({"targets": []}, r"targets: 0 targets are not allowed; give 1 to 5"),
+    ({"targets": ["phantom"] * (MAX_PAIRS + 1)}, r"targets: 6 targets are not allowed"),
+    ({"targets": ["phantom", "dji"]}, r"targets\[1\].model: 'dji' is not allowed"),
+    ({"env": {"target": {"model": "fpv"}}}, r"env.target: is not allowed in a team"),
+    ({"env": {"perception": "surrogate", "ground_camera": "default"}}, r"env.ground_camera: is not allowed"),
+    ({"env": {"perception": "telepathy"}}, r"env.perception: 'telepathy' is not allowed"),
+    ({"spacing_m": 50.0, "spread_m": 30.0}, r"spread_m: 30.0 is not allowed below spacing_m 50.0"),
+    ({"env": {"other_targets": ["fpv"] * 9}}, r"env.other_targets: 9 intruders beside 2 targets"),
+    ({"pairs": 2}, r"pairs: unknown option; allowed: \['targets'"),
+])
+def test_bad_team_config_names_the_field(options, match):
+    with pytest.raises(ConfigError, match=match):
+        TeamConfig.from_dict(options)
+
+
+def test_two_targets_may_not_fly_one_curve(tmp_path):
+    plan = str(write_flight_plan(tmp_path / "plan.txt", {1: np.array([[0.0, 0.0, 30.0], [50.0, 0.0, 30.0]])}))
+    with pytest.raises(ConfigError, match=r"targets: two drones fly one curve"):
+        TeamConfig.from_dict({"targets": [{"flight_plan": plan}, {"flight_plan": plan}]})
+
+
+def test_each_observer_sees_the_other_targets_as_intruders():
+    cfg = TeamConfig.from_dict({"targets": ["phantom", "mavic", "fpv"], "env": {"other_targets": ["inspire"]}})
+    assert [c.target.model for c in map(cfg.observer_config, range(3))] == ["phantom", "mavic", "fpv"]
+    assert [t.model for t in cfg.observer_config(1).other_targets] == ["phantom", "fpv", "inspire"]
+    assert [t.model for t in cfg.world_config().other_targets] == ["mavic", "fpv", "inspire"]
+
+
+def _positions(infos):
+    obs = [np.asarray(i["truth"]["observer_position"]) for i in infos.values()]
+    tgt = [np.asarray(i["truth"]["target_position"]) for i in infos.values()]
+    return obs, tgt
+
+
+@pytest.mark.parametrize("scenario", ["chase", "radar_cue"])
+def test_pairs_start_apart_and_reproduce_with_their_seed(scenario):
+    env = TeamPursuitEnv(targets=["phantom", "mavic", "quadrotor"], spacing_m=40.0, env={"scenario": scenario})
+    for seed in range(4):
+        _, infos = env.reset(seed=seed)
+        obs, tgt = _positions(infos)
+        for a in range(3):
+            for b in range(a + 1, 3):
+                assert np.linalg.norm(obs[a] - obs[b]) >= 40.0
+            for d in [*obs[:a], *obs[a + 1:], *tgt[:a], *tgt[a + 1:]]:
+                assert np.linalg.norm(tgt[a] - d) >= MIN_SEPARATION_M
+            assert np.linalg.norm(obs[a][:2] - obs[0][:2]) <= env.config.spread_m + 1e-9
+        lo, hi = env.scenario.range_m  # each target is drawn from the preset relative to its own observer
+        assert all(lo - 1e-6 <= np.linalg.norm((t - o)[:2]) <= hi + 1e-6 for o, t in zip(obs, tgt, strict=True))
+    _, first = env.reset(seed=2)
+    _, again = env.reset(seed=2)
+    assert _positions(first)[1][2].tolist() == _positions(again)[1][2].tolist()
+    env.close()
+
+
+def _run(env, seed, steps, policy_for):
+    obs, infos = env.reset(seed=seed)
+    policies = {a: policy_for(a) for a in env.possible_agents}
+    history = []
+    for _ in range(steps):
+        if not env.agents:
+            break
+        obs, rewards, term, trunc, infos = env.step({a: policies[a](obs[a]) for a in env.agents})
+        history.append((obs, rewards, infos))
+    return history
+
+
+def test_a_seeded_episode_repeats_step_for_step():
+    def run():
+        env = TeamPursuitEnv(targets=["phantom", "mavic"], env={"perception": "surrogate"})
+        out = _run(env, 7, 40, lambda a: PurePursuit())
+        env.close()
+        return out
+
+    a, b = run(), run()
+    assert len(a) == len(b) == 40
+    for (oa, ra, _), (ob, rb, _) in zip(a, b, strict=True):
+        assert ra == rb
+        for agent in oa:
+            np.testing.assert_array_equal(oa[agent], ob[agent])
+
+
+def test_every_observer_follows_its_own_target_among_the_others():
+    """Surrogate perception, pure pursuit on each: every observer's track is on its own target (truth id 1),
+    its belief within a few metres of it, and it closes into the stand-off band."""
+    env = TeamPursuitEnv(targets=["phantom", "phantom", "mavic"], env={"perception": "surrogate"})
+    history = _run(env, 1001, 450, lambda a: PurePursuit())
+    env.close()
+    assert len(history) == 450
+    for agent in env.possible_agents:
+        infos = [h[2][agent] for h in history[150:]]
+        tracked = [i for i in infos if i["estimate"]["has_track"]]
+        assert len(tracked) > 0.9 * len(infos)
+        assert all(i["estimate"]["truth_id"] == TARGET_ID for i in tracked)
+        err = [math.dist(i["estimate"]["position"], i["truth"]["target_position"]) for i in tracked]
+        assert float(np.sqrt(np.mean(np.square(err)))) < 5.0
+        assert 10.0 < infos[-1]["truth"]["distance"] < 45.0
+        assert [o["model"] for o in infos[-1]["other_targets"]] == (
+            ["phantom", "mavic"] if agent != "observer_2" else ["phantom", "phantom"])
+
+
+def test_observers_collide_with_each_other_and_a_done_observer_leaves():
+    env = TeamPursuitEnv(targets=["phantom", "phantom"])
+    env.reset(seed=0)
+    first = env.team.observers[0].read_state()
+    env.team.observers[1].reset(tuple(np.asarray(first.position) + [0.2, 0.0, 0.0]), 0.0)
+    _, rewards, term, trunc, infos = env.step(dict.fromkeys(env.agents, HOVER))
+    assert infos["observer_0"]["crash"] == infos["observer_1"]["crash"] == "collision"
+    assert term == {"observer_0": True, "observer_1": True} and env.agents == []
+    assert rewards["observer_0"] < 0  # the crash penalty
+    with pytest.raises(ValueError, match=r"step: every observer is done; call reset\(\)"):
+        env.step({})
+    env.reset(seed=0)
+    assert env.agents == ["observer_0", "observer_1"]
+    with pytest.raises(ValueError, match=r"\['observer_2'\] not allowed, \['observer_1'\] missing"):
+        env.step({"observer_0": HOVER, "observer_2": HOVER})
+    env.close()
+
+
+def test_a_lost_observer_is_done_while_the_other_flies_on():
+    env = TeamPursuitEnv(targets=["phantom", "phantom"], max_steps=60, env={"lost_timeout_s": 0.5})
+    obs, _ = env.reset(seed=4)
+    chase = PurePursuit()
+    back = np.array([0.0, 0.0, 0.0, 1.0], dtype=np.float32)  # observer_0 spins away from its target
+    done_at = None
+    for step in range(60):
+        acts = {a: (back if a == "observer_0" else chase(obs[a])) for a in env.agents}
+        obs, _, term, trunc, infos = env.step(acts)
+        if term.get("observer_0"):
+            done_at = step
+            assert infos["observer_0"]["lost"]
+        if done_at is not None and step > done_at:
+            assert "observer_0" not in obs and "observer_1" in obs
+            assert env.agents == (["observer_1"] if step < 59 else [])
+    assert done_at is not None
+    assert trunc == {"observer_1": True} and env.agents == []  # max_steps truncates the one still flying
+
+
+def test_two_curves_of_a_drawn_plan_are_two_pairs(tmp_path):
+    a = np.array([[0.0, 0.0, 30.0], [80.0, 0.0, 30.0]])
+    plan = str(write_flight_plan(tmp_path / "plan.txt", {1: a, 2: a + [0.0, 60.0, 5.0]}))
+    env = TeamPursuitEnv(targets=[{"flight_plan": plan}, {"model": "mavic", "flight_plan": plan,
+                                                          "flight_plan_curve": 2}])
+    _, infos = env.reset(seed=0)
+    assert infos["observer_0"]["truth"]["target_position"] == pytest.approx([0.0, 0.0, 30.0], abs=0.01)
+    assert infos["observer_1"]["truth"]["target_position"] == pytest.approx([0.0, 60.0, 35.0], abs=0.01)
+    # each observer starts behind its own curve's first point, facing along it
+    assert infos["observer_1"]["truth"]["observer_position"][:2] == pytest.approx([-30.0, 60.0], abs=0.01)
+    env.close()
+
+
+def test_render_tiles_every_observers_view():
+    env = TeamPursuitEnv(targets=["phantom", "mavic", "fpv"], env={"render_mode": "rgb_array",
+                                                                   "render_size": [64, 36]})
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (72, 128, 3) and frame.dtype == np.uint8
+    assert frame[36:, 64:].max() == 0 and frame[:36, :64].max() > 0  # three views, the fourth tile empty
+    env.close()
+
+
+def test_evaluate_team_scores_each_observer_and_writes_json_and_figures(tmp_path, capsys):
+    import json
+
+    from cuav_cli.main import main
+
+    js = tmp_path / "team.json"
+    assert main(["evaluate", "team", "--targets", "phantom", "mavic:attached", "--scenarios", "chase", "hover",
+                 "--episodes", "1", "--seconds", "3", "--json", str(js), "--out", str(tmp_path / "fig")]) == 0
+    result = json.loads(js.read_text())
+    assert result["config"]["targets"] == ["phantom", "mavic"] and result["config"]["steps_per_episode"] == 90
+    assert len(result["episodes"]) == 4  # two scenarios x one episode x two observers
+    assert {(e["scenario"], e["observer"], e["target"]) for e in result["episodes"]} == {
+        (s, k, m) for s in ("chase", "hover") for k, m in ((0, "phantom"), (1, "mavic"))}
+    assert result["by_observer"]["1"]["episodes"] == 2 and result["overall"]["in_view_fraction"]["n"] == 4
+    assert result["command"].startswith("cuav evaluate team")
+    assert (tmp_path / "fig" / "team_chase.png").stat().st_size > 10_000
+    assert (tmp_path / "fig" / "team_hover.png").is_file()
+    assert "observer_1" in capsys.readouterr().out
+    assert main(["evaluate", "team", "--targets", "phantom", "dji", "--json", str(js)]) == 2
+    assert "targets[1].model: 'dji' is not allowed" in capsys.readouterr().err
+    assert main(["evaluate", "team", "--target", "fpv", "--json", str(js)]) == 2
+    assert "env.target: is not allowed in a team" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("perception", ["oracle", "surrogate"])
+def test_a_team_of_one_is_the_single_observer_env_step_for_step(perception):
+    """The team env runs one observer through the same functions, draws and order as PursuitEnv."""
+    from cuav_env.envs.pursuit import PursuitEnv
+
+    options = {"perception": perception, "scenario": "evasive"}
+    single, team = PursuitEnv(**options), TeamPursuitEnv(targets=["phantom"], env=options)
+    chase = PurePursuit()
+    obs, _ = single.reset(seed=5)
+    team_obs, _ = team.reset(seed=5)
+    np.testing.assert_array_equal(team_obs["observer_0"], obs)
+    for _ in range(120):
+        act = chase(obs)
+        obs, reward, _, _, info = single.step(act)
+        team_obs, rewards, _, _, infos = team.step({"observer_0": act})
+        np.testing.assert_array_equal(team_obs["observer_0"], obs)
+        assert rewards["observer_0"] == reward
+    assert infos["observer_0"]["truth"] == info["truth"] and infos["observer_0"]["estimate"] == info["estimate"]
+    single.close()
+    team.close()

@@ -232,3 +232,28 @@ def test_a_team_of_one_is_the_single_observer_env_step_for_step(perception):
     assert infos["observer_0"]["truth"] == info["truth"] and infos["observer_0"]["estimate"] == info["estimate"]
     single.close()
     team.close()
+
+
+def test_every_observer_reads_the_one_radars_scans_with_its_own_truth_ids():
+    """radar_cue: both targets in the radar's beam; at each scan both pipelines get the same detections (same
+    noise, misses and false alarms), the target of one being the other's intruder."""
+    from cuav_env.estimation import OTHER_TARGET_ID0
+
+    env = TeamPursuitEnv(targets=["phantom", "phantom"], env={"perception": "classical", "scenario": "radar_cue"})
+    env.reset(seed=3)
+    scans = 0
+    for _ in range(60):
+        env.step(dict.fromkeys(env.agents, HOVER))
+        a, b = (seat.estimator.last_inputs.radar for seat in env.seats)
+        assert (a is None) == (b is None)
+        if a is None:
+            continue
+        scans += 1
+        assert a[0] == b[0] and len(a[1]) == len(b[1])
+        swap = {TARGET_ID: OTHER_TARGET_ID0, OTHER_TARGET_ID0: TARGET_ID, -1: -1}
+        for da, db in zip(a[1], b[1], strict=True):
+            np.testing.assert_array_equal(da.z, db.z)
+            assert db.truth_id == swap[da.truth_id]
+    assert scans >= 2
+    assert any(m.truth_id == TARGET_ID for m in a[1])
+    env.close()

@@ -8,12 +8,12 @@ other targets as other intruders, with the operator's designation of its own tar
 (``env.designate_target``). Each observer's observation, action, reward and ``info`` are those of
 :class:`~cuav_env.envs.pursuit.PursuitEnv` (the same functions, :mod:`cuav_env.envs.onboard`).
 
-What is shared and what is not: the weather and lighting are drawn once per episode; each observer's
-detector, navigation sensors and radar draw their own noise (the radar's detections of one target are
-therefore not the same report for two observers). The detector model reports the targets and intruders,
-not the other observers: they are the operator's own fleet, whose positions it knows (they are in the
-pixels and can hide a target). An observer that has crashed or lost its target is done; its drone is
-commanded to hover for the rest of the episode.
+What is shared and what is not: the weather and lighting are drawn once per episode, and the ground radar
+is one radar whose every scan all observers' pipelines read (:mod:`cuav_env.sensors.shared_radar`); each
+observer's detector and navigation sensors draw their own noise. The pipelines do not share tracks. The
+detector model reports the targets and intruders, not the other observers: they are the operator's own
+fleet, whose positions it knows (they are in the pixels and can hide a target). An observer that has crashed
+or lost its target is done; its drone is commanded to hover for the rest of the episode.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ from cuav_env.scenarios.behaviours import Behaviour
 from cuav_env.scenarios.presets import SCENARIOS
 from cuav_env.sensing import make_estimator
 from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
+from cuav_env.sensors.shared_radar import SharedRadar
 from cuav_env.team_config import TeamConfig
 from cuav_env.truth import Truth, compute_truth
 
@@ -97,6 +98,18 @@ class Seat:
     estimate: Estimate | None = None
 
 
+def share_radar(estimators: list[Estimator]) -> SharedRadar | None:
+    """Make the estimators' radars one (the first's, :class:`SharedRadar`); None when they have none (oracle
+    mode, ``radar=None``)."""
+    radar = getattr(estimators[0], "radar", None)
+    if radar is None:
+        return None
+    shared = SharedRadar(radar)
+    for estimator in estimators:
+        estimator.radar = shared.reader()  # type: ignore[attr-defined]
+    return shared
+
+
 class TeamPursuitEnv(ParallelEnv):
     """Observer/target pairs in one world. Keyword arguments are the fields of
     :class:`~cuav_env.team_config.TeamConfig` (``env`` a mapping of :class:`EnvConfig` fields)."""
@@ -126,6 +139,7 @@ class TeamPursuitEnv(ParallelEnv):
         self._use_stage(env.world[0])
         self._max_yaw_rate = math.radians(self.team.observers[0].spec.max_yaw_rate_deg)
         self.seats = [Seat(make_estimator(c, payload_of(c.target).loaded)) for c in self._observer_configs]
+        self.radar = share_radar([seat.estimator for seat in self.seats])
         self._steps = 0
 
     def observation_space(self, agent: str) -> gym.Space:
@@ -169,6 +183,8 @@ class TeamPursuitEnv(ParallelEnv):
                             starts[0].observer_yaw, starts[0].target, world.lift, world.clearance)
         self.agents = list(self.possible_agents)
         self._steps = 0
+        if self.radar is not None:
+            self.radar.new_episode()
         for seat in self.seats:
             seat.prev_action, seat.last_uv, seat.last_seen_t = (0.0, 0.0, 0.0, 0.0), None, 0.0
             seat.crash_charged = seat.done = False

@@ -56,7 +56,7 @@ def print_team_summary(result: Mapping[str, Any]) -> None:
           f"{cfg['episodes']} episode(s) x {len(cfg['scenarios'])} scenario(s), {cfg['seconds']:g} s each, seeds "
           f"{cfg['seed']}..{cfg['seed'] + cfg['episodes'] - 1}; episodes where observers collided: "
           f"{result['collision_episodes']}")
-    print(f"  {'':16s} {'in view':>8s} {'in band':>8s} {'track':>6s} {'3D RMSE m':>9s} {'on other':>8s} "
+    print(f"  {'':20s} {'in view':>8s} {'in band':>8s} {'track':>6s} {'3D RMSE m':>9s} {'on other':>8s} "
           f"{'crashes':>7s}")
 
     def fmt(s: Mapping[str, Any], name: str, spec: str) -> str:
@@ -65,7 +65,7 @@ def print_team_summary(result: Mapping[str, Any]) -> None:
     rows = [*((f"scenario {k}", s) for k, s in result["by_scenario"].items()),
             *((f"observer_{k}", s) for k, s in result["by_observer"].items()), ("all", result["overall"])]
     for label, s in rows:
-        print(f"  {label:16s} {fmt(s, 'in_view_fraction', '.3f'):>8s} {fmt(s, 'in_standoff_fraction', '.3f'):>8s} "
+        print(f"  {label:20s} {fmt(s, 'in_view_fraction', '.3f'):>8s} {fmt(s, 'in_standoff_fraction', '.3f'):>8s} "
               f"{fmt(s, 'track_fraction', '.3f'):>6s} {fmt(s, 'position_rmse_m', '.2f'):>9s} "
               f"{fmt(s, 'other_target_fraction', '.3f'):>8s} {int(round(s['crashed']['mean'] * s['episodes'])):>7d}")
 

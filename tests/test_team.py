@@ -54,6 +54,7 @@ def test_each_observer_sees_the_other_targets_as_intruders():
     assert [c.target.model for c in map(cfg.observer_config, range(3))] == ["phantom", "mavic", "fpv"]
     assert [t.model for t in cfg.observer_config(1).other_targets] == ["phantom", "fpv", "inspire"]
     assert [t.model for t in cfg.world_config().other_targets] == ["mavic", "fpv", "inspire"]
+    assert TeamConfig.from_dict(cfg.to_dict()) == cfg
 
 
 def _positions(infos):
@@ -257,3 +258,19 @@ def test_every_observer_reads_the_one_radars_scans_with_its_own_truth_ids():
     assert scans >= 2
     assert any(m.truth_id == TARGET_ID for m in a[1])
     env.close()
+
+
+def test_a_policy_trained_on_the_single_env_flies_every_observer(tmp_path):
+    import json
+
+    from cuav_cli.main import main
+
+    policy = tmp_path / "p.zip"
+    assert main(["train", "policy", "--out", str(policy), "--timesteps", "64", "--episode-seconds", "1",
+                 "--scenario", "hover"]) == 0
+    js = tmp_path / "team.json"
+    assert main(["evaluate", "team", "--policy", str(policy), "--targets", "phantom", "fpv", "--scenarios", "hover",
+                 "--episodes", "1", "--seconds", "1", "--json", str(js), "--out", str(tmp_path / "fig")]) == 0
+    result = json.loads(js.read_text())
+    assert result["policy"] == str(policy) and [e["target"] for e in result["episodes"]] == ["phantom", "fpv"]
+    assert all(e["planned_steps"] == 30 for e in result["episodes"])

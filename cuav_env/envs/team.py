@@ -24,6 +24,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import pybullet as p
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
@@ -360,3 +361,9 @@ class TeamPursuitEnv(ParallelEnv):
             team.stage.close()
         self._stages.clear()
         self._closed = True
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except (AttributeError, p.error):
+            pass

@@ -16,15 +16,15 @@ OTHER_TARGETS_HELP = ("other intruders beside the target, each MODEL or MODEL:PA
                       "them, the pipeline is told which one is the target at the start")
 
 
-def other_targets(values: list[str] | None) -> list[dict[str, str]] | None:
-    """``--other-targets`` items (``MODEL`` or ``MODEL:PAYLOAD``) as ``EnvConfig.other_targets`` mappings."""
+def other_targets(values: list[str] | None, flag: str = "--other-targets") -> list[dict[str, str]] | None:
+    """``flag``'s items (``MODEL`` or ``MODEL:PAYLOAD``) as ``EnvConfig.other_targets`` mappings."""
     if values is None:
         return None
     out = []
     for k, item in enumerate(values):
         model, _, payload = item.partition(":")
         if not model or (":" in item and not payload):
-            raise ValueError(f"--other-targets[{k}]: {item!r} is not allowed; expected MODEL or MODEL:PAYLOAD")
+            raise ValueError(f"{flag}[{k}]: {item!r} is not allowed; expected MODEL or MODEL:PAYLOAD")
         out.append({"model": model, **({"payload": payload} if payload else {})})
     return out
 
@@ -32,13 +32,14 @@ def other_targets(values: list[str] | None) -> list[dict[str, str]] | None:
 def target_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The ``target`` options given by ``--target``, ``--payload``, ``--target-speed``, ``--flight-plan`` and
     ``--flight-plan-curve``."""
-    given = (("model", args.target), ("payload", args.payload), ("speed", args.target_speed),
-             ("flight_plan", args.flight_plan), ("flight_plan_curve", args.flight_plan_curve))
+    given = [(name, getattr(args, flag, None)) for name, flag in (
+        ("model", "target"), ("payload", "payload"), ("speed", "target_speed"), ("flight_plan", "flight_plan"),
+        ("flight_plan_curve", "flight_plan_curve"))]
     return {name: value for name, value in given if value is not None}
 
 
-def add_env_arguments(parser: argparse.ArgumentParser, scenario: bool) -> None:
-    """``--config`` and the env flags (``--scenario`` too with ``scenario``)."""
+def add_env_arguments(parser: argparse.ArgumentParser, scenario: bool, target: bool = True) -> None:
+    """``--config`` and the env flags (``--scenario`` too with ``scenario``; the target's flags with ``target``)."""
     parser.add_argument("--config", default=None, help="YAML file of env options (read with yaml.safe_load)")
     if scenario:
         parser.add_argument("--scenario", default=None, help="scenario preset to train on (default chase)")
@@ -48,11 +49,13 @@ def add_env_arguments(parser: argparse.ArgumentParser, scenario: bool) -> None:
                         help="oracle (default, fastest), classical, learned or surrogate (the learned models' "
                              "measured errors, no networks)")
     parser.add_argument("--ground-camera", default=None, help=GROUND_CAMERA_HELP)
-    parser.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
-    parser.add_argument("--payload", default=None, help="none, attached or hanging")
-    parser.add_argument("--target-speed", type=float, default=None, help="the target's cruise speed (m/s, default 6)")
-    parser.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves")
-    parser.add_argument("--flight-plan-curve", type=int, default=None, help="the curve id it flies (default 1)")
+    if target:
+        parser.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
+        parser.add_argument("--payload", default=None, help="none, attached or hanging")
+        parser.add_argument("--target-speed", type=float, default=None,
+                            help="the target's cruise speed (m/s, default 6)")
+        parser.add_argument("--flight-plan", default=None, help="a flight_plan.txt: the target flies one of its curves")
+        parser.add_argument("--flight-plan-curve", type=int, default=None, help="the curve id it flies (default 1)")
     parser.add_argument("--other-targets", default=None, nargs="+", metavar="MODEL[:PAYLOAD]", help=OTHER_TARGETS_HELP)
 
 

@@ -24,8 +24,8 @@ def _cmd_evaluate_team(args: argparse.Namespace) -> int:
     out = check_output("out", args.out, folder=True)
     config, env = env_options(args)
     env.pop("scenario", None)  # set per scenario (--scenarios)
-    options: dict[str, Any] = {"targets": other_targets(args.targets).copy() if args.targets else None,
-                               "spacing_m": args.spacing, "env": env}
+    options: dict[str, Any] = {"targets": other_targets(args.targets, "--targets"), "spacing_m": args.spacing,
+                               "spread_m": args.spread, "env": env}
     options = {k: v for k, v in options.items() if v is not None}
     standoff = standoff_for(config.reward.standoff)
     make_policy(args.policy, standoff=standoff, control_hz=config.control_hz)  # a bad name fails before any work
@@ -72,8 +72,10 @@ def print_team_summary(result: Mapping[str, Any]) -> None:
 
 def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
     """``cuav evaluate team`` (joins the ``evaluate`` sub-commands)."""
-    ev = evaluations.add_parser("team", help="one observer per target in one airspace (SPEC S1/S3/S4): a policy on "
-                                             "every observer over seeded episodes; JSON + PNG")
+    # no abbreviations: --target (the single env's flag) must not be read as --targets
+    ev = evaluations.add_parser("team", allow_abbrev=False,
+                                help="one observer per target in one airspace (SPEC S1/S3/S4): a policy on every "
+                                     "observer over seeded episodes; JSON + PNG")
     ev.add_argument("--policy", default="pure_pursuit",
                     help="pure_pursuit (default), proportional_navigation, radar_cued_search, hover_and_watch or a "
                          ".zip from cuav train policy; every observer flies its own copy")
@@ -81,6 +83,8 @@ def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
                     help="one observer is sent after each (default phantom phantom; 1 to 5)")
     ev.add_argument("--spacing", type=float, default=None, help="the observers start at least this far apart "
                                                                  "(m, default 40)")
+    ev.add_argument("--spread", type=float, default=None, help="observers after the first start within this "
+                                                                "radius of the first's start (m, default 100)")
     ev.add_argument("--json", required=True, help="write the results here")
     ev.add_argument("--out", default="runs/evaluate_team", help="folder for the figures (the first episode of each "
                                                                 "scenario)")
@@ -89,5 +93,5 @@ def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
     ev.add_argument("--seed", type=int, default=EVAL_SEED, help=f"episode i is reset with seed + i (default "
                                                                   f"{EVAL_SEED})")
     ev.add_argument("--seconds", type=float, default=30.0, help="episode length (s, default 30)")
-    add_env_arguments(ev, scenario=False)
+    add_env_arguments(ev, scenario=False, target=False)  # the targets are --targets
     ev.set_defaults(func=_cmd_evaluate_team)

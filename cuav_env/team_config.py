@@ -54,7 +54,15 @@ class TeamConfig(Config):
                               f"targets are not allowed; at most {MAX_OTHER_TARGETS + 1} drones besides the observers")
         if self.spread_m < self.spacing_m and len(self.targets) > 1:
             raise ConfigError("spread_m", f"{self.spread_m!r} is not allowed below spacing_m {self.spacing_m!r}")
-        self.world_config()  # one file curve per drone, checked by EnvConfig
+        try:
+            self.world_config()  # one file curve per drone, checked by EnvConfig
+        except ConfigError as err:
+            if not err.field.startswith("other_targets["):
+                raise err.under("env") from None
+            k = int(err.field.removeprefix("other_targets[").split("]")[0])  # world_config's intruder index
+            name = f"targets[{k + 1}]" if k + 1 < self.pairs else f"env.other_targets[{k + 1 - self.pairs}]"
+            raise ConfigError(f"{name}{err.field.split(']', 1)[1]}", err.detail.replace(
+                "the target or an earlier intruder", "another target or intruder")) from None
 
     @property
     def pairs(self) -> int:
@@ -70,9 +78,4 @@ class TeamConfig(Config):
         """Observer ``i``'s view of the airspace: ``targets[i]`` is its target, every other drone an intruder
         (the other targets in order, then ``env.other_targets``)."""
         others = self.targets[:i] + self.targets[i + 1:] + self.env.other_targets
-        try:
-            return dataclasses.replace(self.env, target=self.targets[i], other_targets=others)
-        except ConfigError as err:
-            if err.field.startswith("other_targets["):  # an intruder's index: name the team's field
-                raise ConfigError("targets", f"two drones fly one curve of one file: {err}") from None
-            raise err.under("env") from None
+        return dataclasses.replace(self.env, target=self.targets[i], other_targets=others)

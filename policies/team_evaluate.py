@@ -22,26 +22,32 @@ from policies import EVAL_SEED
 from policies.evaluate import Policy, _flat, check_policy, check_run, episode_figures, summarise
 
 
-def run_team_episode(env: TeamPursuitEnv, policy_for: Callable[[str], Policy], seed: int, steps: int
+def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: int, steps: int
                      ) -> tuple[list[dict[str, Any]], dict[str, EpisodeLog]]:
-    """Fly every observer with its own ``policy_for(agent)`` for up to ``steps`` steps from
-    ``env.reset(seed=seed)``; an observer stops at its crash or lost timeout, the others fly on.
-    Returns each observer's :func:`episode_figures` (over the ``steps`` planned) and its log."""
+    """Fly every observer with its own policy (``policies[agent]``, reset first when it has a ``reset()``) for
+    up to ``steps`` steps from ``env.reset(seed=seed)``; an observer stops at its crash or lost timeout, the
+    others fly on. Returns each observer's :func:`episode_figures` (over the ``steps`` planned) and its log."""
     obs, infos = env.reset(seed=seed)
-    policies = {a: policy_for(a) for a in env.possible_agents}
+    for agent in env.possible_agents:
+        if callable(getattr(policies[agent], "reset", None)):  # a policy with memory starts the episode fresh
+            policies[agent].reset()
     logs = {a: EpisodeLog() for a in env.possible_agents}
     start = {a: float(i["truth"]["distance"]) for a, i in infos.items()}
+    last: dict[str, dict[str, Any]] = {}
     for _ in range(steps):
         if not env.agents:
             break
         obs, rewards, _, _, infos = env.step({a: policies[a](obs[a]) for a in env.agents})
         for agent, info in infos.items():
             logs[agent].add(info, rewards[agent])
+        last.update(infos)
     records = []
     for k, agent in enumerate(env.possible_agents):
         figures = episode_figures(logs[agent], env.config.env, planned_steps=steps)
+        info = last.get(agent, {})
         figures.update({"seed": seed, "observer": k, "target": env.config.targets[k].model,
-                        "start_range_m": start[agent]})
+                        "start_range_m": start[agent], "lost_timeout": bool(info.get("lost")),
+                        "collided_with": info.get("collided_with")})
         records.append(figures)
     return records, logs
 
@@ -53,17 +59,26 @@ def evaluate_team(policy_for: Callable[[str], Policy], team_options: Mapping[str
     """Fly the team ``episodes`` seeded episodes of each scenario. ``team_options`` are
     :class:`~cuav_env.team_config.TeamConfig` fields (``env.scenario`` is set per scenario; ``max_steps``
     by ``seconds``). ``on_episode(scenario, i, logs)`` is called after each episode (e.g. to plot it).
-    Returns ``{"config", "overall", "by_scenario", "by_observer", "collision_episodes", "episodes", "wall_s"}``."""
+    Returns ``{"config", "overall", "by_scenario", "by_observer", "collision_episodes", "episodes", "wall_s"}``;
+    ``collision_episodes`` counts the episodes where an observer flew into another observer."""
     scenarios = check_run(scenarios, episodes, seed, seconds)
     options = dict(team_options or {})
-    env_options = dict(options.get("env") or {})
+    env_options = options.get("env") or {}
+    if not isinstance(env_options, Mapping):
+        raise ConfigError("team_options.env", f"{env_options!r} is not allowed; give a mapping of EnvConfig fields")
     if "scenario" in env_options:
         raise ConfigError("team_options.env.scenario", "is set per scenario; pass scenarios=... instead")
     base = TeamConfig.from_dict(options)  # a bad option fails here, before any episode
+    if any(t.flight_plan is not None for t in base.targets) and len(scenarios) > 1:
+        raise ConfigError("scenarios", f"{list(scenarios)} is not allowed with a target on a flight plan: the plan "
+                          "replaces every scenario's behaviour and start for it, so give one scenario")
     if base.env.obs_mode != "vector":
         raise ConfigError("env.obs_mode", f"{base.env.obs_mode!r} is not allowed here; the evaluation flies "
                           "policies from the 'vector' observation")
-    check_policy("policy", policy_for("observer_0"))
+    agents = [f"observer_{k}" for k in range(base.pairs)]
+    policies = {a: policy_for(a) for a in agents}  # made once: a .zip is read once per observer
+    for agent, policy in policies.items():
+        check_policy(f"policy[{agent}]", policy)
     steps = base.env.steps_in(seconds)
     records: list[dict[str, Any]] = []
     collisions = 0
@@ -73,9 +88,9 @@ def evaluate_team(policy_for: Callable[[str], Policy], team_options: Mapping[str
         env = TeamPursuitEnv(base.replace(env=base.env.replace(scenario=scenario), max_steps=steps))
         try:
             for i in range(episodes):
-                recs, logs = run_team_episode(env, policy_for, seed + i, steps)
+                recs, logs = run_team_episode(env, policies, seed + i, steps)
                 records.extend({"scenario": scenario, **_flat(r)} for r in recs)
-                collisions += sum(log.crash == "collision" for log in logs.values()) >= 2
+                collisions += any(str(r["collided_with"]).startswith("observer_") for r in recs)
                 if on_episode is not None:
                     on_episode(scenario, i, logs)
                 bar.update(1)

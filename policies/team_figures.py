@@ -27,9 +27,9 @@ def plot_team_episode(logs: Mapping[str, EpisodeLog], path: Path, standoff: tupl
             continue
         col = {name: a[:, i] for i, name in enumerate(("t", "ox", "oy", "oz", "tx", "ty", "tz", "d"))}
         c = colours(k)
-        top.plot(col["ox"], col["oy"], "-", color=c, lw=1.6, label=f"{agent}")
+        top.plot(col["ox"], col["oy"], "-", color=c, lw=1.6, label=f"{agent}{' (crashed)' if log.crash else ''}")
         top.plot(col["ox"][0], col["oy"][0], "o", color=c, ms=6)
-        top.plot(col["tx"], col["ty"], "--", color=c, lw=1.2, label=f"its target{' (crashed)' if log.crash else ''}")
+        top.plot(col["tx"], col["ty"], "--", color=c, lw=1.2, label="its target")
         tracked = log.column("est_has_track") > 0
         top.plot(log.column("est_x")[tracked], log.column("est_y")[tracked], ".", color=c, ms=1.5, alpha=0.5)
         if log.crash:

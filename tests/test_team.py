@@ -45,8 +45,12 @@ def test_bad_team_config_names_the_field(options, match):
 
 def test_two_targets_may_not_fly_one_curve(tmp_path):
     plan = str(write_flight_plan(tmp_path / "plan.txt", {1: np.array([[0.0, 0.0, 30.0], [50.0, 0.0, 30.0]])}))
-    with pytest.raises(ConfigError, match=r"targets: two drones fly one curve"):
+    with pytest.raises(ConfigError, match=r"targets\[1\].flight_plan_curve: 1 is not allowed: another target or "
+                                          r"intruder flies that curve of that file"):
         TeamConfig.from_dict({"targets": [{"flight_plan": plan}, {"flight_plan": plan}]})
+    with pytest.raises(ConfigError, match=r"env.other_targets\[0\].flight_plan_curve: 1 is not allowed"):
+        TeamConfig.from_dict({"targets": [{"flight_plan": plan}, "fpv"],
+                              "env": {"other_targets": [{"model": "mavic", "flight_plan": plan}]}})
 
 
 def test_each_observer_sees_the_other_targets_as_intruders():
@@ -65,10 +69,16 @@ def _positions(infos):
 
 @pytest.mark.parametrize("scenario", ["chase", "radar_cue"])
 def test_pairs_start_apart_and_reproduce_with_their_seed(scenario):
-    env = TeamPursuitEnv(targets=["phantom", "mavic", "quadrotor"], spacing_m=40.0, env={"scenario": scenario})
+    env = TeamPursuitEnv(targets=["phantom", "mavic", "quadrotor"], spacing_m=40.0,
+                         env={"scenario": scenario, "other_targets": ["fpv", "inspire"]})
     for seed in range(4):
         _, infos = env.reset(seed=seed)
         obs, tgt = _positions(infos)
+        intruders = [np.asarray(o["target_position"]) for o in infos["observer_0"]["other_targets"][2:]]
+        assert len(intruders) == 2
+        for q in intruders:  # env.other_targets start clear of every pair, not only of pair 0 (whose preset wedge
+            # may be too small for them all: then each keeps its farthest draw, place_intruders' rule)
+            assert all(np.linalg.norm(q - d) >= MIN_SEPARATION_M for d in [*obs[1:], *tgt[1:]])
         for a in range(3):
             for b in range(a + 1, 3):
                 assert np.linalg.norm(obs[a] - obs[b]) >= 40.0
@@ -79,7 +89,7 @@ def test_pairs_start_apart_and_reproduce_with_their_seed(scenario):
         assert all(lo - 1e-6 <= np.linalg.norm((t - o)[:2]) <= hi + 1e-6 for o, t in zip(obs, tgt, strict=True))
     _, first = env.reset(seed=2)
     _, again = env.reset(seed=2)
-    assert _positions(first)[1][2].tolist() == _positions(again)[1][2].tolist()
+    assert [p.tolist() for ps in _positions(first) for p in ps] == [p.tolist() for ps in _positions(again) for p in ps]
     env.close()
 
 
@@ -96,18 +106,41 @@ def _run(env, seed, steps, policy_for):
 
 
 def test_a_seeded_episode_repeats_step_for_step():
-    def run():
-        env = TeamPursuitEnv(targets=["phantom", "mavic"], env={"perception": "surrogate"})
-        out = _run(env, 7, 40, lambda a: PurePursuit())
+    """In a fresh env and after another episode in the same env: nothing carries over between episodes."""
+    env = TeamPursuitEnv(targets=["phantom", "mavic"], env={"perception": "surrogate", "scenario": "evasive"})
+    a = _run(env, 7, 40, lambda a: PurePursuit())
+    _run(env, 8, 40, lambda a: PurePursuit())
+    b = _run(env, 7, 40, lambda a: PurePursuit())
+    env.close()
+    fresh = TeamPursuitEnv(targets=["phantom", "mavic"], env={"perception": "surrogate", "scenario": "evasive"})
+    c = _run(fresh, 7, 40, lambda a: PurePursuit())
+    fresh.close()
+    assert len(a) == len(b) == len(c) == 40
+    for (oa, ra, _), (ob, rb, _), (oc, rc, _) in zip(a, b, c, strict=True):
+        assert ra == rb == rc
+        for agent in oa:
+            np.testing.assert_array_equal(oa[agent], ob[agent])
+            np.testing.assert_array_equal(oa[agent], oc[agent])
+
+
+def test_one_pairs_draws_do_not_shift_anothers():
+    """Pair 1 flies on its own stream: whatever observer 0 does, observer 1's sensor noise and its target's
+    manoeuvres on a seed stay the same (surrogate: its range draws; evasive: the target reacts to its observer)."""
+    def run(first):
+        env = TeamPursuitEnv(targets=["phantom", "mavic"], env={"perception": "surrogate", "scenario": "chase"})
+        chase = {a: PurePursuit() for a in env.possible_agents}
+        obs, _ = env.reset(seed=11)
+        out = []
+        for _ in range(60):
+            obs, _, _, _, infos = env.step({"observer_0": first, "observer_1": chase["observer_1"](obs["observer_1"])})
+            out.append((obs["observer_1"], infos["observer_1"]["truth"]["target_position"]))
         env.close()
         return out
 
-    a, b = run(), run()
-    assert len(a) == len(b) == 40
-    for (oa, ra, _), (ob, rb, _) in zip(a, b, strict=True):
-        assert ra == rb
-        for agent in oa:
-            np.testing.assert_array_equal(oa[agent], ob[agent])
+    a, b = run(HOVER), run(np.array([0.5, 0.3, 0.2, -0.4], dtype=np.float32))
+    for (oa, ta), (ob, tb) in zip(a, b, strict=True):
+        np.testing.assert_array_equal(oa, ob)
+        assert ta == tb
 
 
 def test_every_observer_follows_its_own_target_among_the_others():
@@ -136,6 +169,7 @@ def test_observers_collide_with_each_other_and_a_done_observer_leaves():
     env.team.observers[1].reset(tuple(np.asarray(first.position) + [0.2, 0.0, 0.0]), 0.0)
     _, rewards, term, trunc, infos = env.step(dict.fromkeys(env.agents, HOVER))
     assert infos["observer_0"]["crash"] == infos["observer_1"]["crash"] == "collision"
+    assert infos["observer_0"]["collided_with"] == "observer_1" and infos["observer_1"]["collided_with"] == "observer_0"
     assert term == {"observer_0": True, "observer_1": True} and env.agents == []
     assert rewards["observer_0"] < 0  # the crash penalty
     with pytest.raises(ValueError, match=r"step: every observer is done; call reset\(\)"):
@@ -144,6 +178,10 @@ def test_observers_collide_with_each_other_and_a_done_observer_leaves():
     assert env.agents == ["observer_0", "observer_1"]
     with pytest.raises(ValueError, match=r"\['observer_2'\] not allowed, \['observer_1'\] missing"):
         env.step({"observer_0": HOVER, "observer_2": HOVER})
+    before = env.team.observers[0].read_state().position
+    with pytest.raises(ValueError, match=r"actions\['observer_1'\]: \[1, 2\] is not allowed; expected 4 finite"):
+        env.step({"observer_0": HOVER, "observer_1": [1, 2]})
+    assert env.team.observers[0].read_state().position == before  # nothing moved
     env.close()
 
 
@@ -209,16 +247,19 @@ def test_evaluate_team_scores_each_observer_and_writes_json_and_figures(tmp_path
     assert "observer_1" in capsys.readouterr().out
     assert main(["evaluate", "team", "--targets", "phantom", "dji", "--json", str(js)]) == 2
     assert "targets[1].model: 'dji' is not allowed" in capsys.readouterr().err
-    assert main(["evaluate", "team", "--target", "fpv", "--json", str(js)]) == 2
-    assert "env.target: is not allowed in a team" in capsys.readouterr().err
+    assert main(["evaluate", "team", "--targets", "phantom", "fpv:", "--json", str(js)]) == 2
+    assert "--targets[1]: 'fpv:' is not allowed; expected MODEL or MODEL:PAYLOAD" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # the single target's flags are not offered: the targets are --targets
+        main(["evaluate", "team", "--target", "fpv", "--json", str(js)])
 
 
-@pytest.mark.parametrize("perception", ["oracle", "surrogate"])
-def test_a_team_of_one_is_the_single_observer_env_step_for_step(perception):
+@pytest.mark.parametrize(("perception", "extra"), [("oracle", {}), ("surrogate", {}),
+                                                   ("classical", {"other_targets": ["mavic"]})])
+def test_a_team_of_one_is_the_single_observer_env_step_for_step(perception, extra):
     """The team env runs one observer through the same functions, draws and order as PursuitEnv."""
     from cuav_env.envs.pursuit import PursuitEnv
 
-    options = {"perception": perception, "scenario": "evasive"}
+    options = {"perception": perception, "scenario": "evasive", **extra}
     single, team = PursuitEnv(**options), TeamPursuitEnv(targets=["phantom"], env=options)
     chase = PurePursuit()
     obs, _ = single.reset(seed=5)
@@ -274,3 +315,40 @@ def test_a_policy_trained_on_the_single_env_flies_every_observer(tmp_path):
     result = json.loads(js.read_text())
     assert result["policy"] == str(policy) and [e["target"] for e in result["episodes"]] == ["phantom", "fpv"]
     assert all(e["planned_steps"] == 30 for e in result["episodes"])
+
+
+def test_a_team_of_one_on_a_drawn_path_is_the_single_observer_env(tmp_path):
+    from cuav_env.envs.pursuit import PursuitEnv
+
+    plan = str(write_flight_plan(tmp_path / "plan.txt", {1: np.array([[0.0, 0.0, 30.0], [80.0, 20.0, 30.0]])}))
+    target = {"flight_plan": plan}
+    single = PursuitEnv(perception="surrogate", target=target)
+    team = TeamPursuitEnv(targets=[target], env={"perception": "surrogate"})
+    chase = PurePursuit()
+    obs, _ = single.reset(seed=2)
+    team_obs, _ = team.reset(seed=2)
+    for _ in range(60):
+        np.testing.assert_array_equal(team_obs["observer_0"], obs)
+        act = chase(obs)
+        obs, *_ = single.step(act)
+        team_obs, *_ = team.step({"observer_0": act})
+    single.close()
+    team.close()
+
+
+def test_intruders_start_clear_of_the_starts_they_are_given():
+    """place_intruders' also_taken: the other pairs' starts are avoided like the observer's and the target's."""
+    from cuav_env.envs.intruders import place_intruders
+    from cuav_env.scenarios.presets import ScenarioPreset
+
+    env = TeamPursuitEnv(targets=["phantom"], env={"other_targets": ["fpv"]})
+    env.reset(seed=0)
+    preset = ScenarioPreset("arc", "hover", (30.0, 30.0), (-90.0, 90.0), (30.0, 30.0))  # a half circle of 30 m
+    taken = np.array([30.0, 0.0, 30.0])  # its middle
+    observer, target = np.array([0.0, 0.0, 30.0]), np.array([0.0, -200.0, 30.0])
+    for seed in range(10):
+        place_intruders(env.team.intruders, preset, np.random.default_rng(seed), observer, 0.0, target,
+                        env.world.lift, env.world.clearance, also_taken=[taken])
+        start = np.asarray(env.team.intruders[0].drone.read_state().position)
+        assert np.linalg.norm(start - taken) >= MIN_SEPARATION_M
+    env.close()

@@ -71,13 +71,14 @@ def build_intruders(cfg: EnvConfig, world: World, scenario_behaviour: str) -> tu
 
 def place_intruders(intruders: Sequence[Intruder], preset: ScenarioPreset, rng: np.random.Generator,
                     observer_start: np.ndarray, observer_yaw: float, target_start: np.ndarray,
-                    lift: Callable[[np.ndarray], np.ndarray], clearance: Callable[[float, float], float]) -> None:
+                    lift: Callable[[np.ndarray], np.ndarray], clearance: Callable[[float, float], float],
+                    also_taken: Sequence[np.ndarray] = ()) -> None:
     """Reset each intruder for a new episode: a drawn path's first point, or a start drawn from ``preset``
     as the target's is (from the observer at ``observer_start`` facing ``observer_yaw``), redrawn while
-    closer than ``MIN_SEPARATION_M`` to the observer, the target or an earlier intruder (a preset too
-    small for that many keeps each one's farthest draw)."""
+    closer than ``MIN_SEPARATION_M`` to the observer, the target, an earlier intruder or one of ``also_taken``
+    (other drones' starts; a preset too small for that many keeps each one's farthest draw)."""
     observer = np.asarray(observer_start, dtype=float)
-    taken = [observer, np.asarray(target_start, dtype=float)]  # starts so far
+    taken = [observer, np.asarray(target_start, dtype=float), *(np.asarray(q, dtype=float) for q in also_taken)]
     for it in intruders:
         if isinstance(it.behaviour, FollowPath):
             _, _, pos, yaw = path_start(it.behaviour.points, clearance)

@@ -8,11 +8,13 @@ steps (last image position, previous action, last time seen) is kept by the env 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
+from cuav_env.config import RewardConfig
 from cuav_env.drones.drone import DroneState
+from cuav_env.envs.rewards import pursuit_reward
 from cuav_env.envs.spaces import TIME_SINCE_SEEN_CAP, scale_observation
 from cuav_env.envs.views import crop_around
 from cuav_env.estimation import Estimate, world_to_heading
@@ -29,6 +31,7 @@ image, where its image motion is meaningless (it once asked for a 120,000 px ker
 
 Box = tuple[float, float, float, float]
 UV = tuple[float, float]
+Action = tuple[float, float, float, float]
 
 
 def image_motion(camera: Camera, cam_pose: CameraPose, position: Sequence[float], previous_uv: UV | None,
@@ -55,7 +58,7 @@ def box_uv(intrinsics: Intrinsics, box: Box | None) -> UV:
 
 
 def crash_reason(world: World, observer_span: float, observer: DroneState,
-                 bodies: Iterable[tuple[float, DroneState]]) -> str | None:
+                 bodies: Sequence[tuple[float, DroneState]]) -> str | None:
     """Why the observer has crashed (``ground``, ``obstacle``, ``tilt``, ``collision`` with one of ``bodies``,
     each given as (span, state)), or None."""
     ox, oy, oz = observer.position
@@ -66,16 +69,34 @@ def crash_reason(world: World, observer_span: float, observer: DroneState,
     q = observer.quaternion
     if 1.0 - 2.0 * (q[0] * q[0] + q[1] * q[1]) < MAX_TILT_COS:
         return "tilt"
-    for span, state in bodies:
+    return "collision" if collided_with(observer_span, observer, bodies) is not None else None
+
+
+def collided_with(observer_span: float, observer: DroneState, bodies: Sequence[tuple[float, DroneState]]
+                  ) -> int | None:
+    """The index in ``bodies`` ((span, state) each) of the first drone the observer touches, or None."""
+    ox, oy, oz = observer.position
+    for k, (span, state) in enumerate(bodies):
         reach = 0.5 * (observer_span + span)
         tp = state.position
         if (ox - tp[0]) ** 2 + (oy - tp[1]) ** 2 + (oz - tp[2]) ** 2 < reach * reach:
-            return "collision"
+            return k
     return None
 
 
+def step_reward(config: RewardConfig, intrinsics: Intrinsics, truth: Truth, action: Action, prev_action: Action,
+                crashed: str | None, crash_charged: bool) -> tuple[float, dict[str, float], bool]:
+    """The step's reward and its terms (the crash penalty once: ``crash_charged`` says it was), and whether
+    the crash has been charged after this step."""
+    box_u, box_v = box_uv(intrinsics, truth.box)
+    reward, terms = pursuit_reward(config, in_view=truth.in_view, box_u=box_u, box_v=box_v, distance=truth.distance,
+                                   action=action, prev_action=prev_action,
+                                   crashed=crashed is not None and not crash_charged)
+    return float(reward), terms, crash_charged or crashed is not None
+
+
 def observation_vector(world: World, intrinsics: Intrinsics, truth: Truth, est: Estimate,
-                       prev_action: tuple[float, float, float, float], last_seen_t: float) -> np.ndarray:
+                       prev_action: Action, last_seen_t: float) -> np.ndarray:
     """The vector observation. Target part from the estimate; observer part from the navigation's estimate
     where the estimate carries one (sensor modes: velocity and attitude), else, and for the yaw rate and the
     height above ground (the flight controller's gyro and altimeter, taken as exact), from the truth."""

@@ -23,8 +23,7 @@ import pybullet as p
 from cuav_env.config import EnvConfig
 from cuav_env.envs.conditions import draw_conditions
 from cuav_env.envs.intruders import Intruder, fly_intruders, payload_of, place_intruders
-from cuav_env.envs.onboard import box_uv, crash_reason, image_motion, observation, observation_vector
-from cuav_env.envs.rewards import pursuit_reward
+from cuav_env.envs.onboard import crash_reason, image_motion, observation, observation_vector, step_reward
 from cuav_env.envs.spaces import OBS_NAMES, action_space, action_to_setpoint, observation_space, parse_action
 from cuav_env.envs.stage import Stage, build_stage
 from cuav_env.envs.views import chase_view, draw_overlay
@@ -164,11 +163,9 @@ class PursuitEnv(gym.Env):
 
         truth = self._observe_truth()
         crashed = self._crash_reason(truth)
-        box_u, box_v = self._box_uv(truth.box)
-        reward, terms = pursuit_reward(cfg.reward, in_view=truth.in_view, box_u=box_u, box_v=box_v,
-                                       distance=truth.distance, action=act, prev_action=self._prev_action,
-                                       crashed=crashed is not None and not self._crash_charged)
-        self._crash_charged = self._crash_charged or crashed is not None  # stepping on after it: charged once
+        # stepping on after a crash: its penalty is charged once
+        reward, terms, self._crash_charged = step_reward(cfg.reward, self.camera.intrinsics, truth, act,
+                                                         self._prev_action, crashed, self._crash_charged)
         self._prev_action = act
         terminated = crashed is not None
         estimate = self._estimate_now(truth)
@@ -256,9 +253,6 @@ class PursuitEnv(gym.Env):
         """The onboard camera's pose at the latest step."""
         self.truth  # noqa: B018 - raises before reset
         return self._cam_pose
-
-    def _box_uv(self, box: tuple[float, float, float, float] | None) -> tuple[float, float]:
-        return box_uv(self.camera.intrinsics, box)
 
     def _crash_reason(self, truth: Truth) -> str | None:
         bodies = [(self.target.spec.span, truth.target),

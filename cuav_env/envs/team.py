@@ -13,7 +13,10 @@ is one radar whose every scan all observers' pipelines read (:mod:`cuav_env.sens
 observer's detector and navigation sensors draw their own noise. The pipelines do not share tracks. The
 detector model reports the targets and intruders, not the other observers: they are the operator's own
 fleet, whose positions it knows (they are in the pixels and can hide a target). An observer that has crashed
-or lost its target is done; its drone is commanded to hover for the rest of the episode.
+or lost its target is done; its drone is commanded to hover for the rest of the episode (its
+:meth:`truth` and :meth:`estimate`, and its tile in :meth:`render`, stay those of the step it was done at).
+``env.other_targets`` react to observer 0 (the evasive behaviour flees it) and start drawn around it, clear
+of every pair's start.
 """
 
 from __future__ import annotations
@@ -33,8 +36,15 @@ from cuav_env.drones.catalog import get_spec
 from cuav_env.drones.drone import Drone
 from cuav_env.envs.conditions import draw_conditions
 from cuav_env.envs.intruders import Intruder, fly_intruders, payload_of, place_intruders
-from cuav_env.envs.onboard import box_uv, crash_reason, image_motion, observation, observation_vector
-from cuav_env.envs.rewards import pursuit_reward
+from cuav_env.envs.onboard import (
+    Action,
+    collided_with,
+    crash_reason,
+    image_motion,
+    observation,
+    observation_vector,
+    step_reward,
+)
 from cuav_env.envs.spaces import action_space, action_to_setpoint, observation_space, parse_action
 from cuav_env.envs.stage import Stage, build_stage
 from cuav_env.envs.team_starts import draw_pair_starts
@@ -47,8 +57,6 @@ from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
 from cuav_env.sensors.shared_radar import SharedRadar
 from cuav_env.team_config import TeamConfig
 from cuav_env.truth import Truth, compute_truth
-
-Action = tuple[float, float, float, float]
 
 
 @dataclass
@@ -65,6 +73,17 @@ class TeamStage:
     def intruders(self) -> tuple[Intruder, ...]:
         """The drones nobody is sent after (``env.other_targets``): the stage's intruders after the targets."""
         return self.stage.intruders[len(self.targets) - 1:]
+
+    def others_of(self, i: int) -> list[tuple[str, Drone]]:
+        """Observer ``i``'s other intruders with their names: the other targets in order, then the intruders.
+        Their order is observer ``i``'s truth ids (``other_target_id(k)``) and its estimator's ``others``."""
+        return [*((f"target_{k}", d) for k, d in enumerate(self.targets) if k != i),
+                *((f"intruder_{k}", it.drone) for k, it in enumerate(self.intruders))]
+
+    def bodies_of(self, i: int) -> list[tuple[str, Drone]]:
+        """Every drone observer ``i`` can fly into, with its name: its target, its others, the other observers."""
+        return [(f"target_{i}", self.targets[i]), *self.others_of(i),
+                *((f"observer_{k}", o) for k, o in enumerate(self.observers) if k != i)]
 
 
 def build_team_stage(cfg: TeamConfig, world_name: str) -> TeamStage:
@@ -92,6 +111,7 @@ class Seat:
     blur_px: tuple[float, float] = (0.0, 0.0)
     last_seen_t: float = 0.0
     crash_charged: bool = False
+    collided_with: str | None = None  # the drone it flew into (its name in TeamStage.bodies_of)
     done: bool = False
     truth: Truth | None = None
     others: tuple[Truth, ...] = field(default_factory=tuple)  # the other targets, then the intruders
@@ -158,7 +178,8 @@ class TeamPursuitEnv(ParallelEnv):
     # ---------------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
-        """Start an episode: draw the world, the conditions and every pair's start from ``seed``."""
+        """Start an episode: draw the world, the conditions and every pair's start from ``seed``. ``options`` are
+        not taken (a warning names any given: PettingZoo's API test passes some); starts are drawn."""
         if self._closed:
             raise ValueError("reset: this env was closed; make a new one to run more episodes")
         if options:
@@ -173,26 +194,32 @@ class TeamPursuitEnv(ParallelEnv):
             camera.sky, camera.lighting = self.conditions.sky, self.conditions.lighting
         starts = draw_pair_starts(self.scenario, rng, team.behaviours, env.observer.start_altitude,
                                   self.config.spacing_m, self.config.spread_m, world.lift, world.clearance)
+        # pair 0 draws from the env's stream, as the single-observer env does; every further pair (its target's
+        # manoeuvres, its observer's sensors) from a stream of its own, so one pair's draws never shift another's
+        streams = [rng, *rng.spawn(len(starts) - 1)]
         world.reset_time()
-        for s, observer, target, behaviour in zip(starts, team.observers, team.targets, team.behaviours,
-                                                  strict=True):
+        for s, observer, target, behaviour, stream in zip(starts, team.observers, team.targets, team.behaviours,
+                                                          streams, strict=True):
             observer.reset(tuple(s.observer), s.observer_yaw)
             target.reset(tuple(s.target), s.target_yaw)
-            behaviour.reset(rng, s.target, s.observer)
+            behaviour.reset(stream, s.target, s.observer)
         if team.intruders:
+            taken = [q for s in starts[1:] for q in (s.observer, s.target)]
             place_intruders(team.intruders, self.scenario, rng.spawn(1)[0], starts[0].observer,
-                            starts[0].observer_yaw, starts[0].target, world.lift, world.clearance)
+                            starts[0].observer_yaw, starts[0].target, world.lift, world.clearance, also_taken=taken)
         self.agents = list(self.possible_agents)
         self._steps = 0
-        if self.radar is not None:
-            self.radar.new_episode()
+        if self.radar is not None:  # one radar, whichever observer reads it first: a stream of its own in a team
+            # (the single env's stream for a team of one, which then draws as PursuitEnv does)
+            self.radar.new_episode(rng if len(starts) == 1 else rng.spawn(1)[0])
         for seat in self.seats:
             seat.prev_action, seat.last_uv, seat.last_seen_t = (0.0, 0.0, 0.0, 0.0), None, 0.0
             seat.crash_charged = seat.done = False
+            seat.collided_with = None
         observations, infos = {}, {}
-        for i, seat in enumerate(self.seats):
+        for i, (seat, stream) in enumerate(zip(self.seats, streams, strict=True)):
             truth = self._observe(i)
-            seat.estimator.reset(rng, truth)
+            seat.estimator.reset(stream, truth)
             self._estimate(i)
             observations[self.possible_agents[i]] = self._observation(i)
             infos[self.possible_agents[i]] = self._info(i, {}, None)
@@ -212,12 +239,18 @@ class TeamPursuitEnv(ParallelEnv):
                              f"action for each live agent {self.agents}")
         team, env = self.team, self.config.env
         acts: dict[int, Action] = {}
+        for i, agent in enumerate(self.possible_agents):  # every action checked before any drone moves
+            if not self.seats[i].done:
+                try:
+                    acts[i] = parse_action(actions[agent])
+                except ValueError as err:
+                    raise ValueError(f"actions[{agent!r}]: {str(err).removeprefix('action: ')}") from None
         for i, (seat, observer) in enumerate(zip(self.seats, team.observers, strict=True)):
             assert seat.truth is not None
             if seat.done:
                 observer.command_velocity(0.0, 0.0, 0.0, 0.0)
                 continue
-            acts[i] = act = parse_action(actions[self.possible_agents[i]])
+            act = acts[i]
             spec = observer.spec
             observer.command_velocity(*action_to_setpoint(act, seat.truth.observer_yaw, spec.max_speed,
                                                           spec.max_climb, spec.max_descent, self._max_yaw_rate))
@@ -234,19 +267,16 @@ class TeamPursuitEnv(ParallelEnv):
             seat, agent = self.seats[i], self.possible_agents[i]
             truth = self._observe(i)
             crashed = self._crash_reason(i)
-            bu, bv = box_uv(team.cameras[i].intrinsics, truth.box)
-            reward, terms = pursuit_reward(env.reward, in_view=truth.in_view, box_u=bu, box_v=bv,
-                                           distance=truth.distance, action=acts[i], prev_action=seat.prev_action,
-                                           crashed=crashed is not None and not seat.crash_charged)
-            seat.crash_charged = seat.crash_charged or crashed is not None
+            reward, terms, seat.crash_charged = step_reward(env.reward, team.cameras[i].intrinsics, truth, acts[i],
+                                                            seat.prev_action, crashed, seat.crash_charged)
             seat.prev_action = acts[i]
             estimate = self._estimate(i)
             lost = env.lost_timeout_s is not None and estimate.t - seat.last_seen_t >= env.lost_timeout_s
             info = self._info(i, terms, crashed)
             info["lost"] = lost
             seat.done = crashed is not None or lost or truncated
-            for d, value in zip(out, (self._observation(i), float(reward), crashed is not None or lost, truncated,
-                                      info), strict=True):
+            for d, value in zip(out, (self._observation(i), reward, crashed is not None or lost, truncated, info),
+                                strict=True):
                 d[agent] = value
         for i in acts:
             if self.seats[i].done:
@@ -266,20 +296,24 @@ class TeamPursuitEnv(ParallelEnv):
         exact = env.perception != "oracle"
         hide = self.world.hidden if exact else None
         t = self.world.time
-        others = [d for k, d in enumerate(team.targets) if k != i] + [it.drone for it in team.intruders]
         seat.truth = compute_truth(t, camera, pose, observer, team.targets[i], target, exact=exact, hide=hide)
         seat.others = tuple(compute_truth(t, camera, pose, observer, d, d.read_state(), exact=exact, hide=hide)
-                            for d in others)
+                            for _, d in team.others_of(i))
         seat.cam_pose = pose
         return seat.truth
 
     def _crash_reason(self, i: int) -> str | None:
         team, seat = self.team, self.seats[i]
         assert seat.truth is not None
-        drones = [*team.targets, *(it.drone for it in team.intruders),
-                  *(o for k, o in enumerate(team.observers) if k != i)]
-        return crash_reason(self.world, team.observers[i].spec.span, seat.truth.observer,
-                            [(d.spec.span, d.read_state()) for d in drones])
+        named = team.bodies_of(i)
+        bodies = [(d.spec.span, d.read_state()) for _, d in named]
+        span = team.observers[i].spec.span
+        reason = crash_reason(self.world, span, seat.truth.observer, bodies)
+        if reason == "collision":
+            k = collided_with(span, seat.truth.observer, bodies)
+            assert k is not None
+            seat.collided_with = named[k][0]
+        return reason
 
     def _estimate(self, i: int) -> Estimate:
         seat = self.seats[i]
@@ -304,7 +338,7 @@ class TeamPursuitEnv(ParallelEnv):
     def _info(self, i: int, terms: dict[str, float], crashed: str | None) -> dict[str, Any]:
         seat, team, cfg = self.seats[i], self.team, self._observer_configs[i]
         assert seat.truth is not None and seat.estimate is not None
-        others = [d for k, d in enumerate(team.targets) if k != i] + [it.drone for it in team.intruders]
+        others = [d for _, d in team.others_of(i)]
         return {
             "truth": seat.truth.as_info(cfg.target.model, cfg.target.payload),
             "estimate": seat.estimate.as_info(),
@@ -313,20 +347,21 @@ class TeamPursuitEnv(ParallelEnv):
             "time": seat.truth.t,
             "step": self._steps,
             "target_index": i,
+            "collided_with": seat.collided_with,
             "other_targets": [{**tr.as_info(d.spec.name, d.payload.kind), "truth_id": other_target_id(k)}
                               for k, (d, tr) in enumerate(zip(others, seat.others, strict=True))],
         }
 
     # ---------------------------------------------------------------------------------
     def truth(self, agent: str) -> Truth:
-        """``agent``'s truth of its target at the latest step."""
+        """``agent``'s truth of its target at its latest step (a done observer's: the step it was done at)."""
         seat = self.seats[self._index(agent)]
         if seat.truth is None:
             raise RuntimeError("TeamPursuitEnv: call reset() first")
         return seat.truth
 
     def estimate(self, agent: str) -> Estimate:
-        """``agent``'s belief about its target at the latest step."""
+        """``agent``'s belief about its target at its latest step (a done observer's: the step it was done at)."""
         self.truth(agent)
         seat = self.seats[self._index(agent)]
         assert seat.estimate is not None
@@ -344,10 +379,9 @@ class TeamPursuitEnv(ParallelEnv):
             return None
         w, h = self.config.env.render_size
         tiles = []
-        for seat, camera in zip(self.seats, self.team.cameras, strict=True):
+        for i, (seat, camera) in enumerate(zip(self.seats, self.team.cameras, strict=True)):
             assert seat.truth is not None and seat.estimate is not None, "call reset() before render()"
-            frame = camera.render(seat.cam_pose, size=(w, h), effects=self.conditions.effects(self._steps,
-                                                                                              seat.blur_px))
+            frame = camera.render(seat.cam_pose, size=(w, h), effects=self._effects(i))
             tiles.append(draw_overlay(frame.rgb, seat.truth, camera.intrinsics, (w, h), detection=seat.estimate.box,
                                       others=[tr.box for tr in seat.others if tr.box is not None]))
         cols = 1 if len(tiles) == 1 else 2

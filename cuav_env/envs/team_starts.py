@@ -43,12 +43,12 @@ def draw_pair_starts(preset: ScenarioPreset, rng: np.random.Generator, behaviour
     """One start per target behaviour in ``behaviours`` (pair ``i`` flies ``behaviours[i]``)."""
     starts: list[PairStart] = []
     for i, behaviour in enumerate(behaviours):
-        if isinstance(behaviour, FollowPath):
-            start = PairStart(*path_start(behaviour.points, clearance))
-        elif i == 0:
+        if i == 0:  # drawn even for a drawn path, as the single-observer env draws it (the same stream after it)
             obs, obs_yaw, tgt, tgt_yaw = sample_start(preset, rng, observer_altitude)
             start = PairStart(lift(obs), obs_yaw, lift(tgt), tgt_yaw)
-        else:
+        if isinstance(behaviour, FollowPath):
+            start = PairStart(*path_start(behaviour.points, clearance))
+        elif i > 0:
             start = _draw_pair(preset, rng, starts, observer_altitude, spacing_m, spread_m, lift)
         starts.append(start)
     return starts

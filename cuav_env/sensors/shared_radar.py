@@ -30,8 +30,10 @@ class SharedRadar:
         """A view of this radar with its own scan schedule, for one estimator."""
         return RadarReader(self)
 
-    def new_episode(self) -> None:
-        """Forget the last scan (time stamps start again at 0)."""
+    def new_episode(self, rng: np.random.Generator) -> None:
+        """A new episode: the radar draws from ``rng`` (whichever reader asks first) and forgets its last scan
+        (time stamps start again at 0)."""
+        self.radar.reset(rng)
         self._scan = None
 
     def scan_at(self, t: float, targets: Sequence[Target]) -> list[RadarDetection]:
@@ -65,8 +67,8 @@ class RadarReader:
         self._next_scan = 0
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
-        """A new episode: the radar draws from ``rng``; the first scan is due at t = 0."""
-        self.shared.radar.reset(rng)
+        """A new episode for this reader: its first scan is due at t = 0. ``rng`` is not used: the radar draws
+        from the stream :meth:`SharedRadar.new_episode` gave it, one for every reader."""
         self._next_scan = 0
 
     def due(self, t: float) -> bool:

@@ -40,12 +40,13 @@ def _cmd_evaluate_team(args: argparse.Namespace) -> int:
 
     result = evaluate_team(lambda agent: make_policy(args.policy, standoff=standoff, control_hz=config.control_hz),
                            options, scenarios=args.scenarios, episodes=args.episodes, seed=args.seed,
-                           seconds=args.seconds, on_episode=plot_first)
+                           seconds=args.seconds, on_episode=plot_first, video_dir=out if args.video else None)
     result["command"] = "cuav " + shlex.join(args.argv)
     result["policy"] = args.policy
     write_json(json_path, result)
     print_team_summary(result)
-    print(f"wrote {json_path}, {', '.join(str(f) for f in figures)}")
+    videos = [out / f"team_{s}.mp4" for s in args.scenarios] if args.video else []
+    print(f"wrote {json_path}, {', '.join(str(f) for f in [*figures, *videos])}")
     return 0
 
 
@@ -88,6 +89,8 @@ def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
     ev.add_argument("--json", required=True, help="write the results here")
     ev.add_argument("--out", default="runs/evaluate_team", help="folder for the figures (the first episode of each "
                                                                 "scenario)")
+    ev.add_argument("--video", action="store_true", help="also write the first episode of each scenario as "
+                                                           "team_<scenario>.mp4 (every onboard view, tiled)")
     ev.add_argument("--scenarios", nargs="+", default=["chase"], help="scenario presets (default chase)")
     ev.add_argument("--episodes", type=int, default=5, help="episodes per scenario (default 5)")
     ev.add_argument("--seed", type=int, default=EVAL_SEED, help=f"episode i is reset with seed + i (default "

@@ -10,24 +10,28 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
 from cuav_env.envs.team import TeamPursuitEnv
-from cuav_env.recording import EpisodeLog
+from cuav_env.recording import EpisodeLog, VideoWriter
 from cuav_env.team_config import TeamConfig
 from perception.validation import ConfigError
 from policies import EVAL_SEED
 from policies.evaluate import Policy, _flat, check_policy, check_run, episode_figures, summarise
 
 
-def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: int, steps: int
-                     ) -> tuple[list[dict[str, Any]], dict[str, EpisodeLog]]:
+def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: int, steps: int,
+                     video: VideoWriter | None = None) -> tuple[list[dict[str, Any]], dict[str, EpisodeLog]]:
     """Fly every observer with its own policy (``policies[agent]``, reset first when it has a ``reset()``) for
     up to ``steps`` steps from ``env.reset(seed=seed)``; an observer stops at its crash or lost timeout, the
-    others fly on. Returns each observer's :func:`episode_figures` (over the ``steps`` planned) and its log."""
+    others fly on. With ``video`` (the env's ``render_mode`` 'rgb_array'), every step's :meth:`render` goes to
+    it. Returns each observer's :func:`episode_figures` (over the ``steps`` planned) and its log."""
     obs, infos = env.reset(seed=seed)
+    if video is not None:
+        video.add(env.render())
     for agent in env.possible_agents:
         if callable(getattr(policies[agent], "reset", None)):  # a policy with memory starts the episode fresh
             policies[agent].reset()
@@ -41,6 +45,8 @@ def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: 
         for agent, info in infos.items():
             logs[agent].add(info, rewards[agent])
         last.update(infos)
+        if video is not None:
+            video.add(env.render())
     records = []
     for k, agent in enumerate(env.possible_agents):
         figures = episode_figures(logs[agent], env.config.env, planned_steps=steps)
@@ -55,10 +61,14 @@ def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: 
 def evaluate_team(policy_for: Callable[[str], Policy], team_options: Mapping[str, Any] | None = None,
                   scenarios: Sequence[str] = ("chase",), episodes: int = 5, seed: int = EVAL_SEED,
                   seconds: float = 30.0, progress: bool = True,
-                  on_episode: Callable[[str, int, dict[str, EpisodeLog]], None] | None = None) -> dict[str, Any]:
+                  on_episode: Callable[[str, int, dict[str, EpisodeLog]], None] | None = None,
+                  video_dir: Path | None = None) -> dict[str, Any]:
     """Fly the team ``episodes`` seeded episodes of each scenario. ``team_options`` are
     :class:`~cuav_env.team_config.TeamConfig` fields (``env.scenario`` is set per scenario; ``max_steps``
-    by ``seconds``). ``on_episode(scenario, i, logs)`` is called after each episode (e.g. to plot it).
+    by ``seconds``). ``on_episode(scenario, i, logs)`` is called after each episode (e.g. to plot it). With
+    ``video_dir``, the first episode of each scenario is also written as ``team_<scenario>.mp4`` there (every
+    observer's onboard view, tiled; rendering draws nothing from the env's streams, so the figures are the
+    same without it).
     Returns ``{"config", "overall", "by_scenario", "by_observer", "collision_episodes", "episodes", "wall_s"}``;
     ``collision_episodes`` counts the episodes where an observer flew into another observer."""
     scenarios = check_run(scenarios, episodes, seed, seconds)
@@ -85,10 +95,19 @@ def evaluate_team(policy_for: Callable[[str], Policy], team_options: Mapping[str
     t0 = time.perf_counter()
     bar = tqdm(total=len(scenarios) * episodes, desc="team evaluation", unit="episode", disable=not progress)
     for scenario in scenarios:
-        env = TeamPursuitEnv(base.replace(env=base.env.replace(scenario=scenario), max_steps=steps))
+        env_config = base.env.replace(scenario=scenario, render_mode="rgb_array" if video_dir else base.env.render_mode)
+        env = TeamPursuitEnv(base.replace(env=env_config, max_steps=steps))
         try:
             for i in range(episodes):
-                recs, logs = run_team_episode(env, policies, seed + i, steps)
+                video = None
+                if video_dir is not None and i == 0:
+                    Path(video_dir).mkdir(parents=True, exist_ok=True)
+                    video = VideoWriter(Path(video_dir) / f"team_{scenario}.mp4", fps=base.env.control_hz)
+                try:
+                    recs, logs = run_team_episode(env, policies, seed + i, steps, video=video)
+                finally:
+                    if video is not None:
+                        video.close()
                 records.extend({"scenario": scenario, **_flat(r)} for r in recs)
                 collisions += any(str(r["collided_with"]).startswith("observer_") for r in recs)
                 if on_episode is not None:

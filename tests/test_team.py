@@ -352,3 +352,36 @@ def test_intruders_start_clear_of_the_starts_they_are_given():
         start = np.asarray(env.team.intruders[0].drone.read_state().position)
         assert np.linalg.norm(start - taken) >= MIN_SEPARATION_M
     env.close()
+
+
+def test_the_video_shows_every_observer_and_changes_no_figure(tmp_path):
+    from policies.team_evaluate import evaluate_team
+
+    options = {"targets": ["phantom", "mavic"], "env": {"perception": "surrogate", "render_size": [160, 90]}}
+    plain = evaluate_team(lambda a: PurePursuit(), options, episodes=1, seconds=1.0, progress=False)
+    filmed = evaluate_team(lambda a: PurePursuit(), options, episodes=1, seconds=1.0, progress=False,
+                           video_dir=tmp_path)
+    assert filmed["episodes"] == plain["episodes"]
+    import imageio.v3 as iio
+
+    frames = iio.imread(tmp_path / "team_chase.mp4")
+    assert frames.shape == (31, 96, 320, 3)  # the reset and 30 steps; two 160 x 90 views side by side (padded to 8)
+    assert frames[:, :, :160].max() > 0 and frames[:, :, 160:].max() > 0
+
+
+def test_collision_episodes_count_observers_flying_into_observers(monkeypatch):
+    import policies.team_evaluate as te
+
+    crashes = iter([[None, None], ["target_0", None], ["observer_1", "observer_0"]])  # episode by episode
+
+    def fake_episode(env, policies, seed, steps, video=None):
+        records = [{"observer": k, "collided_with": c, "crashed": float(c is not None)}
+                   for k, c in enumerate(next(crashes))]
+        return records, {}
+
+    monkeypatch.setattr(te, "run_team_episode", fake_episode)
+    result = te.evaluate_team(lambda a: PurePursuit(), {"targets": ["phantom", "phantom"]}, episodes=3,
+                              seconds=1.0, progress=False)
+    assert result["collision_episodes"] == 1  # the observer flying into its target is a crash, not this
+    assert [e["collided_with"] for e in result["episodes"]] == [None, None, "target_0", None, "observer_1",
+                                                                "observer_0"]

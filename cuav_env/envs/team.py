@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import cv2
 import gymnasium as gym
 import numpy as np
 import pybullet as p
@@ -373,7 +374,7 @@ class TeamPursuitEnv(ParallelEnv):
         return self.possible_agents.index(agent)
 
     def render(self) -> np.ndarray | None:
-        """RGB uint8: every observer's onboard image with its boxes, tiled two across."""
+        """RGB uint8: every observer's onboard image with its boxes and its name, tiled two across."""
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None; pass env={'render_mode': 'rgb_array'}")
             return None
@@ -382,8 +383,12 @@ class TeamPursuitEnv(ParallelEnv):
         for i, (seat, camera) in enumerate(zip(self.seats, self.team.cameras, strict=True)):
             assert seat.truth is not None and seat.estimate is not None, "call reset() before render()"
             frame = camera.render(seat.cam_pose, size=(w, h), effects=self._effects(i))
-            tiles.append(draw_overlay(frame.rgb, seat.truth, camera.intrinsics, (w, h), detection=seat.estimate.box,
-                                      others=[tr.box for tr in seat.others if tr.box is not None]))
+            tile = draw_overlay(frame.rgb, seat.truth, camera.intrinsics, (w, h), detection=seat.estimate.box,
+                                others=[tr.box for tr in seat.others if tr.box is not None])
+            label = f"{self.possible_agents[i]}{' (done)' if seat.done else ''}"
+            cv2.putText(tile, label, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4 * max(1.0, w / 640), (255, 255, 255), 1,
+                        cv2.LINE_AA)
+            tiles.append(tile)
         cols = 1 if len(tiles) == 1 else 2
         while len(tiles) % cols:
             tiles.append(np.zeros_like(tiles[0]))

@@ -1,6 +1,7 @@
 """cuav_env: the PyBullet counter-UAV pursuit simulator and its Gymnasium environment.
 
-Importing this package registers ``CUAVPursuit-v0``.
+Importing this package registers ``CUAVPursuit-v0`` (one observer). Several observers, one per target, are
+:class:`cuav_env.envs.team.TeamPursuitEnv`, a PettingZoo ``ParallelEnv``.
 """
 
 import gymnasium as gym

@@ -18,14 +18,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import pybullet as p
 
 from cuav_env.config import EnvConfig
 from cuav_env.envs.conditions import draw_conditions
 from cuav_env.envs.intruders import Intruder, fly_intruders, payload_of, place_intruders
 from cuav_env.envs.onboard import crash_reason, image_motion, observation, observation_vector, step_reward
 from cuav_env.envs.spaces import OBS_NAMES, action_space, action_to_setpoint, observation_space, parse_action
-from cuav_env.envs.stage import Stage, build_stage
+from cuav_env.envs.stage import ClosesStages, Stage, build_stage
 from cuav_env.envs.views import chase_view, draw_overlay
 from cuav_env.estimation import Estimate
 from cuav_env.scenarios.behaviours import Behaviour, FollowPath
@@ -36,7 +35,7 @@ from cuav_env.sensors.ground_camera import GroundFrame
 from cuav_env.truth import Truth, compute_truth
 
 
-class PursuitEnv(gym.Env):
+class PursuitEnv(ClosesStages, gym.Env):
     """Counter-UAV pursuit. Keyword arguments are the fields of :class:`~cuav_env.config.EnvConfig`."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -315,14 +314,3 @@ class PursuitEnv(gym.Env):
         return draw_overlay(frame.rgb, truth, self.camera.intrinsics, (w, h), detection=self._estimate.box,
                             others=[tr.box for tr in self._intruder_truths if tr.box is not None])
 
-    def close(self) -> None:
-        for stage in self._stages.values():
-            stage.close()
-        self._stages.clear()
-        self._closed = True
-
-    def __del__(self) -> None:
-        try:
-            self.close()
-        except (AttributeError, p.error):
-            pass

@@ -7,6 +7,9 @@ choice when ``world`` is a list) and only moves that stage's bodies: nothing is 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
+
+import pybullet as p
 
 from cuav_env.config import EnvConfig
 from cuav_env.drones.catalog import get_spec
@@ -36,6 +39,25 @@ class Stage:
 
     def close(self) -> None:
         self.world.close()
+
+
+class ClosesStages:
+    """``close()`` and ``__del__`` for an env that keeps one stage per world it has used in ``self._stages``."""
+
+    _stages: dict[str, Any]
+    _closed: bool
+
+    def close(self) -> None:
+        for stage in self._stages.values():
+            stage.close()
+        self._stages.clear()
+        self._closed = True
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except (AttributeError, p.error):
+            pass
 
 
 def build_stage(cfg: EnvConfig, world_name: str, payload: Payload) -> Stage:

@@ -28,13 +28,12 @@ from typing import Any
 import cv2
 import gymnasium as gym
 import numpy as np
-import pybullet as p
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from cuav_env.config import EnvConfig
 from cuav_env.drones.catalog import get_spec
-from cuav_env.drones.drone import Drone
+from cuav_env.drones.drone import Drone, DroneState
 from cuav_env.envs.conditions import draw_conditions
 from cuav_env.envs.intruders import Intruder, fly_intruders, payload_of, place_intruders
 from cuav_env.envs.onboard import (
@@ -47,7 +46,7 @@ from cuav_env.envs.onboard import (
     step_reward,
 )
 from cuav_env.envs.spaces import action_space, action_to_setpoint, observation_space, parse_action
-from cuav_env.envs.stage import Stage, build_stage
+from cuav_env.envs.stage import ClosesStages, Stage, build_stage
 from cuav_env.envs.team_starts import draw_pair_starts
 from cuav_env.envs.views import draw_overlay
 from cuav_env.estimation import Estimate, Estimator, other_target_id
@@ -69,22 +68,34 @@ class TeamStage:
     cameras: tuple[Camera, ...]
     targets: tuple[Drone, ...]
     behaviours: tuple[Behaviour, ...]
+    others: tuple[tuple[tuple[str, Drone], ...], ...] = field(init=False)
+    """``others[i]``: observer ``i``'s other intruders with their names, the other targets in order, then the
+    intruders; their order is observer ``i``'s truth ids (``other_target_id(k)``) and its estimator's ``others``."""
+    bodies: tuple[tuple[tuple[str, Drone], ...], ...] = field(init=False)
+    """``bodies[i]``: every drone observer ``i`` can fly into, with its name: its target, its others, the other
+    observers."""
+
+    def __post_init__(self) -> None:
+        n = len(self.targets)
+        self.others = tuple((*((f"target_{k}", d) for k, d in enumerate(self.targets) if k != i),
+                             *((f"intruder_{k}", it.drone) for k, it in enumerate(self.intruders)))
+                            for i in range(n))
+        self.bodies = tuple(((f"target_{i}", self.targets[i]), *self.others[i],
+                             *((f"observer_{k}", o) for k, o in enumerate(self.observers) if k != i))
+                            for i in range(n))
 
     @property
     def intruders(self) -> tuple[Intruder, ...]:
         """The drones nobody is sent after (``env.other_targets``): the stage's intruders after the targets."""
         return self.stage.intruders[len(self.targets) - 1:]
 
-    def others_of(self, i: int) -> list[tuple[str, Drone]]:
-        """Observer ``i``'s other intruders with their names: the other targets in order, then the intruders.
-        Their order is observer ``i``'s truth ids (``other_target_id(k)``) and its estimator's ``others``."""
-        return [*((f"target_{k}", d) for k, d in enumerate(self.targets) if k != i),
-                *((f"intruder_{k}", it.drone) for k, it in enumerate(self.intruders))]
+    @property
+    def drones(self) -> tuple[Drone, ...]:
+        """Every drone of the world: observers, targets, intruders."""
+        return (*self.observers, *self.targets, *(it.drone for it in self.intruders))
 
-    def bodies_of(self, i: int) -> list[tuple[str, Drone]]:
-        """Every drone observer ``i`` can fly into, with its name: its target, its others, the other observers."""
-        return [(f"target_{i}", self.targets[i]), *self.others_of(i),
-                *((f"observer_{k}", o) for k, o in enumerate(self.observers) if k != i)]
+    def close(self) -> None:
+        self.stage.close()
 
 
 def build_team_stage(cfg: TeamConfig, world_name: str) -> TeamStage:
@@ -111,9 +122,7 @@ class Seat:
     last_uv: tuple[float, float] | None = None
     blur_px: tuple[float, float] = (0.0, 0.0)
     last_seen_t: float = 0.0
-    crash_charged: bool = False
-    collided_with: str | None = None  # the drone it flew into (its name in TeamStage.bodies_of)
-    done: bool = False
+    done: bool = False  # crashed, lost or truncated: a crash is charged once because it ends the observer's run
     truth: Truth | None = None
     others: tuple[Truth, ...] = field(default_factory=tuple)  # the other targets, then the intruders
     cam_pose: CameraPose | None = None
@@ -132,7 +141,7 @@ def share_radar(estimators: list[Estimator]) -> SharedRadar | None:
     return shared
 
 
-class TeamPursuitEnv(ParallelEnv):
+class TeamPursuitEnv(ClosesStages, ParallelEnv):
     """Observer/target pairs in one world. Keyword arguments are the fields of
     :class:`~cuav_env.team_config.TeamConfig` (``env`` a mapping of :class:`EnvConfig` fields)."""
 
@@ -214,16 +223,15 @@ class TeamPursuitEnv(ParallelEnv):
             # (the single env's stream for a team of one, which then draws as PursuitEnv does)
             self.radar.new_episode(rng if len(starts) == 1 else rng.spawn(1)[0])
         for seat in self.seats:
-            seat.prev_action, seat.last_uv, seat.last_seen_t = (0.0, 0.0, 0.0, 0.0), None, 0.0
-            seat.crash_charged = seat.done = False
-            seat.collided_with = None
+            seat.prev_action, seat.last_uv, seat.last_seen_t, seat.done = (0.0, 0.0, 0.0, 0.0), None, 0.0, False
         observations, infos = {}, {}
+        self._read_states()
         for i, (seat, stream) in enumerate(zip(self.seats, streams, strict=True)):
             truth = self._observe(i)
             seat.estimator.reset(stream, truth)
             self._estimate(i)
             observations[self.possible_agents[i]] = self._observation(i)
-            infos[self.possible_agents[i]] = self._info(i, {}, None)
+            infos[self.possible_agents[i]] = self._info(i, {}, None, None)
         return observations, infos
 
     def step(self, actions: dict[str, Any]
@@ -255,25 +263,25 @@ class TeamPursuitEnv(ParallelEnv):
             spec = observer.spec
             observer.command_velocity(*action_to_setpoint(act, seat.truth.observer_yaw, spec.max_speed,
                                                           spec.max_climb, spec.max_descent, self._max_yaw_rate))
-        t = self.world.time
-        observers = [o.read_state() for o in team.observers]  # a done observer's truth is no longer kept
-        for target, behaviour, observer in zip(team.targets, team.behaviours, observers, strict=True):
-            behaviour.update(t, target, target.read_state(), observer)  # each reacts to its own observer
-        fly_intruders(team.intruders, t, [it.drone.read_state() for it in team.intruders], observers[0])
+        t, states = self.world.time, self._states  # read at the end of the last step (or at reset)
+        for target, behaviour, observer in zip(team.targets, team.behaviours, team.observers, strict=True):
+            behaviour.update(t, target, states[target], states[observer])  # each reacts to its own observer
+        fly_intruders(team.intruders, t, [states[it.drone] for it in team.intruders], states[team.observers[0]])
         self.world.step(env.substeps)
         self._steps += 1
+        self._read_states()
         out: tuple[dict, dict, dict, dict, dict] = ({}, {}, {}, {}, {})
         truncated = self._steps >= self.config.max_steps
         for i in acts:
             seat, agent = self.seats[i], self.possible_agents[i]
             truth = self._observe(i)
-            crashed = self._crash_reason(i)
-            reward, terms, seat.crash_charged = step_reward(env.reward, team.cameras[i].intrinsics, truth, acts[i],
-                                                            seat.prev_action, crashed, seat.crash_charged)
+            crashed, hit = self._crash_reason(i)
+            reward, terms, _ = step_reward(env.reward, team.cameras[i].intrinsics, truth, acts[i], seat.prev_action,
+                                           crashed, crash_charged=False)
             seat.prev_action = acts[i]
             estimate = self._estimate(i)
             lost = env.lost_timeout_s is not None and estimate.t - seat.last_seen_t >= env.lost_timeout_s
-            info = self._info(i, terms, crashed)
+            info = self._info(i, terms, crashed, hit)
             info["lost"] = lost
             seat.done = crashed is not None or lost or truncated
             for d, value in zip(out, (self._observation(i), reward, crashed is not None or lost, truncated, info),
@@ -285,36 +293,38 @@ class TeamPursuitEnv(ParallelEnv):
         return out
 
     # ---------------------------------------------------------------------------------
+    def _read_states(self) -> None:
+        """Every drone's state now, read once for every observer's truth and crash check."""
+        self._states: dict[Drone, DroneState] = {d: d.read_state() for d in self.team.drones}
+
     def _observe(self, i: int) -> Truth:
         """Observer ``i``'s truth of its target and of every other target and intruder, through its camera."""
-        team, seat, env = self.team, self.seats[i], self.config.env
-        observer = team.observers[i].read_state()
+        team, seat, env, states = self.team, self.seats[i], self.config.env, self._states
+        observer = states[team.observers[i]]
         camera = team.cameras[i]
         pose = camera.pose(observer.position, observer.quaternion)
-        target = team.targets[i].read_state()
+        target = states[team.targets[i]]
         seat.blur_px, seat.last_uv = image_motion(camera, pose, target.position, seat.last_uv,
                                                   env.camera.exposure_s * env.control_hz)
         exact = env.perception != "oracle"
         hide = self.world.hidden if exact else None
         t = self.world.time
         seat.truth = compute_truth(t, camera, pose, observer, team.targets[i], target, exact=exact, hide=hide)
-        seat.others = tuple(compute_truth(t, camera, pose, observer, d, d.read_state(), exact=exact, hide=hide)
-                            for _, d in team.others_of(i))
+        seat.others = tuple(compute_truth(t, camera, pose, observer, d, states[d], exact=exact, hide=hide)
+                            for _, d in team.others[i])
         seat.cam_pose = pose
         return seat.truth
 
-    def _crash_reason(self, i: int) -> str | None:
-        team, seat = self.team, self.seats[i]
-        assert seat.truth is not None
-        named = team.bodies_of(i)
-        bodies = [(d.spec.span, d.read_state()) for _, d in named]
-        span = team.observers[i].spec.span
-        reason = crash_reason(self.world, span, seat.truth.observer, bodies)
-        if reason == "collision":
-            k = collided_with(span, seat.truth.observer, bodies)
-            assert k is not None
-            seat.collided_with = named[k][0]
-        return reason
+    def _crash_reason(self, i: int) -> tuple[str | None, str | None]:
+        """Why observer ``i`` crashed (None: it did not) and the name of the drone it flew into (a collision)."""
+        truth = self.seats[i].truth
+        assert truth is not None
+        named, observer = self.team.bodies[i], truth.observer
+        bodies = [(d.spec.span, self._states[d]) for _, d in named]
+        span = self.team.observers[i].spec.span
+        reason = crash_reason(self.world, span, observer, bodies)
+        k = collided_with(span, observer, bodies) if reason == "collision" else None
+        return reason, (named[k][0] if k is not None else None)
 
     def _estimate(self, i: int) -> Estimate:
         seat = self.seats[i]
@@ -336,10 +346,10 @@ class TeamPursuitEnv(ParallelEnv):
         return observation(env.obs_mode, vector, camera, seat.cam_pose, self._effects(i), seat.estimate.box,
                            env.image_size, env.crop_size)
 
-    def _info(self, i: int, terms: dict[str, float], crashed: str | None) -> dict[str, Any]:
-        seat, team, cfg = self.seats[i], self.team, self._observer_configs[i]
+    def _info(self, i: int, terms: dict[str, float], crashed: str | None, hit: str | None) -> dict[str, Any]:
+        seat, cfg = self.seats[i], self._observer_configs[i]
         assert seat.truth is not None and seat.estimate is not None
-        others = [d for _, d in team.others_of(i)]
+        others = [d for _, d in self.team.others[i]]
         return {
             "truth": seat.truth.as_info(cfg.target.model, cfg.target.payload),
             "estimate": seat.estimate.as_info(),
@@ -348,7 +358,7 @@ class TeamPursuitEnv(ParallelEnv):
             "time": seat.truth.t,
             "step": self._steps,
             "target_index": i,
-            "collided_with": seat.collided_with,
+            "collided_with": hit,
             "other_targets": [{**tr.as_info(d.spec.name, d.payload.kind), "truth_id": other_target_id(k)}
                               for k, (d, tr) in enumerate(zip(others, seat.others, strict=True))],
         }
@@ -395,14 +405,3 @@ class TeamPursuitEnv(ParallelEnv):
         rows = [np.concatenate(tiles[r:r + cols], axis=1) for r in range(0, len(tiles), cols)]
         return np.concatenate(rows, axis=0)
 
-    def close(self) -> None:
-        for team in self._stages.values():
-            team.stage.close()
-        self._stages.clear()
-        self._closed = True
-
-    def __del__(self) -> None:
-        try:
-            self.close()
-        except (AttributeError, p.error):
-            pass

@@ -24,8 +24,11 @@ def _cmd_evaluate_team(args: argparse.Namespace) -> int:
     out = check_output("out", args.out, folder=True)
     config, env = env_options(args)
     env.pop("scenario", None)  # set per scenario (--scenarios)
+    follows = args.ground_camera_follows
+    if follows is not None and follows.lstrip("-").isdigit():
+        follows = int(follows)
     options: dict[str, Any] = {"targets": other_targets(args.targets, "--targets"), "spacing_m": args.spacing,
-                               "spread_m": args.spread, "env": env}
+                               "spread_m": args.spread, "ground_camera_follows": follows, "env": env}
     options = {k: v for k, v in options.items() if v is not None}
     standoff = standoff_for(config.reward.standoff)
     make_policy(args.policy, standoff=standoff, control_hz=config.control_hz)  # a bad name fails before any work
@@ -69,6 +72,11 @@ def print_team_summary(result: Mapping[str, Any]) -> None:
         print(f"  {label:20s} {fmt(s, 'in_view_fraction', '.3f'):>8s} {fmt(s, 'in_standoff_fraction', '.3f'):>8s} "
               f"{fmt(s, 'track_fraction', '.3f'):>6s} {fmt(s, 'position_rmse_m', '.2f'):>9s} "
               f"{fmt(s, 'other_target_fraction', '.3f'):>8s} {int(round(s['crashed']['mean'] * s['episodes'])):>7d}")
+    followed = {k: s["ground_camera_followed_fraction"] for k, s in result["by_observer"].items()
+                if "ground_camera_followed_fraction" in s}
+    if followed:
+        print("  the ground camera followed: " + ", ".join(f"observer_{k} {v:.3f}" for k, v in followed.items())
+              + " of the steps")
 
 
 def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
@@ -86,6 +94,10 @@ def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
                                                                  "(m, default 40)")
     ev.add_argument("--spread", type=float, default=None, help="observers after the first start within this "
                                                                 "radius of the first's start (m, default 100)")
+    ev.add_argument("--ground-camera-follows", default=None, metavar="PAIR|least_seen",
+                    help="with --ground-camera (one camera, every observer's pipeline reads its frames): the pair "
+                         "whose belief its head follows (default 0), or least_seen (the pair whose observer has "
+                         "gone longest without its target in view)")
     ev.add_argument("--json", required=True, help="write the results here")
     ev.add_argument("--out", default="runs/evaluate_team", help="folder for the figures (the first episode of each "
                                                                 "scenario)")

@@ -290,17 +290,23 @@ class SensorEstimator:
         self.last_inputs = SensorInputs(t, velocity, fix, frame, radar_in, coverage, result, ground_in)
         return self.estimate(t)
 
-    def _ground_frame(self, ground: GroundFrame) -> GroundCameraInput:
-        """Detect in a ground-camera frame and give it to the pipeline (crops only where the pipeline scores
-        pixels with a learned payload classifier)."""
+    def draw_ground_frame(self, ground: GroundFrame) -> GroundCameraInput:
+        """What the pipeline gets from a ground-camera frame: detections drawn by this estimator's detector
+        model from the camera's own stream (:meth:`GroundCamera.reset`), full-resolution crops only where the
+        pipeline scores pixels with a learned payload classifier, and the encoders' reading. Several
+        pipelines sharing one camera feed one draw (``GroundFrame.drawn``)."""
         gc, tr = ground.camera, ground.truth
-        dets = self._detect(tr, gc.camera, gc.rng, others=ground.others)  # its own stream (GroundCamera.reset)
+        dets = self._detect(tr, gc.camera, gc.rng, others=ground.others)
         cfg = self.perception.config
         crops = None
         if self.needs_crops and dets and self.perception.payload is not None and cfg.use_ground_camera \
                 and cfg.ground_payload:
             crops = self._patches(dets, gc.camera, ground.pose, ground.effects)
-        g = GroundCameraInput(tr.t, dets, gc.reading(tr.t), gc.intrinsics, crops)
+        return GroundCameraInput(tr.t, dets, gc.reading(tr.t), gc.intrinsics, crops)
+
+    def _ground_frame(self, ground: GroundFrame) -> GroundCameraInput:
+        """Give a ground-camera frame to the pipeline: its ``drawn`` input, else one drawn now."""
+        g = ground.drawn if ground.drawn is not None else self.draw_ground_frame(ground)
         self.perception.update_ground_camera(g.t, g.detections, g.reading, g.intrinsics, crops=g.crops)
         return g
 

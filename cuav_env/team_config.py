@@ -2,7 +2,9 @@
 
 Every observer carries the same sensors and perception (``env``, an :class:`~cuav_env.config.EnvConfig`);
 observer ``i`` is sent after ``targets[i]`` and sees the other targets, and ``env.other_targets``, as
-other intruders.
+other intruders. The ground radar and ``env.ground_camera`` (SPEC §6: one radar, one PTZ camera) are one
+each, read by every observer's pipeline; the camera's head follows pair ``ground_camera_follows`` (or the
+pair that needs it most, ``'least_seen'``).
 """
 
 from __future__ import annotations
@@ -25,6 +27,16 @@ def to_team_targets(field: str, value: Any) -> tuple[TargetConfig, ...]:
     return to_other_targets(field, value)
 
 
+LEAST_SEEN = "least_seen"
+
+
+def to_follows(field: str, value: Any) -> int | str:
+    """A pair index (0 to ``MAX_PAIRS - 1``) or ``'least_seen'``."""
+    if value == LEAST_SEEN or (isinstance(value, int) and not isinstance(value, bool) and 0 <= value < MAX_PAIRS):
+        return value
+    raise ConfigError(field, f"{value!r} is not allowed; give a pair index 0 to {MAX_PAIRS - 1} or '{LEAST_SEEN}'")
+
+
 @dataclass(frozen=True)
 class TeamConfig(Config):
     """Observer/target pairs flying at once in one world."""
@@ -40,14 +52,23 @@ class TeamConfig(Config):
     spread_m: float = option(100.0, gt=0.0, le=1000.0,
                              doc="observers after the first start within this radius of the first's start")
     max_steps: int = option(1800, ge=1, le=10**7, doc="steps before every observer is truncated")
+    ground_camera_follows: int | str = option(0, convert=to_follows,
+                                              doc="with env.ground_camera: the pair whose observer's belief the one "
+                                                  "ground camera's head follows (every observer's pipeline reads "
+                                                  "its frames), or 'least_seen': the pair whose observer has gone "
+                                                  "longest without its target in its own view")
 
     def validate(self) -> None:
         env = self.env
         if env.target != TargetConfig():
             raise ConfigError("env.target", "is not allowed in a team: each observer's target is one of targets")
-        if env.ground_camera is not None:
-            raise ConfigError("env.ground_camera", "is not allowed in a team yet (its head follows one observer's "
-                                                   "belief); give None")
+        follows = self.ground_camera_follows
+        if follows != LEAST_SEEN and follows >= len(self.targets):
+            raise ConfigError("ground_camera_follows", f"{follows!r} is not allowed with {len(self.targets)} "
+                              f"targets; give a pair index 0 to {len(self.targets) - 1} or '{LEAST_SEEN}'")
+        if self.ground_camera_follows and env.ground_camera is None:
+            raise ConfigError("ground_camera_follows", f"{self.ground_camera_follows!r} is not allowed without "
+                              "env.ground_camera; give a ground camera or leave it 0")
         total = len(self.targets) - 1 + len(env.other_targets)
         if total > MAX_OTHER_TARGETS:
             raise ConfigError("env.other_targets", f"{len(env.other_targets)} intruders beside {len(self.targets)} "

@@ -38,6 +38,8 @@ def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: 
     logs = {a: EpisodeLog() for a in env.possible_agents}
     start = {a: float(i["truth"]["distance"]) for a, i in infos.items()}
     last: dict[str, dict[str, Any]] = {}
+    followed = dict.fromkeys(env.possible_agents, 0)  # steps the ground camera's head followed each pair
+    taken = 0
     for _ in range(steps):
         if not env.agents:
             break
@@ -45,6 +47,9 @@ def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: 
         for agent, info in infos.items():
             logs[agent].add(info, rewards[agent])
         last.update(infos)
+        if "ground_camera" in next(iter(infos.values())):
+            followed[next(iter(infos.values()))["ground_camera"]["follows"]] += 1
+            taken += 1
         if video is not None:
             video.add(env.render())
     records = []
@@ -54,6 +59,8 @@ def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: 
         figures.update({"seed": seed, "observer": k, "target": env.config.targets[k].model,
                         "start_range_m": start[agent], "lost_timeout": bool(info.get("lost")),
                         "collided_with": info.get("collided_with")})
+        if taken:
+            figures["ground_camera_followed_fraction"] = followed[agent] / taken
         records.append(figures)
     return records, logs
 
@@ -121,7 +128,16 @@ def evaluate_team(policy_for: Callable[[str], Policy], team_options: Mapping[str
                        "targets": [t.model for t in base.targets]},
             "overall": summarise(records, seed),
             "by_scenario": {s: summarise([r for r in records if r["scenario"] == s], seed) for s in scenarios},
-            "by_observer": {str(k): summarise([r for r in records if r["observer"] == k], seed)
+            "by_observer": {str(k): _by_observer([r for r in records if r["observer"] == k], seed)
                             for k in range(base.pairs)},
             "collision_episodes": collisions,
             "episodes": records, "wall_s": time.perf_counter() - t0}
+
+
+def _by_observer(records: Sequence[Mapping[str, Any]], seed: int) -> dict[str, Any]:
+    """One observer index's summary, with the mean fraction of steps the ground camera followed its pair."""
+    out = summarise(records, seed)
+    fractions = [r["ground_camera_followed_fraction"] for r in records if "ground_camera_followed_fraction" in r]
+    if fractions:
+        out["ground_camera_followed_fraction"] = sum(fractions) / len(fractions)
+    return out

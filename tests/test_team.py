@@ -32,7 +32,11 @@ def test_passes_the_pettingzoo_parallel_api_test():
     ({"targets": ["phantom"] * (MAX_PAIRS + 1)}, r"targets: 6 targets are not allowed"),
     ({"targets": ["phantom", "dji"]}, r"targets\[1\].model: 'dji' is not allowed"),
     ({"env": {"target": {"model": "fpv"}}}, r"env.target: is not allowed in a team"),
-    ({"env": {"perception": "surrogate", "ground_camera": "default"}}, r"env.ground_camera: is not allowed"),
+    ({"ground_camera_follows": 2, "env": {"perception": "surrogate", "ground_camera": "default"}},
+     r"ground_camera_follows: 2 is not allowed with 2 targets; give a pair index 0 to 1"),
+    ({"ground_camera_follows": 1}, r"ground_camera_follows: 1 is not allowed without env.ground_camera"),
+    ({"env": {"ground_camera": "default"}}, r"env.ground_camera: a ground camera is not allowed with "
+                                            r"perception='oracle'"),
     ({"env": {"perception": "telepathy"}}, r"env.perception: 'telepathy' is not allowed"),
     ({"spacing_m": 50.0, "spread_m": 30.0}, r"spread_m: 30.0 is not allowed below spacing_m 50.0"),
     ({"env": {"other_targets": ["fpv"] * 9}}, r"env.other_targets: 9 intruders beside 2 targets"),
@@ -253,8 +257,31 @@ def test_evaluate_team_scores_each_observer_and_writes_json_and_figures(tmp_path
         main(["evaluate", "team", "--target", "fpv", "--json", str(js)])
 
 
-@pytest.mark.parametrize(("perception", "extra"), [("oracle", {}), ("surrogate", {}),
-                                                   ("classical", {"other_targets": ["mavic"]})])
+def test_evaluate_team_with_the_ground_camera_counts_whom_it_followed(tmp_path, capsys):
+    import json
+
+    from cuav_cli.main import main
+
+    js = tmp_path / "team.json"
+    args = ["evaluate", "team", "--targets", "phantom", "phantom", "--scenarios", "radar_cue", "--episodes", "1",
+            "--seconds", "4", "--perception", "classical", "--ground-camera", "default", "--json", str(js),
+            "--out", str(tmp_path / "fig")]
+    assert main([*args, "--ground-camera-follows", "1"]) == 0
+    followed = json.loads(js.read_text())["by_observer"]
+    assert (followed["0"]["ground_camera_followed_fraction"], followed["1"]["ground_camera_followed_fraction"]) \
+        == (0.0, 1.0)
+    assert "the ground camera followed: observer_0 0.000, observer_1 1.000 of the steps" in capsys.readouterr().out
+    assert main([*args, "--ground-camera-follows", "least_seen"]) == 0
+    followed = json.loads(js.read_text())["by_observer"]
+    assert followed["0"]["ground_camera_followed_fraction"] + followed["1"]["ground_camera_followed_fraction"] \
+        == pytest.approx(1.0)
+    assert main([*args, "--ground-camera-follows", "2"]) == 2
+    assert "ground_camera_follows: 2 is not allowed with 2 targets" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("perception", "extra"), [
+    ("oracle", {}), ("surrogate", {}), ("classical", {"other_targets": ["mavic"]}),
+    ("classical", {"other_targets": ["mavic"], "ground_camera": "default", "scenario": "radar_cue"})])
 def test_a_team_of_one_is_the_single_observer_env_step_for_step(perception, extra):
     """The team env runs one observer through the same functions, draws and order as PursuitEnv."""
     from cuav_env.envs.pursuit import PursuitEnv
@@ -271,9 +298,46 @@ def test_a_team_of_one_is_the_single_observer_env_step_for_step(perception, extr
         team_obs, rewards, _, _, infos = team.step({"observer_0": act})
         np.testing.assert_array_equal(team_obs["observer_0"], obs)
         assert rewards["observer_0"] == reward
+        if "ground_camera" in extra:  # the team's info also names the pair its head follows
+            assert infos["observer_0"]["ground_camera"] == {**info["ground_camera"], "follows": "observer_0"}
     assert infos["observer_0"]["truth"] == info["truth"] and infos["observer_0"]["estimate"] == info["estimate"]
+    if "ground_camera" in extra:  # its frames reached the pipeline and were the same draws
+        assert info["ground_camera"]["frame"]["in_view"] and single.estimator.last_inputs.ground is not None
     single.close()
     team.close()
+
+
+def test_every_observer_reads_the_one_ground_cameras_frames_with_its_own_truth_ids():
+    """radar_cue, two targets far out: one ground camera, its head on pair 1's belief; at each frame both pipelines
+    get the same detections, the target of one being the other's intruder, and the head ends on target 1."""
+    from cuav_env.estimation import OTHER_TARGET_ID0
+
+    env = TeamPursuitEnv(targets=["phantom", "phantom"], ground_camera_follows=1,
+                         env={"perception": "classical", "scenario": "radar_cue", "ground_camera": "default",
+                              "render_mode": "rgb_array", "render_size": [64, 36]})
+    env.reset(seed=3)
+    frames, pairs = 0, set()
+    for _ in range(300):
+        _, _, _, _, infos = env.step(dict.fromkeys(env.agents, HOVER))
+        a, b = (seat.estimator.last_inputs.ground for seat in env.seats)
+        assert (a is None) == (b is None)
+        if a is None:
+            continue
+        frames += 1
+        assert a.t == b.t and a.reading == b.reading
+        assert [d.box for d in a.detections] == [d.box for d in b.detections]
+        pairs |= {(da.truth_id, db.truth_id) for da, db in zip(a.detections, b.detections, strict=True)}
+    assert frames == 100  # 10 frames/s over 10 s
+    assert (OTHER_TARGET_ID0, TARGET_ID) in pairs and pairs <= {(TARGET_ID, OTHER_TARGET_ID0),
+                                                                (OTHER_TARGET_ID0, TARGET_ID), (-1, -1)}
+    gc, states = env.team.ground_camera, env._states
+    bearing = [math.atan2(*(np.asarray(states[t].position) - gc.position)[1::-1]) for t in env.team.targets]
+    assert abs(gc.pan - bearing[1]) < math.radians(1.0) < abs(gc.pan - bearing[0])
+    assert infos["observer_1"]["ground_camera"]["frame"]["in_view"]
+    assert infos["observer_0"]["ground_camera"]["pan_deg"] == infos["observer_1"]["ground_camera"]["pan_deg"]
+    frame = env.render()  # the two onboard views, then the ground camera's frame, its fourth tile empty
+    assert frame.shape == (72, 128, 3) and frame[36:, :64].max() > 0 and frame[36:, 64:].max() == 0
+    env.close()
 
 
 def test_every_observer_reads_the_one_radars_scans_with_its_own_truth_ids():
@@ -385,3 +449,37 @@ def test_collision_episodes_count_observers_flying_into_observers(monkeypatch):
     assert result["collision_episodes"] == 1  # the observer flying into its target is a crash, not this
     assert [e["collided_with"] for e in result["episodes"]] == [None, None, "target_0", None, "observer_1",
                                                                 "observer_0"]
+
+
+def test_least_seen_tasking_keeps_a_needy_pair_and_hands_over_to_the_neediest():
+    from cuav_env.envs.team_ground import HAND_OVER_S, least_seen_pair
+
+    long, short = HAND_OVER_S + 2.0, HAND_OVER_S / 2
+    assert least_seen_pair(0, {0: long, 1: long + 5.0}) == 0  # its observer still lacks the target: stays
+    assert least_seen_pair(0, {0: short, 1: long, 2: long + 1.0}) == 2  # seen again: to the one lacking it longest
+    assert least_seen_pair(0, {0: short, 1: short + 0.1}) == 0  # nobody needs it more
+    assert least_seen_pair(1, {0: long, 2: long}) == 0  # pair 1 done or without a belief: the neediest, lower index
+    assert least_seen_pair(1, {0: short}) == 0
+    assert least_seen_pair(1, {}) == 1  # no belief anywhere: the head holds
+
+
+def test_least_seen_moves_the_head_to_the_pair_whose_observer_lacks_its_target():
+    """radar_cue: observer 0 chases and acquires its target; observer 1 hovers and never does. The head starts on
+    pair 0, hands over once observer 0 has its own view, and ends on target 1."""
+    env = TeamPursuitEnv(targets=["phantom", "phantom"], ground_camera_follows="least_seen",
+                         env={"perception": "classical", "scenario": "radar_cue", "ground_camera": "default"})
+    obs, infos = env.reset(seed=4)
+    chase = PurePursuit()
+    follows, seen = [], []
+    for _ in range(450):
+        obs, _, _, _, infos = env.step({"observer_0": chase(obs["observer_0"]), "observer_1": HOVER})
+        follows.append(infos["observer_0"]["ground_camera"]["follows"])
+        seen.append((infos["observer_0"]["estimate"]["in_view"], infos["observer_1"]["estimate"]["in_view"]))
+    first_seen = next(k for k, (a, _) in enumerate(seen) if a)
+    hand_over = follows.index("observer_1")
+    assert not any(b for _, b in seen) and set(follows[:hand_over]) == {"observer_0"}
+    assert first_seen <= hand_over <= first_seen + 2 and set(follows[hand_over:]) == {"observer_1"}
+    gc, states = env.team.ground_camera, env._states
+    bearing = [math.atan2(*(np.asarray(states[t].position) - gc.position)[1::-1]) for t in env.team.targets]
+    assert abs(gc.pan - bearing[1]) < math.radians(1.0) < abs(gc.pan - bearing[0])
+    env.close()

@@ -282,22 +282,12 @@ class PursuitEnv(ClosesStages, gym.Env):
             "step": self._steps,
         }
         if self.ground_camera is not None:
-            info["ground_camera"] = self._ground_info()
+            info["ground_camera"] = self.ground_camera.info(self._ground_frame)
         if self.intruders:
             info["other_targets"] = [
                 {**tr.as_info(it.model, it.drone.payload.kind), "truth_id": it.truth_id}
                 for it, tr in zip(self.intruders, self._intruder_truths, strict=True)]
         return info
-
-    def _ground_info(self) -> dict[str, Any]:
-        """The ground camera's head now and its latest frame's truth (None before its first frame)."""
-        gc = self.ground_camera
-        assert gc is not None
-        frame, seen = None, self._ground_frame.truth if self._ground_frame is not None else None
-        if seen is not None:
-            frame = {"t": seen.t, "box": list(seen.box) if seen.box is not None else None, "in_view": seen.in_view,
-                     "distance": seen.distance, "visible_fraction": seen.visible_fraction}
-        return {"pan_deg": math.degrees(gc.pan), "tilt_deg": math.degrees(gc.tilt), "frame": frame}
 
     # ---------------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:

@@ -9,8 +9,10 @@ other targets as other intruders, with the operator's designation of its own tar
 :class:`~cuav_env.envs.pursuit.PursuitEnv` (the same functions, :mod:`cuav_env.envs.onboard`).
 
 What is shared and what is not: the weather and lighting are drawn once per episode, and the ground radar
-is one radar whose every scan all observers' pipelines read (:mod:`cuav_env.sensors.shared_radar`); each
-observer's detector and navigation sensors draw their own noise. The pipelines do not share tracks. The
+is one radar whose every scan all observers' pipelines read (:mod:`cuav_env.sensors.shared_radar`), and
+``env.ground_camera`` is one pan-tilt camera whose every frame they all read, its head following pair
+``ground_camera_follows`` (:mod:`cuav_env.envs.team_ground`); each observer's onboard detector and
+navigation sensors draw their own noise. The pipelines do not share tracks. The
 detector model reports the targets and intruders, not the other observers: they are the operator's own
 fleet, whose positions it knows (they are in the pixels and can hide a target). An observer that has crashed
 or lost its target is done; its drone is commanded to hover for the rest of the episode (its
@@ -22,7 +24,7 @@ of every pair's start.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Iterable
 from typing import Any
 
 import cv2
@@ -32,10 +34,9 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from cuav_env.config import EnvConfig
-from cuav_env.drones.catalog import get_spec
 from cuav_env.drones.drone import Drone, DroneState
 from cuav_env.envs.conditions import draw_conditions
-from cuav_env.envs.intruders import Intruder, fly_intruders, payload_of, place_intruders
+from cuav_env.envs.intruders import fly_intruders, payload_of, place_intruders
 from cuav_env.envs.onboard import (
     Action,
     collided_with,
@@ -46,99 +47,18 @@ from cuav_env.envs.onboard import (
     step_reward,
 )
 from cuav_env.envs.spaces import action_space, action_to_setpoint, observation_space, parse_action
-from cuav_env.envs.stage import ClosesStages, Stage, build_stage
+from cuav_env.envs.stage import ClosesStages
+from cuav_env.envs.team_ground import least_seen_pair, shared_ground_frames
+from cuav_env.envs.team_stage import Seat, TeamStage, build_team_stage, share_radar
 from cuav_env.envs.team_starts import draw_pair_starts
 from cuav_env.envs.views import draw_overlay
-from cuav_env.estimation import Estimate, Estimator, other_target_id
-from cuav_env.scenarios.behaviours import Behaviour
+from cuav_env.estimation import Estimate, other_target_id
 from cuav_env.scenarios.presets import SCENARIOS
-from cuav_env.sensing import make_estimator
-from cuav_env.sensors.camera import Camera, CameraPose, ImageEffects
-from cuav_env.sensors.shared_radar import SharedRadar
-from cuav_env.team_config import TeamConfig
+from cuav_env.sensing import SensorEstimator, make_estimator
+from cuav_env.sensors.camera import ImageEffects
+from cuav_env.sensors.ground_camera import GroundFrame
+from cuav_env.team_config import LEAST_SEEN, TeamConfig
 from cuav_env.truth import Truth, compute_truth
-
-
-@dataclass
-class TeamStage:
-    """One world with every pair's drones and every observer's camera (built once per world)."""
-
-    stage: Stage
-    observers: tuple[Drone, ...]
-    cameras: tuple[Camera, ...]
-    targets: tuple[Drone, ...]
-    behaviours: tuple[Behaviour, ...]
-    others: tuple[tuple[tuple[str, Drone], ...], ...] = field(init=False)
-    """``others[i]``: observer ``i``'s other intruders with their names, the other targets in order, then the
-    intruders; their order is observer ``i``'s truth ids (``other_target_id(k)``) and its estimator's ``others``."""
-    bodies: tuple[tuple[tuple[str, Drone], ...], ...] = field(init=False)
-    """``bodies[i]``: every drone observer ``i`` can fly into, with its name: its target, its others, the other
-    observers."""
-
-    def __post_init__(self) -> None:
-        n = len(self.targets)
-        self.others = tuple((*((f"target_{k}", d) for k, d in enumerate(self.targets) if k != i),
-                             *((f"intruder_{k}", it.drone) for k, it in enumerate(self.intruders)))
-                            for i in range(n))
-        self.bodies = tuple(((f"target_{i}", self.targets[i]), *self.others[i],
-                             *((f"observer_{k}", o) for k, o in enumerate(self.observers) if k != i))
-                            for i in range(n))
-
-    @property
-    def intruders(self) -> tuple[Intruder, ...]:
-        """The drones nobody is sent after (``env.other_targets``): the stage's intruders after the targets."""
-        return self.stage.intruders[len(self.targets) - 1:]
-
-    @property
-    def drones(self) -> tuple[Drone, ...]:
-        """Every drone of the world: observers, targets, intruders."""
-        return (*self.observers, *self.targets, *(it.drone for it in self.intruders))
-
-    def close(self) -> None:
-        self.stage.close()
-
-
-def build_team_stage(cfg: TeamConfig, world_name: str) -> TeamStage:
-    """The world ``world_name`` with target 0 as its target, the other targets and ``env.other_targets`` as its
-    intruders, and one observer and camera per target."""
-    stage = build_stage(cfg.world_config(), world_name, payload_of(cfg.targets[0]))
-    world, env = stage.world, cfg.env
-    observers, cameras = [stage.observer], [stage.camera]
-    for i in range(1, cfg.pairs):
-        observers.append(world.add_drone(get_spec(env.observer.model), position=(0.0, -10.0 * i, 30.0)))
-        cameras.append(Camera(world.client, env.camera))
-        world.attach(cameras[-1])
-    paired = stage.intruders[:cfg.pairs - 1]
-    return TeamStage(stage, tuple(observers), tuple(cameras), (stage.target, *(it.drone for it in paired)),
-                     (stage.behaviour, *(it.behaviour for it in paired)))
-
-
-@dataclass
-class Seat:
-    """What one observer remembers between steps."""
-
-    estimator: Estimator
-    prev_action: Action = (0.0, 0.0, 0.0, 0.0)
-    last_uv: tuple[float, float] | None = None
-    blur_px: tuple[float, float] = (0.0, 0.0)
-    last_seen_t: float = 0.0
-    done: bool = False  # crashed, lost or truncated: a crash is charged once because it ends the observer's run
-    truth: Truth | None = None
-    others: tuple[Truth, ...] = field(default_factory=tuple)  # the other targets, then the intruders
-    cam_pose: CameraPose | None = None
-    estimate: Estimate | None = None
-
-
-def share_radar(estimators: list[Estimator]) -> SharedRadar | None:
-    """Make the estimators' radars one (the first's, :class:`SharedRadar`); None when they have none (oracle
-    mode, ``radar=None``)."""
-    radar = getattr(estimators[0], "radar", None)
-    if radar is None:
-        return None
-    shared = SharedRadar(radar)
-    for estimator in estimators:
-        estimator.radar = shared.reader()  # type: ignore[attr-defined]
-    return shared
 
 
 class TeamPursuitEnv(ClosesStages, ParallelEnv):
@@ -172,6 +92,10 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         self.seats = [Seat(make_estimator(c, payload_of(c.target).loaded)) for c in self._observer_configs]
         self.radar = share_radar([seat.estimator for seat in self.seats])
         self._steps = 0
+        follows = self.config.ground_camera_follows
+        self.followed: int = 0 if follows == LEAST_SEEN else follows
+        """The pair whose belief the ground camera's head follows now (``ground_camera_follows``, or the one
+        ``'least_seen'`` picked)."""
 
     def observation_space(self, agent: str) -> gym.Space:
         return self._observation_space
@@ -213,6 +137,10 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
             observer.reset(tuple(s.observer), s.observer_yaw)
             target.reset(tuple(s.target), s.target_yaw)
             behaviour.reset(stream, s.target, s.observer)
+        if team.ground_camera is not None:  # its own stream, drawn where PursuitEnv draws it
+            team.ground_camera.camera.sky = self.conditions.sky
+            team.ground_camera.camera.lighting = self.conditions.lighting
+            team.ground_camera.reset(rng.spawn(1)[0])
         if team.intruders:
             taken = [q for s in starts[1:] for q in (s.observer, s.target)]
             place_intruders(team.intruders, self.scenario, rng.spawn(1)[0], starts[0].observer,
@@ -224,14 +152,16 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
             self.radar.new_episode(rng if len(starts) == 1 else rng.spawn(1)[0])
         for seat in self.seats:
             seat.prev_action, seat.last_uv, seat.last_seen_t, seat.done = (0.0, 0.0, 0.0, 0.0), None, 0.0, False
-        observations, infos = {}, {}
+            seat.ground_frame = None
+        follows = self.config.ground_camera_follows
+        self.followed = 0 if follows == LEAST_SEEN else follows
         self._read_states()
         for i, (seat, stream) in enumerate(zip(self.seats, streams, strict=True)):
-            truth = self._observe(i)
-            seat.estimator.reset(stream, truth)
-            self._estimate(i)
-            observations[self.possible_agents[i]] = self._observation(i)
-            infos[self.possible_agents[i]] = self._info(i, {}, None, None)
+            seat.estimator.reset(stream, self._observe(i))
+        live = range(len(self.seats))
+        self._estimate_all(live)
+        observations = {self.possible_agents[i]: self._observation(i) for i in live}
+        infos = {self.possible_agents[i]: self._info(i, {}, None, None) for i in live}
         return observations, infos
 
     def step(self, actions: dict[str, Any]
@@ -272,15 +202,20 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         self._read_states()
         out: tuple[dict, dict, dict, dict, dict] = ({}, {}, {}, {}, {})
         truncated = self._steps >= self.config.max_steps
+        scored = {}
         for i in acts:
-            seat, agent = self.seats[i], self.possible_agents[i]
+            seat = self.seats[i]
             truth = self._observe(i)
             crashed, hit = self._crash_reason(i)
             reward, terms, _ = step_reward(env.reward, team.cameras[i].intrinsics, truth, acts[i], seat.prev_action,
                                            crashed, crash_charged=False)
             seat.prev_action = acts[i]
-            estimate = self._estimate(i)
-            lost = env.lost_timeout_s is not None and estimate.t - seat.last_seen_t >= env.lost_timeout_s
+            scored[i] = (reward, terms, crashed, hit)
+        self._estimate_all(acts)
+        for i, (reward, terms, crashed, hit) in scored.items():
+            seat, agent = self.seats[i], self.possible_agents[i]
+            assert seat.estimate is not None
+            lost = env.lost_timeout_s is not None and seat.estimate.t - seat.last_seen_t >= env.lost_timeout_s
             info = self._info(i, terms, crashed, hit)
             info["lost"] = lost
             seat.done = crashed is not None or lost or truncated
@@ -326,14 +261,43 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         k = collided_with(span, observer, bodies) if reason == "collision" else None
         return reason, (named[k][0] if k is not None else None)
 
-    def _estimate(self, i: int) -> Estimate:
-        seat = self.seats[i]
-        assert seat.truth is not None and seat.cam_pose is not None
-        seat.estimate = seat.estimator.update(seat.truth, self.team.cameras[i], seat.cam_pose, self._effects(i),
-                                              others=seat.others)
-        if seat.estimate.in_view:
-            seat.last_seen_t = seat.estimate.t
-        return seat.estimate
+    def _estimate_all(self, live: Iterable[int]) -> None:
+        """Run the pipelines of the ``live`` observers on this step's sensors (a ground-camera frame, when due,
+        is one draw for all), then turn the ground camera's head towards the followed pair's belief."""
+        live = list(live)
+        frames = self._ground_frames()
+        for i in live:
+            seat = self.seats[i]
+            assert seat.truth is not None and seat.cam_pose is not None
+            if frames[i] is not None:
+                seat.ground_frame = frames[i]
+            seat.estimate = seat.estimator.update(seat.truth, self.team.cameras[i], seat.cam_pose, self._effects(i),
+                                                  ground=frames[i], others=seat.others)
+            if seat.estimate.in_view:
+                seat.last_seen_t = seat.estimate.t
+        gc = self.team.ground_camera
+        if gc is None:
+            return
+        # a pair the head may follow: live (a done pair's belief is not updated) and with a belief to point at
+        followable = {i: self.seats[i] for i in live if self.seats[i].estimate is not None
+                      and self.seats[i].estimate.has_track and self.seats[i].estimate.position_world is not None}
+        if self.config.ground_camera_follows == LEAST_SEEN:
+            self.followed = least_seen_pair(self.followed, {i: self.world.time - seat.last_seen_t
+                                                            for i, seat in followable.items()})
+        if self.followed in followable:  # else the head holds still
+            gc.point_at(np.asarray(followable[self.followed].estimate.position_world), self.control_dt)
+
+    def _ground_frames(self) -> list[GroundFrame | None]:
+        """Each observer's ground-camera frame when one is due now (:func:`shared_ground_frames`), else Nones."""
+        team, gc, t = self.team, self.team.ground_camera, self.world.time
+        if gc is None or not gc.due(t):
+            return [None] * len(self.seats)
+        first = self.seats[0].estimator
+        assert isinstance(first, SensorEstimator)  # a ground camera needs a sensor perception mode
+        effects = self.conditions.effects(self._steps, (0.0, 0.0))
+        return shared_ground_frames(gc, first.draw_ground_frame, t, effects,
+                                    [team.seen_by(i) for i in range(len(self.seats))], self._states,
+                                    self._states[team.observers[0]], self.world.hidden)
 
     def _effects(self, i: int) -> ImageEffects:
         return self.conditions.effects(self._steps, self.seats[i].blur_px)
@@ -350,6 +314,9 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         seat, cfg = self.seats[i], self._observer_configs[i]
         assert seat.truth is not None and seat.estimate is not None
         others = [d for _, d in self.team.others[i]]
+        ground = {} if self.team.ground_camera is None else {
+            "ground_camera": {**self.team.ground_camera.info(seat.ground_frame),
+                              "follows": self.possible_agents[self.followed]}}
         return {
             "truth": seat.truth.as_info(cfg.target.model, cfg.target.payload),
             "estimate": seat.estimate.as_info(),
@@ -361,6 +328,7 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
             "collided_with": hit,
             "other_targets": [{**tr.as_info(d.spec.name, d.payload.kind), "truth_id": other_target_id(k)}
                               for k, (d, tr) in enumerate(zip(others, seat.others, strict=True))],
+            **ground,
         }
 
     # ---------------------------------------------------------------------------------
@@ -384,7 +352,8 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         return self.possible_agents.index(agent)
 
     def render(self) -> np.ndarray | None:
-        """RGB uint8: every observer's onboard image with its boxes and its name, tiled two across."""
+        """RGB uint8: every observer's onboard image with its boxes and its name, tiled two across (then the
+        ground camera's latest frame, with a ground camera)."""
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None; pass env={'render_mode': 'rgb_array'}")
             return None
@@ -398,6 +367,16 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
             label = f"{self.possible_agents[i]}{' (done)' if seat.done else ''}"
             cv2.putText(tile, label, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4 * max(1.0, w / 640), (255, 255, 255), 1,
                         cv2.LINE_AA)
+            tiles.append(tile)
+        k = self.followed
+        ground = self.seats[k].ground_frame
+        if ground is not None:  # the ground camera's latest frame, boxed as observer k's pipeline was given it
+            g = ground.camera.camera
+            frame = g.render(ground.pose, size=(w, h), effects=ground.effects)
+            tile = draw_overlay(frame.rgb, ground.truth, g.intrinsics, (w, h),
+                                others=[tr.box for tr in ground.others if tr.box is not None])
+            cv2.putText(tile, f"ground camera (follows {self.possible_agents[k]})", (6, 16), cv2.FONT_HERSHEY_SIMPLEX,
+                        0.4 * max(1.0, w / 640), (255, 255, 255), 1, cv2.LINE_AA)
             tiles.append(tile)
         cols = 1 if len(tiles) == 1 else 2
         while len(tiles) % cols:

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from cuav_env.config import CameraConfig, GroundCameraConfig
+from cuav_env.sensor_inputs import GroundCameraInput
 from cuav_env.sensors.camera import Camera, CameraPose, FrameClock, ImageEffects
 from cuav_env.truth import Truth
 from perception.camera_model import Intrinsics
@@ -95,6 +97,15 @@ class GroundCamera:
         want_tilt = min(max(want_tilt, self._tilt_lo), self._tilt_hi)
         self.tilt += float(np.clip(want_tilt - self.tilt, -step_tilt, step_tilt))
 
+    def info(self, frame: GroundFrame | None) -> dict[str, Any]:
+        """The head now and ``frame``'s truth of the target (None before the first frame), for an env's info."""
+        seen = frame.truth if frame is not None else None
+        shot = None
+        if seen is not None:
+            shot = {"t": seen.t, "box": list(seen.box) if seen.box is not None else None, "in_view": seen.in_view,
+                    "distance": seen.distance, "visible_fraction": seen.visible_fraction}
+        return {"pan_deg": math.degrees(self.pan), "tilt_deg": math.degrees(self.tilt), "frame": shot}
+
 
 @dataclass(frozen=True, eq=False)
 class GroundFrame:
@@ -106,3 +117,7 @@ class GroundFrame:
     truth: Truth
     effects: ImageEffects | None = None
     others: tuple[Truth, ...] = ()  # the other intruders seen through it (EnvConfig.other_targets)
+    drawn: GroundCameraInput | None = None
+    """The frame's detections and encoder reading when they were drawn already (one camera read by several
+    pipelines, each with its own truth ids: :class:`~cuav_env.envs.team.TeamPursuitEnv`); None: the
+    estimator draws them."""

@@ -25,8 +25,6 @@ def _cmd_evaluate_team(args: argparse.Namespace) -> int:
     config, env = env_options(args)
     env.pop("scenario", None)  # set per scenario (--scenarios)
     follows = args.ground_camera_follows
-    if follows is not None and follows.lstrip("-").isdigit():
-        follows = int(follows)
     options: dict[str, Any] = {"targets": other_targets(args.targets, "--targets"), "spacing_m": args.spacing,
                                "spread_m": args.spread, "ground_camera_follows": follows, "env": env}
     options = {k: v for k, v in options.items() if v is not None}
@@ -79,6 +77,11 @@ def print_team_summary(result: Mapping[str, Any]) -> None:
               + " of the steps")
 
 
+def _pair_or_name(value: str) -> int | str:
+    """``--ground-camera-follows``: a pair index as an int, a name (``least_seen``) as it is (TeamConfig checks it)."""
+    return int(value) if value.isdigit() else value
+
+
 def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
     """``cuav evaluate team`` (joins the ``evaluate`` sub-commands)."""
     # no abbreviations: --target (the single env's flag) must not be read as --targets
@@ -94,7 +97,7 @@ def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
                                                                  "(m, default 40)")
     ev.add_argument("--spread", type=float, default=None, help="observers after the first start within this "
                                                                 "radius of the first's start (m, default 100)")
-    ev.add_argument("--ground-camera-follows", default=None, metavar="PAIR|least_seen",
+    ev.add_argument("--ground-camera-follows", default=None, metavar="PAIR|least_seen", type=_pair_or_name,
                     help="with --ground-camera (one camera, every observer's pipeline reads its frames): the pair "
                          "whose belief its head follows (default 0), or least_seen (the pair whose observer has "
                          "gone longest without its target in view)")

@@ -10,6 +10,7 @@ pair that needs it most, ``'least_seen'``).
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,8 +33,10 @@ LEAST_SEEN = "least_seen"
 
 def to_follows(field: str, value: Any) -> int | str:
     """A pair index (0 to ``MAX_PAIRS - 1``) or ``'least_seen'``."""
-    if value == LEAST_SEEN or (isinstance(value, int) and not isinstance(value, bool) and 0 <= value < MAX_PAIRS):
+    if value == LEAST_SEEN:
         return value
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool) and 0 <= value < MAX_PAIRS:
+        return int(value)
     raise ConfigError(field, f"{value!r} is not allowed; give a pair index 0 to {MAX_PAIRS - 1} or '{LEAST_SEEN}'")
 
 
@@ -55,8 +58,10 @@ class TeamConfig(Config):
     ground_camera_follows: int | str = option(0, convert=to_follows,
                                               doc="with env.ground_camera: the pair whose observer's belief the one "
                                                   "ground camera's head follows (every observer's pipeline reads "
-                                                  "its frames), or 'least_seen': the pair whose observer has gone "
-                                                  "longest without its target in its own view")
+                                                  "its frames; once that observer is done, as 'least_seen'), or "
+                                                  "'least_seen': it stays on a pair while that pair's observer "
+                                                  "lacks its target in its own view, then moves to the pair that "
+                                                  "has lacked it longest")
 
     def validate(self) -> None:
         env = self.env

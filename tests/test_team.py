@@ -35,6 +35,9 @@ def test_passes_the_pettingzoo_parallel_api_test():
     ({"ground_camera_follows": 2, "env": {"perception": "surrogate", "ground_camera": "default"}},
      r"ground_camera_follows: 2 is not allowed with 2 targets; give a pair index 0 to 1"),
     ({"ground_camera_follows": 1}, r"ground_camera_follows: 1 is not allowed without env.ground_camera"),
+    ({"ground_camera_follows": "least_seen"}, r"ground_camera_follows: 'least_seen' is not allowed without"),
+    *(({"ground_camera_follows": v}, rf"ground_camera_follows: {v!r} is not allowed; give a pair index 0 to 4 or "
+                                     r"'least_seen'") for v in (-1, True, "nearest", 1.5)),
     ({"env": {"ground_camera": "default"}}, r"env.ground_camera: a ground camera is not allowed with "
                                             r"perception='oracle'"),
     ({"env": {"perception": "telepathy"}}, r"env.perception: 'telepathy' is not allowed"),
@@ -298,8 +301,10 @@ def test_a_team_of_one_is_the_single_observer_env_step_for_step(perception, extr
         team_obs, rewards, _, _, infos = team.step({"observer_0": act})
         np.testing.assert_array_equal(team_obs["observer_0"], obs)
         assert rewards["observer_0"] == reward
-        if "ground_camera" in extra:  # the team's info also names the pair its head follows
-            assert infos["observer_0"]["ground_camera"] == {**info["ground_camera"], "follows": "observer_0"}
+        if "ground_camera" in extra:  # the team's info also names the pair its head follows, and if it turned
+            ground = dict(infos["observer_0"]["ground_camera"])
+            assert ground.pop("follows") == "observer_0" and ground.pop("pointing") == info["estimate"]["has_track"]
+            assert ground == info["ground_camera"]
     assert infos["observer_0"]["truth"] == info["truth"] and infos["observer_0"]["estimate"] == info["estimate"]
     if "ground_camera" in extra:  # its frames reached the pipeline and were the same draws
         assert info["ground_camera"]["frame"]["in_view"] and single.estimator.last_inputs.ground is not None
@@ -483,3 +488,62 @@ def test_least_seen_moves_the_head_to_the_pair_whose_observer_lacks_its_target()
     bearing = [math.atan2(*(np.asarray(states[t].position) - gc.position)[1::-1]) for t in env.team.targets]
     assert abs(gc.pan - bearing[1]) < math.radians(1.0) < abs(gc.pan - bearing[0])
     env.close()
+
+
+def test_a_ground_frame_is_relabelled_drone_by_drone_for_every_observer():
+    """Three pairs and an intruder: each observer lists the others in its own order, so a detection's id is a
+    permutation, not a swap; every observer's copy of a detection must name the same drone."""
+    from cuav_env.envs.team_ground import shared_ground_frames, truth_ids
+    from cuav_env.estimation import other_target_id
+    from cuav_env.sensor_inputs import GroundCameraInput
+    from perception.types import Detection
+
+    env = TeamPursuitEnv(targets=["phantom", "mavic", "inspire"], env={
+        "perception": "classical", "ground_camera": "default", "other_targets": ["fpv"]})
+    env.reset(seed=1)
+    team, gc = env.team, env.team.ground_camera
+    ids0 = [TARGET_ID, *(other_target_id(k) for k in range(3)), -1]  # observer 0's: its target, 3 others, a false alarm
+
+    def draw(frame):
+        dets = [Detection((10.0 * k, 0.0, 10.0 * k + 5.0, 5.0), 0.9, frame.truth.t, tid) for k, tid in enumerate(ids0)]
+        return GroundCameraInput(frame.truth.t, dets, gc.reading(frame.truth.t), gc.intrinsics)
+
+    drones_of = [team.seen_by(i) for i in range(3)]
+    frames = shared_ground_frames(gc, draw, env.world.time, None, drones_of, env._states,
+                                  env._states[team.observers[0]], env.world.hidden)
+    drone_of = [{tid: d for d, tid in truth_ids(drones).items()} for drones in drones_of]
+    for k, det0 in enumerate(frames[0].drawn.detections):
+        named = [frames[i].drawn.detections[k].truth_id for i in range(3)]
+        if det0.truth_id == -1:
+            assert named == [-1, -1, -1]
+        else:
+            assert len({drone_of[i][named[i]] for i in range(3)}) == 1
+    assert [d.truth_id for d in frames[2].drawn.detections] == [other_target_id(0), other_target_id(1), TARGET_ID,
+                                                                other_target_id(2), -1]
+    with pytest.raises(ValueError, match="every observer must list the same drones"):
+        shared_ground_frames(gc, draw, env.world.time, None, [drones_of[0], drones_of[1][:2]], env._states,
+                             env._states[team.observers[0]], env.world.hidden)
+    env.close()
+
+
+def test_when_the_followed_observer_is_done_the_head_goes_to_another_pair():
+    env = TeamPursuitEnv(targets=["phantom", "phantom"], max_steps=90,
+                         env={"perception": "classical", "ground_camera": "default", "lost_timeout_s": 0.5})
+    obs, _ = env.reset(seed=4)
+    chase = PurePursuit()
+    back = np.array([0.0, 0.0, 0.0, 1.0], dtype=np.float32)  # observer_0 spins away from its target and is lost
+    follows, done_frame_t = [], []
+    for _ in range(90):
+        if not env.agents:
+            break
+        acts = {a: (back if a == "observer_0" else chase(obs[a])) for a in env.agents}
+        obs, _, term, _, infos = env.step(acts)
+        follows.append(infos["observer_1"]["ground_camera"]["follows"])
+        if "observer_0" not in env.agents:
+            done_frame_t.append(env.seats[0].ground_frame.truth.t)
+    lost_at = next(k for k, f in enumerate(follows) if f == "observer_1")
+    assert set(follows[:lost_at]) == {"observer_0"} and set(follows[lost_at:]) == {"observer_1"}
+    assert env.seats[0].done and infos["observer_1"]["ground_camera"]["pointing"]
+    assert done_frame_t[-1] > done_frame_t[0]  # the done observer's frames go on (the render shows the latest)
+    env.close()
+

@@ -25,11 +25,12 @@ from cuav_env.envs.intruders import Intruder, fly_intruders, payload_of, place_i
 from cuav_env.envs.onboard import crash_reason, image_motion, observation, observation_vector, step_reward
 from cuav_env.envs.spaces import OBS_NAMES, action_space, action_to_setpoint, observation_space, parse_action
 from cuav_env.envs.stage import ClosesStages, Stage, build_stage
+from cuav_env.envs.team_ground import shared_ground_frames
 from cuav_env.envs.views import chase_view, draw_overlay
 from cuav_env.estimation import Estimate
 from cuav_env.scenarios.behaviours import Behaviour, FollowPath
 from cuav_env.scenarios.presets import SCENARIOS, path_start, sample_start
-from cuav_env.sensing import make_estimator
+from cuav_env.sensing import SensorEstimator, make_estimator
 from cuav_env.sensors.camera import CameraPose, ImageEffects
 from cuav_env.sensors.ground_camera import GroundFrame
 from cuav_env.truth import Truth, compute_truth
@@ -195,17 +196,17 @@ class PursuitEnv(ClosesStages, gym.Env):
         return truth
 
     def _take_ground_frame(self, truth: Truth) -> GroundFrame | None:
-        """The ground camera's frame when one is due at this step: its pose and the truth through it."""
+        """The ground camera's frame when one is due at this step: its pose, the truth through it and its
+        detections and encoder reading (drawn as a team's are: :func:`shared_ground_frames` for one observer)."""
         gc = self.ground_camera
         if gc is None or not gc.due(truth.t):
             return None
-        pose = gc.pose()
-        seen = compute_truth(truth.t, gc.camera, pose, truth.observer, self.target, truth.target, exact=True,
-                             hide=self.world.hidden)
-        others = tuple(compute_truth(truth.t, gc.camera, pose, truth.observer, it.drone, tr.target, exact=True,
-                                     hide=self.world.hidden) for it, tr in zip(self.intruders, self._intruder_truths,
-                                                                               strict=True))
-        self._ground_frame = GroundFrame(gc, pose, seen, self.conditions.effects(self._steps, (0.0, 0.0)), others)
+        assert isinstance(self.estimator, SensorEstimator)  # a ground camera needs a sensor perception mode
+        drones = (self.target, *(it.drone for it in self.intruders))
+        states = dict(zip(drones, (truth.target, *(tr.target for tr in self._intruder_truths)), strict=True))
+        self._ground_frame = shared_ground_frames(gc, self.estimator.draw_ground_frame, truth.t,
+                                                  self.conditions.effects(self._steps, (0.0, 0.0)), [drones], states,
+                                                  truth.observer, self.world.hidden)[0]
         return self._ground_frame
 
     def _estimate_now(self, truth: Truth) -> Estimate:

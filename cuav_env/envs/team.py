@@ -94,8 +94,11 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         self._steps = 0
         follows = self.config.ground_camera_follows
         self.followed: int = 0 if follows == LEAST_SEEN else follows
-        """The pair whose belief the ground camera's head follows now (``ground_camera_follows``, or the one
-        ``'least_seen'`` picked)."""
+        """The pair whose belief the ground camera's head turned towards at the latest step (``ground_camera_follows``
+        until that observer is done, or the one ``'least_seen'`` picked); ``info["ground_camera"]`` names it, with
+        ``pointing`` False while it has no belief to point at (the head holds still). That step's frame, if any,
+        was taken before the turn."""
+        self._pointing = False
 
     def observation_space(self, agent: str) -> gym.Space:
         return self._observation_space
@@ -155,6 +158,7 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
             seat.ground_frame = None
         follows = self.config.ground_camera_follows
         self.followed = 0 if follows == LEAST_SEEN else follows
+        self._pointing = False
         self._read_states()
         for i, (seat, stream) in enumerate(zip(self.seats, streams, strict=True)):
             seat.estimator.reset(stream, self._observe(i))
@@ -266,11 +270,12 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         is one draw for all), then turn the ground camera's head towards the followed pair's belief."""
         live = list(live)
         frames = self._ground_frames()
+        for seat, frame in zip(self.seats, frames, strict=True):
+            if frame is not None:  # a done observer's too: render() shows the followed pair's latest frame
+                seat.ground_frame = frame
         for i in live:
             seat = self.seats[i]
             assert seat.truth is not None and seat.cam_pose is not None
-            if frames[i] is not None:
-                seat.ground_frame = frames[i]
             seat.estimate = seat.estimator.update(seat.truth, self.team.cameras[i], seat.cam_pose, self._effects(i),
                                                   ground=frames[i], others=seat.others)
             if seat.estimate.in_view:
@@ -281,10 +286,13 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         # a pair the head may follow: live (a done pair's belief is not updated) and with a belief to point at
         followable = {i: self.seats[i] for i in live if self.seats[i].estimate is not None
                       and self.seats[i].estimate.has_track and self.seats[i].estimate.position_world is not None}
-        if self.config.ground_camera_follows == LEAST_SEEN:
+        # 'least_seen' picks every step; a fixed pair keeps the head until its observer is done, then the pair that
+        # has lacked its target longest takes it (as 'least_seen')
+        if self.config.ground_camera_follows == LEAST_SEEN or self.seats[self.followed].done:
             self.followed = least_seen_pair(self.followed, {i: self.world.time - seat.last_seen_t
                                                             for i, seat in followable.items()})
-        if self.followed in followable:  # else the head holds still
+        self._pointing = self.followed in followable  # else the head holds still
+        if self._pointing:
             gc.point_at(np.asarray(followable[self.followed].estimate.position_world), self.control_dt)
 
     def _ground_frames(self) -> list[GroundFrame | None]:
@@ -316,7 +324,7 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         others = [d for _, d in self.team.others[i]]
         ground = {} if self.team.ground_camera is None else {
             "ground_camera": {**self.team.ground_camera.info(seat.ground_frame),
-                              "follows": self.possible_agents[self.followed]}}
+                              "follows": self.possible_agents[self.followed], "pointing": self._pointing}}
         return {
             "truth": seat.truth.as_info(cfg.target.model, cfg.target.payload),
             "estimate": seat.estimate.as_info(),
@@ -370,7 +378,8 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
             tiles.append(tile)
         k = self.followed
         ground = self.seats[k].ground_frame
-        if ground is not None:  # the ground camera's latest frame, boxed as observer k's pipeline was given it
+        if ground is not None:  # the ground camera's latest frame at its pose, boxed with that frame's truth (the
+            # drones are drawn where they are now: up to fps-period behind, the boxes lag them by a step or two)
             g = ground.camera.camera
             frame = g.render(ground.pose, size=(w, h), effects=ground.effects)
             tile = draw_overlay(frame.rgb, ground.truth, g.intrinsics, (w, h),

@@ -31,12 +31,16 @@ def shared_ground_frames(camera: GroundCamera, draw: Callable[[GroundFrame], Gro
                          states: Mapping[Drone, DroneState], viewer: DroneState,
                          hide: Container[int] | None) -> list[GroundFrame]:
     """The frame at ``t`` for each observer: ``drones_of[i]`` is observer ``i``'s target then its other intruders
-    (its estimator's order), ``states`` every drone's state now, ``viewer`` the observer whose truth the frame
-    is drawn with (any: only the drones' images matter), ``draw`` the estimator call that draws detections and
-    the encoder reading for observer 0's frame (``SensorEstimator.draw_ground_frame``)."""
+    (its estimator's order; every observer lists the same drones), ``states`` every drone's state now, ``draw``
+    the estimator call that draws detections and the encoder reading for observer 0's frame
+    (``SensorEstimator.draw_ground_frame``). ``viewer`` is the observer state the frames' truths are computed
+    with: their boxes, visibility and ranges are the ground camera's, but their observer-relative fields
+    (``observer``, ``rel_pos_heading``, ...) are ``viewer``'s, for every observer's frame."""
+    if any(set(drones) != set(drones_of[0]) for drones in drones_of):
+        raise ValueError("drones_of: every observer must list the same drones (its own order)")
     pose = camera.pose()
     seen = {d: compute_truth(t, camera.camera, pose, viewer, d, states[d], exact=True, hide=hide)
-            for drones in drones_of for d in drones}
+            for d in drones_of[0]}  # each drone's exact box once
     frames = [GroundFrame(camera, pose, seen[drones[0]], effects, tuple(seen[d] for d in drones[1:]))
               for drones in drones_of]
     drawn = draw(frames[0])
@@ -59,7 +63,8 @@ def least_seen_pair(current: int, since_seen: Mapping[int, float]) -> int:
     """The pair the head follows next under ``'least_seen'``: ``since_seen`` maps each pair it may follow (live,
     with a belief) to the seconds since its observer last had its target in view. It stays on ``current`` while
     that observer still lacks its target (or no other does), else moves to the pair that has lacked it longest
-    (the lower index on a tie)."""
+    (the lower index on a tie). So it is sticky: a pair whose observer never acquires its target keeps the head
+    for good, however long the others go without theirs (it needs it most; there is no dwell limit)."""
     if not since_seen:
         return current
     if current in since_seen and since_seen[current] >= HAND_OVER_S:

@@ -26,7 +26,8 @@ def _cmd_evaluate_team(args: argparse.Namespace) -> int:
     env.pop("scenario", None)  # set per scenario (--scenarios)
     follows = args.ground_camera_follows
     options: dict[str, Any] = {"targets": other_targets(args.targets, "--targets"), "spacing_m": args.spacing,
-                               "spread_m": args.spread, "ground_camera_follows": follows, "env": env}
+                               "spread_m": args.spread, "ground_camera_follows": follows,
+                               "share_detections": True if args.share_detections else None, "env": env}
     options = {k: v for k, v in options.items() if v is not None}
     standoff = standoff_for(config.reward.standoff)
     make_policy(args.policy, standoff=standoff, control_hz=config.control_hz)  # a bad name fails before any work
@@ -101,6 +102,9 @@ def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
                     help="with --ground-camera (one camera, every observer's pipeline reads its frames): the pair "
                          "whose belief its head follows (default 0), or least_seen (the pair whose observer has "
                          "gone longest without its target in view)")
+    ev.add_argument("--share-detections", action="store_true",
+                    help="each observer's pipeline also fuses the others' camera measurements (an ideal datalink, "
+                         "one step late; sensor perception modes only)")
     ev.add_argument("--json", required=True, help="write the results here")
     ev.add_argument("--out", default="runs/evaluate_team", help="folder for the figures (the first episode of each "
                                                                 "scenario)")

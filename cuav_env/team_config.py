@@ -63,8 +63,15 @@ class TeamConfig(Config):
                                                   "lacks its target in its own view, then moves to the pair that "
                                                   "has lacked it longest")
 
+    share_detections: bool = option(False, doc="each observer's pipeline also fuses the other observers' camera "
+                                               "measurements (world frame, an ideal datalink one control step "
+                                               "late; they add evidence only: no misses, no new tracks)")
+
     def validate(self) -> None:
         env = self.env
+        if self.share_detections and env.perception == "oracle":
+            raise ConfigError("share_detections", "True is not allowed with env.perception 'oracle', which has no "
+                                                  "camera measurements; choose classical, learned or surrogate")
         if env.target != TargetConfig():
             raise ConfigError("env.target", "is not allowed in a team: each observer's target is one of targets")
         follows = self.ground_camera_follows

@@ -278,6 +278,8 @@ def test_evaluate_team_with_the_ground_camera_counts_whom_it_followed(tmp_path, 
     followed = json.loads(js.read_text())["by_observer"]
     assert followed["0"]["ground_camera_followed_fraction"] + followed["1"]["ground_camera_followed_fraction"] \
         == pytest.approx(1.0)
+    assert main([*args, "--share-detections", "--seconds", "2"]) == 0
+    assert json.loads(js.read_text())["config"]["team_options"]["share_detections"] is True
     assert main([*args, "--ground-camera-follows", "2"]) == 2
     assert "ground_camera_follows: 2 is not allowed with 2 targets" in capsys.readouterr().err
 
@@ -547,3 +549,38 @@ def test_when_the_followed_observer_is_done_the_head_goes_to_another_pair():
     assert done_frame_t[-1] > done_frame_t[0]  # the done observer's frames go on (the render shows the latest)
     env.close()
 
+
+
+def test_shared_detections_reach_every_other_pipeline_relabelled_and_only_when_asked():
+    from cuav_env.estimation import OTHER_TARGET_ID0
+
+    def fly(share):
+        env = TeamPursuitEnv(targets=["phantom", "phantom"], share_detections=share,
+                             env={"perception": "surrogate", "scenario": "chase"})
+        obs, _ = env.reset(seed=1000)
+        sent, got = [], []
+        receive = env.seats[1].estimator.perception.update_teammate
+        env.seats[1].estimator.perception.update_teammate = lambda t, ms: (got.append((t, ms)), receive(t, ms))[1]
+        chase = {a: PurePursuit() for a in env.agents}
+        for _ in range(60):
+            obs, _, _, _, _ = env.step({a: chase[a](obs[a]) for a in env.agents})
+            inputs = env.seats[0].estimator.last_inputs
+            if inputs.result is not None and inputs.result.observations:
+                sent.append((inputs.frame.t, [o.measurement for o in inputs.result.observations]))
+        teammate = sum(tr.updates_by_source["teammate"] for tr in env.seats[1].estimator.perception.tracks.tracks)
+        env.close()
+        return sent, got, teammate
+
+    sent, got, teammate = fly(True)
+    assert len(sent) >= 50 and len(got) == len(sent) and teammate > 0
+    for (t_sent, ms_sent), (t_got, ms_got) in zip(sent, got, strict=True):
+        assert t_sent == t_got and len(ms_sent) == len(ms_got)
+        for a, b in zip(ms_sent, ms_got, strict=True):
+            np.testing.assert_array_equal(a.z, b.z)
+            np.testing.assert_array_equal(a.R, b.R)
+            assert b.source == "teammate" and b.truth_id == {TARGET_ID: OTHER_TARGET_ID0, OTHER_TARGET_ID0: TARGET_ID,
+                                                            -1: -1}[a.truth_id]
+    _, got, teammate = fly(False)
+    assert got == [] and teammate == 0
+    with pytest.raises(ConfigError, match="share_detections: True is not allowed with env.perception 'oracle'"):
+        TeamConfig.from_dict({"share_detections": True})

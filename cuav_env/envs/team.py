@@ -49,6 +49,7 @@ from cuav_env.envs.onboard import (
 from cuav_env.envs.spaces import action_space, action_to_setpoint, observation_space, parse_action
 from cuav_env.envs.stage import ClosesStages
 from cuav_env.envs.team_ground import least_seen_pair, shared_ground_frames
+from cuav_env.envs.team_links import relay_camera_measurements
 from cuav_env.envs.team_stage import Seat, TeamStage, build_team_stage, share_radar
 from cuav_env.envs.team_starts import draw_pair_starts
 from cuav_env.envs.views import draw_overlay
@@ -267,7 +268,8 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
 
     def _estimate_all(self, live: Iterable[int]) -> None:
         """Run the pipelines of the ``live`` observers on this step's sensors (a ground-camera frame, when due,
-        is one draw for all), then turn the ground camera's head towards the followed pair's belief."""
+        is one draw for all), share their camera measurements (``share_detections``), then turn the ground
+        camera's head towards the followed pair's belief."""
         live = list(live)
         frames = self._ground_frames()
         for seat, frame in zip(self.seats, frames, strict=True):
@@ -280,6 +282,10 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
                                                   ground=frames[i], others=seat.others)
             if seat.estimate.in_view:
                 seat.last_seen_t = seat.estimate.t
+        self._share(live)
+        self._point_ground_camera(live)
+
+    def _point_ground_camera(self, live: list[int]) -> None:
         gc = self.team.ground_camera
         if gc is None:
             return
@@ -294,6 +300,13 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         self._pointing = self.followed in followable  # else the head holds still
         if self._pointing:
             gc.point_at(np.asarray(followable[self.followed].estimate.position_world), self.control_dt)
+
+    def _share(self, live: list[int]) -> None:
+        """With ``share_detections``: every live observer's camera measurements to every other one's pipeline."""
+        if self.config.share_detections:
+            estimators = [seat.estimator for seat in self.seats]
+            assert all(isinstance(e, SensorEstimator) for e in estimators)  # TeamConfig refuses the oracle
+            relay_camera_measurements(estimators, [self.team.seen_by(i) for i in range(len(self.seats))], live)
 
     def _ground_frames(self) -> list[GroundFrame | None]:
         """Each observer's ground-camera frame when one is due now (:func:`shared_ground_frames`), else Nones."""

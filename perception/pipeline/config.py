@@ -95,6 +95,7 @@ class PerceptionConfig(Config):
     coverage_min_width_px: float = option(6.0, ge=0, doc="a track predicted narrower than this in the image "
                                                           "does not count a camera miss (px)")
     use_ground_camera: bool = option(True, doc="fuse a ground pan-tilt camera's detections when it sends any")
+    use_teammates: bool = option(True, doc="fuse other observers' camera measurements when they send any")
     ground_pointing_std_deg: float = option(GROUND_POINTING_STD_DEG, ge=0,
                                             doc="assumed σ of the ground camera's pan and tilt encoders, bias and "
                                                 "noise together (deg; the default head's data sheet); the bias is "

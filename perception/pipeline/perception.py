@@ -229,6 +229,27 @@ class Perception:
             self._forget_dead()
         return self.trusted_tracks()
 
+    def update_teammate(self, t: float, measurements: Sequence[PositionMeasurement]) -> list[Track]:
+        """Another observer's camera measurements from its frame at ``t``, sent over a datalink: world-frame
+        positions whose ``R`` books that observer's own position and attitude errors (its pipeline's default,
+        ``own_position_error='camera'``) and whose ``origin`` is its camera, with source ``'teammate'``. They fuse
+        into the same tracks and add evidence only, as the ground camera's do: a frame of a teammate's that
+        misses a target counts no miss, and they start no track (``TrackManagerConfig.initiate_from``). Late
+        stamps are fine (each filter re-orders). Returns the trusted tracks."""
+        if not is_finite_number(t):
+            raise ValueError(f"t: {t!r} is not allowed; expected the frame's finite time stamp in seconds")
+        ms = [m for m in measurements if isinstance(m, PositionMeasurement) and m.source == "teammate"]
+        if len(ms) != len(measurements):
+            raise ValueError("measurements: expected PositionMeasurement objects with source 'teammate'")
+        if self.config.use_teammates and ms:
+            if self.config.own_position_error == "radar":
+                own = self.own_state(t)
+                if own is not None:  # a world position seen from the own-estimate frame, as a radar's is
+                    ms = [PositionMeasurement(m.t, m.z, m.R + own[2], "teammate", m.truth_id, m.origin) for m in ms]
+            self.tracks.step(t, ms, _never)
+            self._forget_dead()
+        return self.trusted_tracks()
+
     def update_ground_camera(self, t: float, detections: Sequence[Detection], reading: GroundCameraReading,
                              intrinsics: Intrinsics, crops: Sequence[ImagePatch | None] | None = None
                              ) -> PerceptionResult:

@@ -25,8 +25,9 @@ from perception.geometry import (
 )
 from perception.validation import is_finite_number
 
-SOURCES = ("camera", "radar", "ground_camera")
-"""Measurement sources: the observer's camera, the ground radar, the ground pan-tilt camera."""
+SOURCES = ("camera", "radar", "ground_camera", "teammate")
+"""Measurement sources: the observer's camera, the ground radar, the ground pan-tilt camera, and another
+observer's camera (its world-frame measurements, sent over a datalink)."""
 METHODS = ("jacobian", "unscented")
 
 

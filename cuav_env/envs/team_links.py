@@ -1,0 +1,43 @@
+"""Observers sharing what their cameras measure (``TeamConfig.share_detections``): a datalink between pipelines.
+
+After every observer's pipeline has taken its step, each one's camera measurements of its latest frame (every
+detection it converted, false alarms included, in the world frame with the covariance its pipeline gave them:
+its own position and attitude errors booked in) go to every other live observer's pipeline as source
+``'teammate'`` (:meth:`Perception.update_teammate`), relabelled with the receiver's truth ids. They arrive one
+control step after the receiver's own estimate of that step, so they shape its next one: an ideal link with one
+step of latency, no loss. What is sent is measurements, not tracks, so no estimate is counted twice; but a
+sender's monocular range may have been calibrated against the radar both read (``calibrate_range``), a weak
+correlation the receiving filter does not model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from cuav_env.drones.drone import Drone
+from cuav_env.envs.team_ground import truth_ids
+from cuav_env.sensing import SensorEstimator
+from perception.tracking import PositionMeasurement
+
+
+def relay_camera_measurements(estimators: Sequence[SensorEstimator], drones_of: Sequence[Sequence[Drone]],
+                              live: Sequence[int]) -> int:
+    """Send each live observer's camera measurements of this step's frame to every other live observer
+    (``drones_of[i]``: observer ``i``'s target then its other intruders, its truth ids' order). Returns how many
+    measurements were delivered."""
+    delivered = 0
+    for j in live:
+        inputs = estimators[j].last_inputs
+        if inputs is None or inputs.frame is None or inputs.result is None or not inputs.result.observations:
+            continue
+        drone_of = {tid: d for d, tid in truth_ids(drones_of[j]).items()}
+        for i in live:
+            if i == j:
+                continue
+            mine = truth_ids(drones_of[i])
+            ms = [PositionMeasurement(m.t, m.z, m.R, "teammate",
+                                      mine[drone_of[m.truth_id]] if m.truth_id in drone_of else m.truth_id, m.origin)
+                  for m in (o.measurement for o in inputs.result.observations)]
+            estimators[i].perception.update_teammate(inputs.frame.t, ms)
+            delivered += len(ms)
+    return delivered

@@ -578,9 +578,43 @@ def test_shared_detections_reach_every_other_pipeline_relabelled_and_only_when_a
         for a, b in zip(ms_sent, ms_got, strict=True):
             np.testing.assert_array_equal(a.z, b.z)
             np.testing.assert_array_equal(a.R, b.R)
+            np.testing.assert_array_equal(a.origin, b.origin)  # the bearing gate needs the sender's camera
             assert b.source == "teammate" and b.truth_id == {TARGET_ID: OTHER_TARGET_ID0, OTHER_TARGET_ID0: TARGET_ID,
                                                             -1: -1}[a.truth_id]
     _, got, teammate = fly(False)
     assert got == [] and teammate == 0
     with pytest.raises(ConfigError, match="share_detections: True is not allowed with env.perception 'oracle'"):
         TeamConfig.from_dict({"share_detections": True})
+
+
+def test_the_relay_sends_every_measurement_to_every_other_live_observer_drone_by_drone():
+    """Three observers and an intruder (each lists the others in its own order: a permutation, not a swap);
+    the done observer 2 neither sends nor receives."""
+    from types import SimpleNamespace
+
+    from cuav_env.envs.team_links import relay_camera_measurements
+    from cuav_env.estimation import other_target_id
+    from perception.tracking import PositionMeasurement
+
+    drones = ["t0", "t1", "t2", "intruder"]
+    drones_of = [("t0", "t1", "t2", "intruder"), ("t1", "t0", "t2", "intruder"), ("t2", "t0", "t1", "intruder")]
+    received: dict[int, list] = {0: [], 1: [], 2: []}
+
+    def estimator(k, seen):  # seen: the drones observer k's frame measured (its ids), -1 a false alarm
+        ids = {d: TARGET_ID if n == 0 else other_target_id(n - 1) for n, d in enumerate(drones_of[k])}
+        ms = [PositionMeasurement(0.5, [float(n), 0.0, 30.0], np.eye(3), "camera", ids.get(d, -1), [0.0, 0.0, 0.0])
+              for n, d in enumerate(seen)]
+        perception = SimpleNamespace(config=SimpleNamespace(own_position_error="camera"),
+                                     update_teammate=lambda t, got: received[k].extend((t, m) for m in got))
+        return SimpleNamespace(perception=perception, last_inputs=SimpleNamespace(
+            frame=SimpleNamespace(t=0.5), result=SimpleNamespace(observations=[SimpleNamespace(measurement=m)
+                                                                              for m in ms])))
+
+    estimators = [estimator(0, ["t1", "intruder", "clutter"]), estimator(1, ["t0"]), estimator(2, ["t0", "t1"])]
+    assert relay_camera_measurements(estimators, drones_of, live=[0, 1]) == 4
+    name = [{(TARGET_ID if n == 0 else other_target_id(n - 1)): d for n, d in enumerate(ds)} for ds in drones_of]
+    assert [(t, name[1].get(m.truth_id, "clutter"), m.source) for t, m in received[1]] == [
+        (0.5, "t1", "teammate"), (0.5, "intruder", "teammate"), (0.5, "clutter", "teammate")]
+    assert [name[0][m.truth_id] for _, m in received[0]] == ["t0"] and received[2] == []
+    assert set(drones) == set(drones_of[2])
+

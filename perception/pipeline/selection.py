@@ -118,11 +118,14 @@ class TrackSelector:
 
     def _exclude_others(self, chosen: Track, trusted: Sequence[Track]) -> None:
         """Trusted tracks updated by the same scan as the reported one, well apart from it, are other
-        intruders."""
+        intruders. A teammate's frame has the same time stamp as the observer's own but is another scan (another
+        camera, its own errors), so an update from it proves nothing either way."""
         t = chosen.last_update_t
         here = chosen.state_at(t)[0][:3]
+        if chosen.last_update_source == "teammate":
+            return
         for o in trusted:
-            if o.id != chosen.id and o.last_update_t == t \
+            if o.id != chosen.id and o.last_update_t == t and o.last_update_source != "teammate" \
                     and float(np.linalg.norm(o.state_at(t)[0][:3] - here)) > self.gate_m:
                 self._not_designated.add(o.id)
 

@@ -90,6 +90,8 @@ class Track:
         self.created_t = first.t
         self.updates_by_source = {s: 0 for s in SOURCES}
         self.updates_by_source[first.source] += 1
+        self.last_update_source = first.source
+        """The source of the measurement at :attr:`last_update_t` (the latest in time)."""
         self.truth_ids: dict[int, int] = {}
         self._recent_truth_ids: deque[int] = deque(maxlen=RECENT_TRUTH_UPDATES)
         self._note_truth(first)
@@ -237,6 +239,8 @@ class TrackManager:
             if res.accepted:
                 hit_tracks.add(tr.id)
                 tr.updates_by_source[ms[mi].source] += 1
+                if ms[mi].t >= tr.last_update_t:
+                    tr.last_update_source = ms[mi].source
                 tr._note_truth(ms[mi])
             else:  # cannot happen for an in-order scan; a late one may be re-judged after re-ordering
                 free.append(mi)

@@ -23,6 +23,7 @@ class FakeTrack:
     t: float = 0.0
     n_updates: int = 10
     confirmed: bool = False  # only read for the tracks that are not trusted
+    last_update_source: str = "camera"
     x: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
@@ -117,6 +118,18 @@ def test_another_intruder_seen_beside_the_designated_one_is_never_taken_for_it()
     assert sel.cue([other_near], {2: 9}, [other_near]) is None
     fresh = FakeTrack(4, (2, 0, 30), t=0.5)
     assert sel.best([other_near, fresh], [other_near, fresh]) is fresh
+
+
+def test_a_teammates_update_at_the_same_stamp_is_not_the_same_scan():
+    """Another observer's frame carries the same time stamp as the observer's own: a track it updated beside
+    the designated one is not proved to be another intruder (the same layout as the test above)."""
+    sel = selector()
+    sel.designate(0.0, (0.0, 0.0, 30.0))
+    mine, other = FakeTrack(1, (0, 0, 30)), FakeTrack(2, (25, 0, 30), last_update_source="teammate")
+    assert sel.best([mine, other], [mine, other]) is mine
+    sel.note(mine, 0.0)
+    other_near = FakeTrack(2, (1, 0, 30), t=0.5)
+    assert sel.best([other_near], [other_near]) is other_near
 
 
 def test_a_second_track_on_the_designated_intruder_stays_eligible():

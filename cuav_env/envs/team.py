@@ -12,7 +12,8 @@ What is shared and what is not: the weather and lighting are drawn once per epis
 is one radar whose every scan all observers' pipelines read (:mod:`cuav_env.sensors.shared_radar`), and
 ``env.ground_camera`` is one pan-tilt camera whose every frame they all read, its head following pair
 ``ground_camera_follows`` (:mod:`cuav_env.envs.team_ground`); each observer's onboard detector and
-navigation sensors draw their own noise. The pipelines do not share tracks. The
+navigation sensors draw their own noise. With ``share_detections`` each pipeline also fuses the other
+observers' camera measurements, one step late (:mod:`cuav_env.envs.team_links`); tracks are never shared. The
 detector model reports the targets and intruders, not the other observers: they are the operator's own
 fleet, whose positions it knows (they are in the pixels and can hide a target). An observer that has crashed
 or lost its target is done; its drone is commanded to hover for the rest of the episode (its

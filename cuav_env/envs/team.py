@@ -28,7 +28,6 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
-import cv2
 import gymnasium as gym
 import numpy as np
 from gymnasium.utils import seeding
@@ -53,7 +52,7 @@ from cuav_env.envs.team_ground import least_seen_pair, shared_ground_frames
 from cuav_env.envs.team_links import relay_camera_measurements
 from cuav_env.envs.team_stage import Seat, TeamStage, build_team_stage, share_radar
 from cuav_env.envs.team_starts import draw_pair_starts
-from cuav_env.envs.views import draw_overlay
+from cuav_env.envs.views import draw_overlay, labelled, tile_two_across
 from cuav_env.estimation import Estimate, other_target_id
 from cuav_env.scenarios.presets import SCENARIOS
 from cuav_env.sensing import SensorEstimator, make_estimator
@@ -379,31 +378,22 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None; pass env={'render_mode': 'rgb_array'}")
             return None
-        w, h = self.config.env.render_size
+        size = self.config.env.render_size
         tiles = []
         for i, (seat, camera) in enumerate(zip(self.seats, self.team.cameras, strict=True)):
             assert seat.truth is not None and seat.estimate is not None, "call reset() before render()"
-            frame = camera.render(seat.cam_pose, size=(w, h), effects=self._effects(i))
-            tile = draw_overlay(frame.rgb, seat.truth, camera.intrinsics, (w, h), detection=seat.estimate.box,
-                                others=[tr.box for tr in seat.others if tr.box is not None])
-            label = f"{self.possible_agents[i]}{' (done)' if seat.done else ''}"
-            cv2.putText(tile, label, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4 * max(1.0, w / 640), (255, 255, 255), 1,
-                        cv2.LINE_AA)
-            tiles.append(tile)
-        k = self.followed
-        ground = self.seats[k].ground_frame
+            frame = camera.render(seat.cam_pose, size=size, effects=self._effects(i))
+            tiles.append(labelled(draw_overlay(frame.rgb, seat.truth, camera.intrinsics, size,
+                                               detection=seat.estimate.box,
+                                               others=[tr.box for tr in seat.others if tr.box is not None]),
+                                  f"{self.possible_agents[i]}{' (done)' if seat.done else ''}"))
+        ground = self.seats[self.followed].ground_frame
         if ground is not None:  # the ground camera's latest frame at its pose, boxed with that frame's truth (the
             # drones are drawn where they are now: up to fps-period behind, the boxes lag them by a step or two)
             g = ground.camera.camera
-            frame = g.render(ground.pose, size=(w, h), effects=ground.effects)
-            tile = draw_overlay(frame.rgb, ground.truth, g.intrinsics, (w, h),
-                                others=[tr.box for tr in ground.others if tr.box is not None])
-            cv2.putText(tile, f"ground camera (follows {self.possible_agents[k]})", (6, 16), cv2.FONT_HERSHEY_SIMPLEX,
-                        0.4 * max(1.0, w / 640), (255, 255, 255), 1, cv2.LINE_AA)
-            tiles.append(tile)
-        cols = 1 if len(tiles) == 1 else 2
-        while len(tiles) % cols:
-            tiles.append(np.zeros_like(tiles[0]))
-        rows = [np.concatenate(tiles[r:r + cols], axis=1) for r in range(0, len(tiles), cols)]
-        return np.concatenate(rows, axis=0)
+            frame = g.render(ground.pose, size=size, effects=ground.effects)
+            tiles.append(labelled(draw_overlay(frame.rgb, ground.truth, g.intrinsics, size,
+                                               others=[tr.box for tr in ground.others if tr.box is not None]),
+                                  f"ground camera (follows {self.possible_agents[self.followed]})"))
+        return tile_two_across(tiles)
 

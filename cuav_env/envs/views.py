@@ -119,3 +119,21 @@ def demo_frame(camera: Camera, pose: CameraPose, truth: Truth, size: tuple[int, 
     cw, ch = w // 4, h // 4
     _paste(img, chase_view(camera, truth, (cw, ch)), w - cw - 8, h - ch - 24, "chase view")
     return img
+
+
+def labelled(tile: np.ndarray, text: str) -> np.ndarray:
+    """``tile`` with ``text`` written at its top left (white; scaled with the tile's width), in place."""
+    cv2.putText(tile, text, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4 * max(1.0, tile.shape[1] / 640), (255, 255, 255),
+                1, cv2.LINE_AA)
+    return tile
+
+
+def tile_two_across(tiles: Sequence[np.ndarray]) -> np.ndarray:
+    """Equal-sized images tiled two across (one alone as it is), the last row padded with black."""
+    tiles = list(tiles)
+    cols = 1 if len(tiles) == 1 else 2
+    while len(tiles) % cols:
+        tiles.append(np.zeros_like(tiles[0]))
+    rows = [np.concatenate(tiles[r:r + cols], axis=1) for r in range(0, len(tiles), cols)]
+    return np.concatenate(rows, axis=0)
+

@@ -49,6 +49,9 @@ def add_env_arguments(parser: argparse.ArgumentParser, scenario: bool, target: b
                         help="oracle (default, fastest), classical, learned or surrogate (the learned models' "
                              "measured errors, no networks)")
     parser.add_argument("--ground-camera", default=None, help=GROUND_CAMERA_HELP)
+    parser.add_argument("--keep-clear", type=float, default=None, metavar="M",
+                        help="the autopilot keeps this far (m) from every other drone the observer knows of (its "
+                             "pipeline's other tracks; in a team also the other observers); default off")
     if target:
         parser.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
         parser.add_argument("--payload", default=None, help="none, attached or hanging")
@@ -66,6 +69,8 @@ def env_options(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
 
     names = ("world", "perception", "weather", "scenario", "ground_camera")
     overrides: dict[str, Any] = {name: getattr(args, name) for name in names if getattr(args, name, None)}
+    if getattr(args, "keep_clear", None) is not None:
+        overrides["keep_clear_m"] = args.keep_clear
     target = target_overrides(args)
     if target:
         overrides["target"] = target

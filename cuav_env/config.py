@@ -330,6 +330,11 @@ class EnvConfig(Config):
     attitude_hz: float = option(120.0, ge=30.0, le=2000.0, doc="rate of the attitude and body-rate loops")
     lost_timeout_s: float | None = option(None, gt=0.0, doc="terminate when the target has not been seen (oracle: in "
                                           "the image; other modes: detected) this long (s)")
+    keep_clear_m: float | None = option(None, gt=0.0, le=100.0,
+                                        doc="the autopilot keeps this far from every other drone the observer knows "
+                                            "of (its pipeline's other confirmed tracks; oracle: the other intruders; "
+                                            "in a team also the other observers), changing the policy's velocity "
+                                            "(cuav_env/envs/keep_clear.py); None: it flies what the policy commands")
 
     def validate(self) -> None:
         for name in ("payload_weights", "distance_weights"):

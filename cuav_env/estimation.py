@@ -99,18 +99,30 @@ class Estimator(Protocol):
         camera's frame taken at this step (:class:`cuav_env.sensors.ground_camera.GroundFrame`) or None;
         ``others`` are the other intruders' truths (``EnvConfig.other_targets``), which the sensors see too."""
 
+    def known_drones(self, t: float) -> tuple[np.ndarray | None, list[np.ndarray]]:
+        """Where the observer believes it is at ``t`` (None: it does not know yet) and where it believes the other
+        drones it knows of are (every one but its target), for the autopilot's keep-clear."""
+
 
 class OracleEstimator:
     """``perception="oracle"``: the truth, with zero uncertainty (for fast RL and baselines)."""
 
     def __init__(self, loaded: bool):
         self.payload_prob = 1.0 if loaded else 0.0
+        self._own: np.ndarray | None = None
+        self._others: list[np.ndarray] = []
 
     def reset(self, rng: np.random.Generator, truth: Truth) -> None:
-        pass
+        self._own, self._others = None, []
+
+    def known_drones(self, t: float) -> tuple[np.ndarray | None, list[np.ndarray]]:
+        """The truth of the latest update: the observer's position and the other intruders'."""
+        return self._own, list(self._others)
 
     def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose,
                effects: ImageEffects | None = None, ground: Any = None, others: Sequence[Truth] = ()) -> Estimate:
+        self._own = np.asarray(truth.observer.position, dtype=float)
+        self._others = [np.asarray(o.target.position, dtype=float) for o in others]
         return Estimate(
             t=truth.t, has_track=True, in_view=truth.in_view, rel_pos_heading=truth.rel_pos_heading,
             rel_vel_heading=truth.rel_vel_heading, box=truth.box, payload_prob=self.payload_prob,

@@ -184,6 +184,7 @@ class SensorEstimator:
         self._frames = FrameClock()
         self._last_fix_t = -math.inf
         self.last_inputs = None
+        self._reported_id: int | None = None
 
     def reset(self, rng: np.random.Generator, truth: Truth) -> None:
         """New episode: sensors draw their per-episode biases from ``rng``; the pipeline forgets everything."""
@@ -310,9 +311,18 @@ class SensorEstimator:
         self.perception.update_ground_camera(g.t, g.detections, g.reading, g.intrinsics, crops=g.crops)
         return g
 
+    def known_drones(self, t: float) -> tuple[np.ndarray | None, list[np.ndarray]]:
+        """The own-position estimate at ``t`` and the positions of the pipeline's confirmed tracks other than the
+        one its latest :meth:`estimate` reported (beliefs, not the truth)."""
+        own = self.perception.own_state(t)
+        others = [tr.state_at(t)[0][:3] for tr in self.perception.tracks.tracks
+                  if tr.confirmed and tr.id != self._reported_id]
+        return (own[0] if own is not None else None), others
+
     def estimate(self, t: float) -> Estimate:
         """The pipeline's belief at ``t`` as an :class:`Estimate` (heading frame from the *estimated* pose)."""
         est = self.perception.estimate(t)
+        self._reported_id = est.track_id if est is not None else None
         own = self.perception.own_state(t)
         reading = self.nav.interpolated(t, t_now=t)
         yaw = float(reading.yaw) if reading is not None else 0.0

@@ -262,6 +262,7 @@ def test_evaluate_team_scores_each_observer_and_writes_json_and_figures(tmp_path
 
 @pytest.mark.parametrize(("perception", "extra"), [
     ("oracle", {}), ("surrogate", {}), ("classical", {"other_targets": ["mavic"]}),
+    ("surrogate", {"other_targets": ["mavic"], "keep_clear_m": 10.0}),
     ("classical", {"other_targets": ["mavic"], "ground_camera": "default", "scenario": "radar_cue"})])
 def test_a_team_of_one_is_the_single_observer_env_step_for_step(perception, extra):
     """The team env runs one observer through the same functions, draws and order as PursuitEnv."""

@@ -22,6 +22,7 @@ import numpy as np
 from cuav_env.config import EnvConfig
 from cuav_env.envs.conditions import draw_conditions
 from cuav_env.envs.intruders import Intruder, fly_intruders, payload_of, place_intruders
+from cuav_env.envs.keep_clear import keep_clear
 from cuav_env.envs.onboard import crash_reason, image_motion, observation, observation_vector, step_reward
 from cuav_env.envs.spaces import OBS_NAMES, action_space, action_to_setpoint, observation_space, parse_action
 from cuav_env.envs.stage import ClosesStages, Stage, build_stage
@@ -155,6 +156,10 @@ class PursuitEnv(ClosesStages, gym.Env):
         truth = self.truth
         vx, vy, vz, yaw_rate = action_to_setpoint(act, truth.observer_yaw, spec.max_speed, spec.max_climb,
                                                   spec.max_descent, self._max_yaw_rate)
+        if cfg.keep_clear_m is not None:
+            own, others = self.estimator.known_drones(truth.t)
+            vx, vy, vz = keep_clear((vx, vy, vz), own, others, cfg.keep_clear_m, spec.max_speed, spec.max_climb,
+                                    spec.max_descent)
         self.observer.command_velocity(vx, vy, vz, yaw_rate)
         self.behaviour.update(self.world.time, self.target, truth.target, truth.observer)
         fly_intruders(self.intruders, self.world.time, [tr.target for tr in self._intruder_truths], truth.observer)

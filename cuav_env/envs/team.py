@@ -37,6 +37,7 @@ from cuav_env.config import EnvConfig
 from cuav_env.drones.drone import Drone, DroneState
 from cuav_env.envs.conditions import draw_conditions
 from cuav_env.envs.intruders import fly_intruders, payload_of, place_intruders
+from cuav_env.envs.keep_clear import keep_clear
 from cuav_env.envs.onboard import (
     Action,
     collided_with,
@@ -194,10 +195,15 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
             if seat.done:
                 observer.command_velocity(0.0, 0.0, 0.0, 0.0)
                 continue
-            act = acts[i]
             spec = observer.spec
-            observer.command_velocity(*action_to_setpoint(act, seat.truth.observer_yaw, spec.max_speed,
-                                                          spec.max_climb, spec.max_descent, self._max_yaw_rate))
+            vx, vy, vz, yaw_rate = action_to_setpoint(acts[i], seat.truth.observer_yaw, spec.max_speed, spec.max_climb,
+                                                      spec.max_descent, self._max_yaw_rate)
+            if env.keep_clear_m is not None:  # its pipeline's other drones and the fleet's reported positions
+                own, others = seat.estimator.known_drones(seat.truth.t)
+                fleet = [np.asarray(self._states[o].position) for o in team.observers if o is not observer]
+                vx, vy, vz = keep_clear((vx, vy, vz), own, [*others, *fleet], env.keep_clear_m, spec.max_speed,
+                                        spec.max_climb, spec.max_descent)
+            observer.command_velocity(vx, vy, vz, yaw_rate)
         t, states = self.world.time, self._states  # read at the end of the last step (or at reset)
         for target, behaviour, observer in zip(team.targets, team.behaviours, team.observers, strict=True):
             behaviour.update(t, target, states[target], states[observer])  # each reacts to its own observer

@@ -75,6 +75,9 @@ __all__ = ["TARGET_RCS_M2", "CameraFrame", "GroundCameraInput", "SensorEstimator
            "navigation_noise"]
 
 
+SAME_DRONE_M = 5.0
+"""A track this close to the reported one is taken for the same drone by :meth:`SensorEstimator.known_drones`."""
+
 VELOCITY_STD_CONSUMER = 0.1
 """σ (m/s) of the autopilot's velocity estimate with consumer GNSS (Doppler velocity, typical 0.05–0.1 m/s)."""
 VELOCITY_STD_RTK = 0.02
@@ -312,11 +315,18 @@ class SensorEstimator:
         return g
 
     def known_drones(self, t: float) -> tuple[np.ndarray | None, list[np.ndarray]]:
-        """The own-position estimate at ``t`` and the positions of the pipeline's confirmed tracks other than the
-        one its latest :meth:`estimate` reported (beliefs, not the truth)."""
+        """The own-position estimate at ``t`` and the positions of the pipeline's trusted tracks other than the
+        one its latest :meth:`estimate` reported and farther than :data:`SAME_DRONE_M` from it (a second track on
+        the target is the target). A trusted track that is not reported is not the target: the selector reports
+        a trusted track whenever one may be the target. Beliefs, not the truth."""
         own = self.perception.own_state(t)
-        others = [tr.state_at(t)[0][:3] for tr in self.perception.tracks.tracks
-                  if tr.confirmed and tr.id != self._reported_id]
+        reported = next((tr for tr in self.perception.tracks.tracks if tr.id == self._reported_id), None)
+        here = reported.state_at(t)[0][:3] if reported is not None else None
+        others = []
+        for tr in self.perception.trusted_tracks():
+            x = tr.state_at(t)[0][:3]
+            if here is None or (tr.id != reported.id and float(np.linalg.norm(x - here)) > SAME_DRONE_M):
+                others.append(x)
         return (own[0] if own is not None else None), others
 
     def estimate(self, t: float) -> Estimate:

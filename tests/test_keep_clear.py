@@ -3,6 +3,8 @@ knows of, in the single env and in a team."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -21,8 +23,9 @@ def test_far_drones_and_an_unknown_own_position_leave_the_setpoint_alone():
 
 
 def test_closing_is_cancelled_towards_the_radius_and_pushed_back_inside_it():
-    ahead = [np.array([15.0, 0.0, 0.0])]  # between R and 2R: half the closing speed is cancelled
-    assert keep_clear((10.0, 0.0, 0.0), OWN, ahead, 10.0, **LIMITS) == pytest.approx((5.0, 0.0, 0.0))
+    ahead = [np.array([15.0, 0.0, 0.0])]  # 5 m outside R: closing at most what brakes to a stop by R
+    assert keep_clear((10.0, 0.0, 0.0), OWN, ahead, 10.0, **LIMITS) == pytest.approx((math.sqrt(2 * 2.0 * 5), 0, 0))
+    assert keep_clear((4.0, 0.0, 0.0), OWN, ahead, 10.0, **LIMITS) == (4.0, 0.0, 0.0)  # slow enough already
     at_r = [np.array([10.0, 0.0, 0.0])]  # at R: no closing left
     assert keep_clear((10.0, 3.0, 0.0), OWN, at_r, 10.0, **LIMITS) == pytest.approx((0.0, 3.0, 0.0))
     inside = [np.array([5.0, 0.0, 0.0])]  # inside R: pushed away at half the full speed
@@ -30,6 +33,40 @@ def test_closing_is_cancelled_towards_the_radius_and_pushed_back_inside_it():
     assert keep_clear((-4.0, 0.0, 0.0), OWN, ahead, 10.0, **LIMITS) == (-4.0, 0.0, 0.0)  # moving away: untouched
     below = [np.array([0.0, 0.0, -2.0])]  # a push is clipped to the climb limit
     assert keep_clear((0.0, 0.0, 0.0), OWN, below, 10.0, **LIMITS)[2] == 5.0
+
+
+def _closing(v, own, other):
+    away = (own - other) / np.linalg.norm(own - other)
+    return -float(np.asarray(v) @ away)
+
+
+def test_two_drones_at_once_and_a_climb_limit_leave_no_closing():
+    r = 10.0
+    a, b = np.array([r, 0.0, 0.0]), r * np.array([-0.5, 0.866, 0.0])  # both at R: neither may be closed on
+    v = keep_clear((1.0, 1.0, 0.0), OWN, [a, b], r, **LIMITS)
+    assert max(_closing(v, OWN, a), _closing(v, OWN, b)) < 0.02
+    below = r * np.array([0.7071, 0.0, -0.7071])  # ahead and 45 deg below, at R, while the climb is limited to 5 m/s
+    v = keep_clear((15.0, 0.0, 0.0), OWN, [below], r, **LIMITS)
+    assert _closing(v, OWN, below) < 0.1 and v[2] <= 5.0
+
+
+def test_the_own_target_is_never_an_obstacle():
+    """Only the target in the air: chasing it inside 2R, the keep-clear must change nothing, step for step."""
+    from policies.scripted import PurePursuit
+
+    runs = []
+    for radius in (None, 12.0):
+        env, chase = PursuitEnv(perception="surrogate", scenario="chase", keep_clear_m=radius), PurePursuit()
+        obs, _ = env.reset(seed=3)
+        seen, ranges = [obs], []
+        for _ in range(240):
+            obs, _, _, _, info = env.step(chase(obs))
+            seen.append(obs)
+            ranges.append(info["truth"]["distance"])
+        runs.append((np.array(seen), min(ranges)))
+        env.close()
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    assert runs[1][1] < 2 * 12.0  # it flew inside 2R of its target: an obstacle there would have changed the flight
 
 
 @pytest.mark.parametrize("perception", ["oracle", "surrogate"])

@@ -190,6 +190,9 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
                     acts[i] = parse_action(actions[agent])
                 except ValueError as err:
                     raise ValueError(f"actions[{agent!r}]: {str(err).removeprefix('action: ')}") from None
+        believed = []  # where each observer believes it is and the other drones it knows of (a done one: when done)
+        if env.keep_clear_m is not None:
+            believed = [seat.estimator.known_drones(seat.truth.t) for seat in self.seats]  # type: ignore[union-attr]
         for i, (seat, observer) in enumerate(zip(self.seats, team.observers, strict=True)):
             assert seat.truth is not None
             if seat.done:
@@ -198,9 +201,9 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
             spec = observer.spec
             vx, vy, vz, yaw_rate = action_to_setpoint(acts[i], seat.truth.observer_yaw, spec.max_speed, spec.max_climb,
                                                       spec.max_descent, self._max_yaw_rate)
-            if env.keep_clear_m is not None:  # its pipeline's other drones and the fleet's reported positions
-                own, others = seat.estimator.known_drones(seat.truth.t)
-                fleet = [np.asarray(self._states[o].position) for o in team.observers if o is not observer]
+            if believed:  # its pipeline's other drones, and the fleet: where each other observer believes it is
+                own, others = believed[i]
+                fleet = [b[0] for k, b in enumerate(believed) if k != i and b[0] is not None]
                 vx, vy, vz = keep_clear((vx, vy, vz), own, [*others, *fleet], env.keep_clear_m, spec.max_speed,
                                         spec.max_climb, spec.max_descent)
             observer.command_velocity(vx, vy, vz, yaw_rate)

@@ -109,20 +109,22 @@ class OracleEstimator:
 
     def __init__(self, loaded: bool):
         self.payload_prob = 1.0 if loaded else 0.0
-        self._own: np.ndarray | None = None
-        self._others: list[np.ndarray] = []
+        self._latest: tuple[Truth, Sequence[Truth]] | None = None
 
     def reset(self, rng: np.random.Generator, truth: Truth) -> None:
-        self._own, self._others = None, []
+        self._latest = None
 
     def known_drones(self, t: float) -> tuple[np.ndarray | None, list[np.ndarray]]:
         """The truth of the latest update: the observer's position and the other intruders'."""
-        return self._own, list(self._others)
+        if self._latest is None:
+            return None, []
+        truth, others = self._latest
+        return (np.asarray(truth.observer.position, dtype=float),
+                [np.asarray(o.target.position, dtype=float) for o in others])
 
     def update(self, truth: Truth, camera: Camera, cam_pose: CameraPose,
                effects: ImageEffects | None = None, ground: Any = None, others: Sequence[Truth] = ()) -> Estimate:
-        self._own = np.asarray(truth.observer.position, dtype=float)
-        self._others = [np.asarray(o.target.position, dtype=float) for o in others]
+        self._latest = (truth, others)  # kept as they are: known_drones reads them only with keep_clear_m
         return Estimate(
             t=truth.t, has_track=True, in_view=truth.in_view, rel_pos_heading=truth.rel_pos_heading,
             rel_vel_heading=truth.rel_vel_heading, box=truth.box, payload_prob=self.payload_prob,

@@ -94,8 +94,7 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         self.seats = [Seat(make_estimator(c, payload_of(c.target).loaded)) for c in self._observer_configs]
         self.radar = share_radar([seat.estimator for seat in self.seats])
         self._steps = 0
-        follows = self.config.ground_camera_follows
-        self.followed: int = 0 if follows == LEAST_SEEN else follows
+        self.followed: int = 0
         """The pair whose belief the ground camera's head turned towards at the latest step (``ground_camera_follows``
         until that observer is done, or the one ``'least_seen'`` picked); ``info["ground_camera"]`` names it, with
         ``pointing`` False while it has no belief to point at (the head holds still). That step's frame, if any,
@@ -315,7 +314,7 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         if self.config.share_detections:
             estimators = [seat.estimator for seat in self.seats]
             assert all(isinstance(e, SensorEstimator) for e in estimators)  # TeamConfig refuses the oracle
-            relay_camera_measurements(estimators, [self.team.seen_by(i) for i in range(len(self.seats))], live)
+            relay_camera_measurements(estimators, self.team.seen, live)
 
     def _ground_frames(self) -> list[GroundFrame | None]:
         """Each observer's ground-camera frame when one is due now (:func:`shared_ground_frames`), else Nones."""
@@ -326,7 +325,7 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         assert isinstance(first, SensorEstimator)  # a ground camera needs a sensor perception mode
         effects = self.conditions.effects(self._steps, (0.0, 0.0))
         return shared_ground_frames(gc, first.draw_ground_frame, t, effects,
-                                    [team.seen_by(i) for i in range(len(self.seats))], self._states,
+                                    team.seen, self._states,
                                     self._states[team.observers[0]], self.world.hidden)
 
     def _effects(self, i: int) -> ImageEffects:

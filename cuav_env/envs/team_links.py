@@ -33,11 +33,12 @@ def relay_camera_measurements(estimators: Sequence[SensorEstimator], drones_of: 
     (``drones_of[i]``: observer ``i``'s target then its other intruders, its truth ids' order). Returns how many
     measurements were delivered."""
     delivered = 0
+    ids = [truth_ids(drones) for drones in drones_of]
     for j in live:
         inputs = estimators[j].last_inputs
         if inputs is None or inputs.frame is None or inputs.result is None or not inputs.result.observations:
             continue
-        drone_of = {tid: d for d, tid in truth_ids(drones_of[j]).items()}
+        drone_of = {tid: d for d, tid in ids[j].items()}
         sent = [o.measurement for o in inputs.result.observations]
         sender = estimators[j].perception
         if sender.config.own_position_error == "radar":  # its R leaves its own position error out: book it in
@@ -47,7 +48,7 @@ def relay_camera_measurements(estimators: Sequence[SensorEstimator], drones_of: 
         for i in live:
             if i == j:
                 continue
-            mine = truth_ids(drones_of[i])
+            mine = ids[i]
             ms = [PositionMeasurement(m.t, m.z, m.R, "teammate",
                                       mine[drone_of[m.truth_id]] if m.truth_id in drone_of else m.truth_id, m.origin)
                   for m in sent]

@@ -34,6 +34,8 @@ class TeamStage:
     bodies: tuple[tuple[tuple[str, Drone], ...], ...] = field(init=False)
     """``bodies[i]``: every drone observer ``i`` can fly into, with its name: its target, its others, the other
     observers."""
+    seen: tuple[tuple[Drone, ...], ...] = field(init=False)
+    """``seen[i]``: observer ``i``'s target, then its other intruders (its truth ids' order)."""
 
     def __post_init__(self) -> None:
         n = len(self.targets)
@@ -43,6 +45,8 @@ class TeamStage:
         self.bodies = tuple(((f"target_{i}", self.targets[i]), *self.others[i],
                              *((f"observer_{k}", o) for k, o in enumerate(self.observers) if k != i))
                             for i in range(n))
+        self.seen = tuple((self.targets[i], *(d for _, d in self.others[i])) for i in range(n))
+        self._drones = (*self.observers, *self.targets, *(it.drone for it in self.intruders))
 
     @property
     def intruders(self) -> tuple[Intruder, ...]:
@@ -55,13 +59,13 @@ class TeamStage:
         return self.stage.ground_camera
 
     def seen_by(self, i: int) -> tuple[Drone, ...]:
-        """Observer ``i``'s target, then its other intruders (its truth ids' order)."""
-        return (self.targets[i], *(d for _, d in self.others[i]))
+        """Observer ``i``'s target, then its other intruders (its truth ids' order): ``seen[i]``."""
+        return self.seen[i]
 
     @property
     def drones(self) -> tuple[Drone, ...]:
-        """Every drone of the world: observers, targets, intruders."""
-        return (*self.observers, *self.targets, *(it.drone for it in self.intruders))
+        """Every drone of the world: observers, targets, intruders (built once)."""
+        return self._drones
 
     def close(self) -> None:
         self.stage.close()

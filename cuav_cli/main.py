@@ -44,7 +44,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     metrics = run_demo(out, config, seed=args.seed, seconds=args.seconds, video=not args.no_video)
     print(json.dumps({k: metrics.get(k) for k in ("steps", "crash", "in_view_fraction", "in_standoff_fraction",
                                                   "range_m", "track_fraction", "position_error_m",
-                                                  "final_payload_prob", "sim_steps_per_s")}, indent=2))
+                                                  "position_nees", "final_payload_prob", "sim_steps_per_s")}, indent=2))
     print(f"wrote {', '.join(metrics['files'])} to {args.out}")
     return 0
 

@@ -59,8 +59,8 @@ def print_team_summary(result: Mapping[str, Any]) -> None:
           f"{cfg['episodes']} episode(s) x {len(cfg['scenarios'])} scenario(s), {cfg['seconds']:g} s each, seeds "
           f"{cfg['seed']}..{cfg['seed'] + cfg['episodes'] - 1}; episodes where observers collided: "
           f"{result['collision_episodes']}")
-    print(f"  {'':20s} {'in view':>8s} {'in band':>8s} {'track':>6s} {'3D RMSE m':>9s} {'on other':>8s} "
-          f"{'crashes':>7s}")
+    print(f"  {'':20s} {'in view':>8s} {'in band':>8s} {'track':>6s} {'3D RMSE m':>9s} "
+          f"{'NEES p50':>8s} {'in χ²95':>7s} {'on other':>8s} {'crashes':>7s}")
 
     def fmt(s: Mapping[str, Any], name: str, spec: str) -> str:
         return "n/a" if s[name]["mean"] is None else format(s[name]["mean"], spec)
@@ -70,6 +70,7 @@ def print_team_summary(result: Mapping[str, Any]) -> None:
     for label, s in rows:
         print(f"  {label:20s} {fmt(s, 'in_view_fraction', '.3f'):>8s} {fmt(s, 'in_standoff_fraction', '.3f'):>8s} "
               f"{fmt(s, 'track_fraction', '.3f'):>6s} {fmt(s, 'position_rmse_m', '.2f'):>9s} "
+              f"{fmt(s, 'position_nees_median', '.2f'):>8s} {fmt(s, 'nees_within_95_fraction', '.3f'):>7s} "
               f"{fmt(s, 'other_target_fraction', '.3f'):>8s} {int(round(s['crashed']['mean'] * s['episodes'])):>7d}")
     followed = {k: s["ground_camera_followed_fraction"] for k, s in result["by_observer"].items()
                 if "ground_camera_followed_fraction" in s}

@@ -20,11 +20,17 @@ from cuav_env.estimation import OTHER_TARGET_ID0, TARGET_ID
 
 EPISODE_COLUMNS = ("t", "obs_x", "obs_y", "obs_z", "tgt_x", "tgt_y", "tgt_z", "distance", "azimuth_deg",
                    "elevation_deg", "in_view", "box_x0", "box_y0", "box_x1", "box_y1", "reward",
-                   "est_has_track", "est_x", "est_y", "est_z", "est_payload_prob", "est_in_view", "est_truth_id")
+                   "est_has_track", "est_x", "est_y", "est_z", "est_payload_prob", "est_in_view", "est_truth_id",
+                   "est_nees")
 """Per-step columns; ``est_in_view`` is the estimate's ``in_view``: the estimated target's track took a camera
 detection of the step's frame (no estimate: 0; the oracle: the target in the image); ``est_truth_id`` is what
 the estimate's track mostly followed lately (``Estimate.truth_id``: 1 the target, 2.. another intruder, -1
-clutter; nan: no track)."""
+clutter; nan: no track); ``est_nees`` is the belief's position NEES, eᵀ P⁻¹ e with e the 3D error and P the
+belief's 3x3 position covariance (nan: no track, no covariance (the oracle) or P not positive definite)."""
+
+CHI2_3_95 = 7.8147
+"""The 95th percentile of χ²(3): a consistent 3D position belief's NEES stays below it on 95 % of the steps
+(and its mean is 3, its median 2.37)."""
 
 CAMERA_LOCK = (5, 7)
 """(M, N): the camera has locked on when the estimate's track took a camera detection in M of the last N steps
@@ -53,7 +59,8 @@ class EpisodeLog:
         self.rows.append((tr["t"], *tr["observer_position"], *tr["target_position"], tr["distance"],
                           tr["azimuth_deg"], tr["elevation_deg"], float(tr["in_view"]), *box, reward,
                           float(bool(est.get("has_track"))), *pos, float(est.get("payload_prob", math.nan)),
-                          float(bool(est.get("in_view"))), _or_nan(est.get("truth_id"))))
+                          float(bool(est.get("in_view"))), _or_nan(est.get("truth_id")),
+                          position_nees(pos, tr["target_position"], est.get("covariance"))))
         for k, other in enumerate(info.get("other_targets") or ()):
             if k == len(self.other_paths):
                 self.other_paths.append([])
@@ -158,6 +165,7 @@ class EpisodeLog:
             range_err = np.linalg.norm(est - obs, axis=1) - np.linalg.norm(true - obs, axis=1)
             out["range_error_m"] = {"bias": float(range_err.mean()), "std": float(range_err.std()),
                                     "rmse": float(np.sqrt(np.mean(range_err**2)))}
+            out["position_nees"] = _nees_metrics(a[has][:, col("est_nees")])
             prob = a[:, col("est_payload_prob")]
             out["final_payload_prob"] = float(prob[-1]) if np.isfinite(prob[-1]) else None
         out.update(_followed(a, has))
@@ -171,6 +179,31 @@ class EpisodeLog:
             out["cue_position_error_m"] = {"rmse": float(np.sqrt(np.mean(err**2))), "median": float(np.median(err)),
                                            "steps": int(cue.sum())}
         return out
+
+
+def position_nees(estimate: Any, truth: Any, covariance: Any) -> float:
+    """eᵀ P⁻¹ e of a 3D position belief (e = estimate - truth, P the top-left 3x3 of ``covariance``); nan
+    without a covariance or where P is not positive definite."""
+    if covariance is None:
+        return math.nan
+    P = np.asarray(covariance, dtype=float)[:3, :3]
+    e = np.asarray(estimate, dtype=float) - np.asarray(truth, dtype=float)
+    try:
+        L = np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        return math.nan
+    z = np.linalg.solve(L, e)
+    return float(z @ z)
+
+
+def _nees_metrics(nees: np.ndarray) -> dict[str, Any] | None:
+    """The tracked steps' position NEES: mean, median and the fraction below :data:`CHI2_3_95` (None: none
+    defined). Consistent: mean 3, median 2.37, fraction 0.95; larger means the belief is surer than it is right."""
+    nees = nees[np.isfinite(nees)]
+    if nees.size == 0:
+        return None
+    return {"mean": float(nees.mean()), "median": float(np.median(nees)),
+            "within_95": float(np.mean(nees <= CHI2_3_95)), "steps": int(nees.size)}
 
 
 def _or_nan(value: Any) -> float:

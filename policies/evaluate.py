@@ -29,7 +29,8 @@ Policy = Callable[[np.ndarray], np.ndarray]
 """Anything that maps the env's vector observation to an action in [-1, 1]^4."""
 
 SUMMARY_FIGURES = ("in_view_fraction", "in_standoff_fraction", "track_fraction", "reward_per_step",
-                   "position_rmse_m", "range_rmse_m", "cue_rmse_m", "centring_error_px", "time_to_first_view_s",
+                   "position_rmse_m", "range_rmse_m", "cue_rmse_m", "position_nees_median", "nees_within_95_fraction",
+                   "centring_error_px", "time_to_first_view_s",
                    "time_to_track_s", "time_to_camera_lock_s", "time_to_standoff_s",
                    "payload_right_fraction", "payload_decision_s", "payload_decision_right",
                    "other_target_fraction", "wrong_track_fraction", "crashed")
@@ -37,7 +38,9 @@ SUMMARY_FIGURES = ("in_view_fraction", "in_standoff_fraction", "track_fraction",
 the fractions and the reward per step are over the planned episode length, a crash's lost time included;
 the payload figures are :meth:`~cuav_env.recording.EpisodeLog.metrics`', over the tracked steps; ``cue_rmse_m``
 is the belief's 3D error over the tracked steps before the camera's first lock (the cue the observer flies to, and
-the few steps of detections the lock takes; the oracle scores 0); the
+the few steps of detections the lock takes; the oracle scores 0); ``position_nees_median`` and
+``nees_within_95_fraction`` are how honest the belief's covariance is over the tracked steps (the median of
+eᵀ P⁻¹ e and its fraction below χ²(3)'s 95th percentile; consistent: 2.37 and 0.95; None for the oracle); the
 times to a track, to the camera's lock and to the band are from the first step, None where never reached, so their
 summary is over the episodes that reached them: read ``n`` beside the mean; ``other_target_fraction`` and
 ``wrong_track_fraction`` are the tracked steps whose track followed another intruder / anything but the target,
@@ -65,6 +68,8 @@ def episode_figures(log: EpisodeLog, config: EnvConfig, planned_steps: int | Non
         "cue_rmse_m": (metrics.get("cue_position_error_m") or {}).get("rmse"),  # None: never a belief
         "centring_error_px": metrics["centring_error_px"]["mean"],  # None when never in view
         "crashed": float(metrics["crash"] is not None),
+        "position_nees_median": (metrics.get("position_nees") or {}).get("median"),  # None: no covariance
+        "nees_within_95_fraction": (metrics.get("position_nees") or {}).get("within_95"),
     })
     return metrics
 
@@ -204,7 +209,8 @@ def print_summary(result: Mapping[str, Any]) -> None:
     print(f"policy evaluation: {cfg['episodes']} episode(s) x {len(cfg['scenarios'])} scenario(s), "
           f"{cfg['seconds']:g} s each, seeds {cfg['seed']}..{cfg['seed'] + cfg['episodes'] - 1}")
     print(f"  {'policy':24s} {'scenario':16s} {'in view':>8s} {'in band':>8s} {'track':>6s} {'reward/step':>11s} "
-          f"{'3D RMSE m':>9s} {'cue RMSE m':>10s} {'payload ok':>10s} {'to band s':>9s} {'on other':>8s} "
+          f"{'3D RMSE m':>9s} {'cue RMSE m':>10s} {'NEES p50':>8s} {'in χ²95':>7s} "
+          f"{'payload ok':>10s} {'to band s':>9s} {'on other':>8s} "
           f"{'crashes':>7s}")
 
     def fmt(s: Mapping[str, Any], name: str, spec: str) -> str:
@@ -215,7 +221,8 @@ def print_summary(result: Mapping[str, Any]) -> None:
             print(f"  {name:24s} {scenario:16s} {fmt(s, 'in_view_fraction', '.3f'):>8s} "
                   f"{fmt(s, 'in_standoff_fraction', '.3f'):>8s} {fmt(s, 'track_fraction', '.3f'):>6s} "
                   f"{fmt(s, 'reward_per_step', '.3f'):>11s} {fmt(s, 'position_rmse_m', '.2f'):>9s} "
-                  f"{fmt(s, 'cue_rmse_m', '.2f'):>10s} "
+                  f"{fmt(s, 'cue_rmse_m', '.2f'):>10s} {fmt(s, 'position_nees_median', '.2f'):>8s} "
+                  f"{fmt(s, 'nees_within_95_fraction', '.3f'):>7s} "
                   f"{fmt(s, 'payload_right_fraction', '.3f'):>10s} {fmt(s, 'time_to_standoff_s', '.1f'):>9s} "
                   f"{fmt(s, 'other_target_fraction', '.3f'):>8s} "
                   f"{int(round(s['crashed']['mean'] * s['episodes'])):>7d}")

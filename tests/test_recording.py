@@ -95,3 +95,43 @@ def test_the_cue_error_is_the_belief_before_the_camera_first_locks():
     never = EpisodeLog()
     never.add(_info(0.0, (20.0, 0.0, 10.0), None), 0.0)
     assert never.metrics((15.0, 40.0), (640, 360))["cue_position_error_m"] is None
+
+
+def test_position_nees_is_the_error_in_the_beliefs_own_sigmas():
+    from cuav_env.recording import position_nees
+    P = np.diag([4.0, 1.0, 0.25, 9.0, 9.0, 9.0])  # 6x6: the position block is the top-left 3x3
+    assert position_nees((2.0, 0.0, 0.0), (0.0, 0.0, 0.0), P) == pytest.approx(1.0)
+    assert position_nees((0.0, 1.0, 0.5), (0.0, 0.0, 0.0), P) == pytest.approx(2.0)
+    assert np.isnan(position_nees((1.0, 0.0, 0.0), (0.0, 0.0, 0.0), None))  # the oracle: no covariance
+    assert np.isnan(position_nees((1.0, 0.0, 0.0), (0.0, 0.0, 0.0), np.diag([1.0, 0.0, 1.0])))  # singular
+
+
+@pytest.mark.parametrize("scale, consistent", [(1.0, True), (0.25, False)])
+def test_nees_figures_tell_an_honest_covariance_from_an_overconfident_one(scale, consistent):
+    rng = np.random.default_rng(3)
+    P = np.array([[4.0, 1.0, 0.0], [1.0, 2.0, 0.3], [0.0, 0.3, 1.0]])  # the truth's spread around the belief
+    reported = np.zeros((6, 6))
+    reported[:3, :3] = scale * P
+    reported[3:, 3:] = np.eye(3)
+    log = EpisodeLog()
+    log.add(_info(0.0, (20.0, 0.0, 10.0), None), 0.0)  # no track: no NEES
+    for k, e in enumerate(rng.multivariate_normal(np.zeros(3), P, size=4000)):
+        target = (20.0, 0.0, 10.0)
+        info = _info(0.1 * (k + 1), target, tuple(np.add(target, e)))
+        info["estimate"]["covariance"] = reported.tolist()
+        log.add(info, 0.0)
+    nees = log.metrics((15.0, 40.0), (640, 360))["position_nees"]
+    assert nees["steps"] == 4000
+    if consistent:  # chi-square(3): mean 3, median 2.37, 95 % below 7.81
+        assert nees["mean"] == pytest.approx(3.0, rel=0.06)
+        assert nees["median"] == pytest.approx(2.366, rel=0.06)
+        assert nees["within_95"] == pytest.approx(0.95, abs=0.012)
+    else:  # sigmas half the truth's: NEES four times larger
+        assert nees["mean"] == pytest.approx(12.0, rel=0.06)
+        assert nees["within_95"] < 0.55
+
+
+def test_a_belief_without_a_covariance_has_no_nees_figures():
+    log = EpisodeLog()
+    log.add(_info(0.0, (20.0, 0.0, 10.0), (21.0, 0.0, 10.0)), 0.0)
+    assert log.metrics((15.0, 40.0), (640, 360))["position_nees"] is None

@@ -133,3 +133,15 @@ def test_pure_pursuit_turns_to_a_radar_cue_and_acquires_a_target_behind_it():
     with_radar = _first_sight("default")
     assert with_radar is not None and with_radar < 2.0  # cue in 0.2 s, then the turn
     assert _first_sight(None) is None  # searching by turning slowly, it is still looking elsewhere
+
+
+def test_the_summary_scores_the_beliefs_covariance_where_there_is_one():
+    kwargs = {"scenarios": ("chase",), "episodes": 1, "seconds": 4.0, "progress": False}
+    sensed = evaluate_policies({"p": PurePursuit()}, env_options={"perception": "surrogate"}, **kwargs)
+    (ep,) = sensed["episodes"]
+    assert ep["position_nees"]["steps"] > 60 and 0.0 < ep["position_nees"]["median"] == ep["position_nees_median"]
+    assert 0.0 < ep["nees_within_95_fraction"] <= 1.0
+    assert sensed["by_policy"]["p"]["overall"]["position_nees_median"]["n"] == 1
+    oracle = evaluate_policies({"p": PurePursuit()}, **kwargs)  # the truth has no covariance
+    assert oracle["episodes"][0]["position_nees_median"] is None
+    assert oracle["by_policy"]["p"]["overall"]["nees_within_95_fraction"]["n"] == 0

@@ -39,7 +39,9 @@ class Estimate:
 
     Relative quantities are in the observer's heading frame (forward, left, up); world
     quantities in the ENU world frame; ``covariance`` is the 6x6 world (position, velocity)
-    covariance; camera-frame range/angles describe the latest camera measurement.
+    covariance, the observer's own-position error included (:attr:`TargetEstimate.world_covariance`), while
+    ``pos_std_heading`` is the σ of the position relative to the observer's own estimate, which that error does
+    not touch (the track filter's); camera-frame range/angles describe the latest camera measurement.
     """
 
     t: float

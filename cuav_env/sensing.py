@@ -90,7 +90,8 @@ multirotors (0.01–0.1 m², growing with size and metal content). A modelling c
 
 
 def navigation_noise(config: NavigationConfig) -> NavigationNoise:
-    """The σ the pipeline assumes for a navigation preset: white noise and bias in quadrature."""
+    """The σ the pipeline assumes for a navigation preset: white noise and bias in quadrature, and how the GNSS
+    bias moves (so the pipeline can report the own-position error that filtering does not remove)."""
     g, a = config.gnss, config.attitude
     return NavigationNoise(
         horizontal_std=math.hypot(g.horizontal_std, g.bias_std_horizontal),
@@ -98,6 +99,12 @@ def navigation_noise(config: NavigationConfig) -> NavigationNoise:
         roll_std_deg=math.hypot(a.roll_std_deg, a.roll_pitch_bias_std_deg),
         pitch_std_deg=math.hypot(a.pitch_std_deg, a.roll_pitch_bias_std_deg),
         yaw_std_deg=math.hypot(a.yaw_std_deg, a.yaw_bias_std_deg),
+        gnss_bias_model=g.bias_model,
+        gnss_bias_walk_horizontal=g.bias_walk_horizontal,
+        gnss_bias_walk_vertical=g.bias_walk_vertical,
+        gnss_bias_std_horizontal=g.bias_std_horizontal,
+        gnss_bias_std_vertical=g.bias_std_vertical,
+        gnss_bias_time_constant_s=g.bias_time_constant_s,
     )
 
 
@@ -356,7 +363,7 @@ class SensorEstimator:
             pos_std_heading=heading_std(P[:3, :3], yaw), vel_std_heading=heading_std(P[3:, 3:], yaw),
             box=est.detection.box if est.detection is not None else None, payload_prob=est.payload_prob,
             position_world=tuple(est.position.tolist()), velocity_world=tuple(est.velocity.tolist()),
-            covariance=P, distance=float(cam.rae[0]) if cam is not None else None,
+            covariance=est.world_covariance, distance=float(cam.rae[0]) if cam is not None else None,
             azimuth=float(cam.rae[1]) if cam is not None else None,
             elevation=float(cam.rae[2]) if cam is not None else None, source=est.source,
             truth_id=track.recent_truth_id if track is not None else None, **own_part)

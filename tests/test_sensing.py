@@ -180,3 +180,24 @@ def test_learned_mode_uses_the_shipped_models_in_the_loop():
     assert 0.6 < float(np.median(ranges)) < 1.4  # the learned range is in the right ballpark
     with pytest.raises(ValueError, match="expected an ImagePatch"):
         LearnedPayload().prob_loaded(np.zeros((8, 8, 3), dtype=np.uint8))
+
+
+def test_the_world_covariance_carries_the_own_position_error_and_the_relative_sigma_does_not():
+    env = PursuitEnv(EnvConfig(perception="surrogate"))
+    try:
+        _, info = _run(env, 60, options=HOVER)
+        per = env.estimator.perception
+        t = info["estimate"]["t"]
+        target = per.estimate(t)
+        assert target is not None and target.own_position_cov is not None
+        world = np.asarray(info["estimate"]["covariance"])
+        assert world[:3, :3] == pytest.approx(target.covariance[:3, :3] + target.own_position_cov)
+        assert world[3:, 3:] == pytest.approx(target.covariance[3:, 3:])
+        # the observation's σ is of the position relative to the own estimate: the track filter's alone (the
+        # vertical σ and the horizontal variance do not depend on the heading's yaw)
+        sx, sy, sz = env.estimator.estimate(t).pos_std_heading
+        P = target.covariance
+        assert sz == pytest.approx(math.sqrt(P[2, 2])) and sx * sx + sy * sy == pytest.approx(P[0, 0] + P[1, 1])
+        assert world[2, 2] > P[2, 2] + 0.1  # the consumer GNSS's altitude error is not in it
+    finally:
+        env.close()

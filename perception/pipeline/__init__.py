@@ -64,6 +64,14 @@ common to every camera measurement, so where it is booked matters (``own_positio
   only their own errors and radar measurements get the own-position covariance added. Early jumps of
   the own estimate then break camera gating; slightly worse angles in the evaluation.
 
+Either way a track fed by the camera averages that common error down as if each frame's were fresh,
+so its covariance is right for the position *relative to* the own estimate, not for the world
+position. :class:`TargetEstimate` therefore also carries ``own_position_cov``, the own estimate's
+actual error covariance (the filter's own covariance plus the GNSS bias it cannot see, carried by a
+consider analysis from ``NavigationNoise.gnss_bias_*``), and ``world_covariance`` adds it: with
+consumer GNSS the world belief's NEES was 5.5 (median, consistent 2.4) with the filter's covariance
+and 2.2 with this one (docs/tracking_results.md, "Is the covariance honest?").
+
 **False detections.** Three layers: the tracker's M-of-N confirmation and gating (random false
 alarms never line up), a per-detection confidence gate, and a track-level confidence test (SPEC §3
 future work): a camera-built track is *trusted* only when the mean detector confidence of its last

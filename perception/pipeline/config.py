@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,14 +22,47 @@ class NavigationNoise(Config):
     roll_std_deg: float = option(0.5, ge=0, doc="attitude σ of roll (deg)")
     pitch_std_deg: float = option(0.5, ge=0, doc="attitude σ of pitch (deg)")
     yaw_std_deg: float = option(1.58, ge=0, doc="attitude σ of yaw (deg): noise 1.5° ⊕ bias 0.5°")
+    gnss_bias_model: str = option("random_walk", choices=("none", "random_walk", "gauss_markov"),
+                                  doc="how the GNSS bias (part of horizontal_std/vertical_std, which no fix "
+                                      "reveals) moves: the own filter's error covariance follows it")
+    gnss_bias_walk_horizontal: float = option(0.05, ge=0, doc="random-walk σ per horizontal axis (m/√s)")
+    gnss_bias_walk_vertical: float = option(0.1, ge=0, doc="random-walk σ of the altitude (m/√s)")
+    gnss_bias_std_horizontal: float = option(0.0, ge=0, doc="initial (random_walk) / steady-state (gauss_markov) "
+                                                            "σ per horizontal axis (m), inside horizontal_std")
+    gnss_bias_std_vertical: float = option(0.0, ge=0, doc="same for the altitude (m), inside vertical_std")
+    gnss_bias_time_constant_s: float = option(60.0, gt=0, doc="gauss_markov correlation time (s)")
 
     PRESETS = {
         "ideal": {"horizontal_std": 0.0, "vertical_std": 0.0, "roll_std_deg": 0.0, "pitch_std_deg": 0.0,
-                  "yaw_std_deg": 0.0},
+                  "yaw_std_deg": 0.0, "gnss_bias_model": "none", "gnss_bias_walk_horizontal": 0.0,
+                  "gnss_bias_walk_vertical": 0.0},
         "rtk": {"horizontal_std": 0.01, "vertical_std": 0.02, "roll_std_deg": 0.1, "pitch_std_deg": 0.1,
-                "yaw_std_deg": 0.32},
+                "yaw_std_deg": 0.32, "gnss_bias_walk_horizontal": 0.001, "gnss_bias_walk_vertical": 0.002},
         "consumer": {},
     }
+
+    @property
+    def gnss_bias_cov0(self) -> np.ndarray:
+        """Covariance (ENU, m²) of the GNSS bias at the first fix (zero without a bias model)."""
+        if self.gnss_bias_model == "none":
+            return np.zeros((3, 3))
+        return np.diag([self.gnss_bias_std_horizontal**2, self.gnss_bias_std_horizontal**2,
+                        self.gnss_bias_std_vertical**2])
+
+    @property
+    def gnss_white_cov(self) -> np.ndarray:
+        """Covariance (ENU, m²) of a fix's fresh noise: :attr:`position_cov` less the bias's part."""
+        return np.maximum(self.position_cov - self.gnss_bias_cov0, 1e-6 * np.eye(3))
+
+    def gnss_bias_step(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """How the bias moves over ``dt`` s: b ← φ·b + n, per axis (φ, var n)."""
+        if self.gnss_bias_model == "random_walk":
+            walk = np.array([self.gnss_bias_walk_horizontal] * 2 + [self.gnss_bias_walk_vertical])
+            return np.ones(3), walk * walk * dt
+        if self.gnss_bias_model == "gauss_markov":
+            phi = math.exp(-dt / self.gnss_bias_time_constant_s)
+            return np.full(3, phi), np.diag(self.gnss_bias_cov0) * (1.0 - phi * phi)
+        return np.ones(3), np.zeros(3)
 
     @property
     def position_cov(self) -> np.ndarray:

@@ -18,7 +18,7 @@ from perception.pipeline.camera import calibrate_range, camera_coverage, convert
 from perception.pipeline.config import PerceptionConfig
 from perception.pipeline.ground_camera import convert_ground_detection, ground_camera_pose
 from perception.pipeline.interfaces import AimingDistanceEstimator, DistanceEstimator, PayloadClassifier
-from perception.pipeline.own_state import OwnStateFilter
+from perception.pipeline.own_state import OwnPosition
 from perception.pipeline.payload_belief import fuse_payload, payload_probability
 from perception.pipeline.records import (
     CameraObservation,
@@ -77,26 +77,21 @@ class Perception:
             tcfg = tcfg.replace(kalman=tcfg.kalman.replace(motion=self.config.motion))
         self.tracks = TrackManager(tcfg)
         self._info: dict[int, TrackInfo] = {}
-        self._own = OwnStateFilter(self.config.own_accel_std)
+        self._own = OwnPosition(self.config.navigation, self.config.own_accel_std, self.config.own_filter)
         self._selector.reset()
         self._last_frame_t = -math.inf
-        self._last_nav: NavSample | None = None
         self._ground_prev: tuple[float, np.ndarray] | None = None  # last ground frame: time, unit lines of sight
 
     # ---- own position ---------------------------------------------------------------------
     def add_fix(self, t: float, position: np.ndarray) -> None:
         """A GNSS fix of the observer's body position (world ENU, m) stamped ``t``, for the own filter."""
-        if not self.config.own_filter:
-            return
         z = np.asarray(position, dtype=float).reshape(-1)
         if z.shape != (3,) or not np.all(np.isfinite(z)) or not math.isfinite(t):
             raise ValueError(f"add_fix: ({t!r}, {position!r}) is not allowed; expected a finite time and 3 numbers")
-        self._own.add_fix(float(t), z, self.config.navigation.position_cov)
+        self._own.add_fix(float(t), z)
 
     def add_velocity(self, t: float, velocity: np.ndarray, std: float | np.ndarray) -> None:
         """The observer's measured velocity (world ENU, m/s) with σ ``std`` (m/s, scalar or per axis)."""
-        if not self.config.own_filter:
-            return
         v = np.asarray(velocity, dtype=float).reshape(-1)
         sd = np.broadcast_to(np.asarray(std, dtype=float), (3,))
         if v.shape != (3,) or not np.all(np.isfinite(v)) or not math.isfinite(t) or np.any(~(sd >= 0)):
@@ -106,12 +101,7 @@ class Perception:
 
     def own_state(self, t: float, nav: NavSample | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """(position, velocity, position covariance) of the observer at ``t``: own filter, else ``nav``."""
-        if self._own.initialized:
-            return self._own.state_at(t)
-        nav = nav if nav is not None else self._last_nav
-        if nav is None:
-            return None
-        return nav.position.copy(), np.zeros(3), self.config.navigation.position_cov
+        return self._own.state(t, nav)
 
     # ---- measurements ---------------------------------------------------------------------
     def camera_pose(self, nav: NavSample, mount: Mount) -> Pose:
@@ -163,7 +153,7 @@ class Perception:
 
     def _camera_scan(self, t: float, detections: Sequence[Detection], nav: NavSample, intr: Intrinsics,
                      mount: Mount, crops: Sequence[ImagePatch | None] | None, result: PerceptionResult) -> None:
-        self._last_nav = nav
+        self._own.last_nav = nav
         cam = self.camera_pose(nav, mount)
         obs: list[CameraObservation] = []
         crop_of: list[ImagePatch | None] = []
@@ -398,7 +388,8 @@ class Perception:
         in_view = info is not None and info.last_camera is not None and info.last_camera_t == self._last_frame_t
         det = info.last_camera.detection if in_view and info.last_camera is not None else None
         return TargetEstimate(t, track.id, x[:3].copy(), x[3:].copy(), P, source, confirmed, in_view, det,
-                              self.payload_prob(track), info.last_camera if info is not None else None)
+                              self.payload_prob(track), info.last_camera if info is not None else None,
+                              self._own.common_cov(t))
 
 
 def _never(_position: np.ndarray) -> bool:

@@ -98,6 +98,12 @@ class TargetEstimate:
     ``confirmed`` is False for a radar cue (a tentative radar track); ``in_view`` says a detection
     was associated with the track in the latest camera frame (``detection``); ``last_camera`` is
     the latest camera measurement of the track (any frame).
+
+    ``covariance`` is the track filter's: right for the target's position *relative to the observer's own
+    estimate*, the quantity the camera measures. ``own_position_cov`` is the observer's own-position error
+    (3x3; :meth:`OwnPosition.common_cov`), which every camera measurement shares and the filter therefore
+    averages down as if it were fresh noise; :attr:`world_covariance` adds it back for the target's world
+    position.
     """
 
     t: float
@@ -111,6 +117,18 @@ class TargetEstimate:
     detection: Detection | None
     payload_prob: float
     last_camera: CameraObservation | None
+    own_position_cov: np.ndarray | None = None
+
+    @property
+    def world_covariance(self) -> np.ndarray:
+        """The 6x6 covariance of the world position and velocity: ``covariance`` with ``own_position_cov``
+        added to its position block (a slight overstatement where a radar, whose measurements do not carry the
+        observer's error, dominates the track; there the radar's own σ is far larger)."""
+        if self.own_position_cov is None:
+            return self.covariance
+        P = self.covariance.copy()
+        P[:3, :3] += self.own_position_cov
+        return P
 
 
 @dataclass(eq=False)

@@ -103,6 +103,11 @@ class Perception:
         """(position, velocity, position covariance) of the observer at ``t``: own filter, else ``nav``."""
         return self._own.state(t, nav)
 
+    def own_error_cov(self, t: float) -> np.ndarray | None:
+        """Covariance (3x3) of the own-position estimate's actual error at ``t``, the GNSS bias included
+        (:meth:`OwnPosition.common_cov`); every estimate carries it as ``own_position_cov``."""
+        return self._own.common_cov(t)
+
     # ---- measurements ---------------------------------------------------------------------
     def camera_pose(self, nav: NavSample, mount: Mount) -> Pose:
         """The camera's world pose as the observer believes it: own-position estimate, measured attitude, mount."""
@@ -389,7 +394,7 @@ class Perception:
         det = info.last_camera.detection if in_view and info.last_camera is not None else None
         return TargetEstimate(t, track.id, x[:3].copy(), x[3:].copy(), P, source, confirmed, in_view, det,
                               self.payload_prob(track), info.last_camera if info is not None else None,
-                              self._own.common_cov(t))
+                              self.own_error_cov(t))
 
 
 def _never(_position: np.ndarray) -> bool:

@@ -69,8 +69,8 @@ so its covariance is right for the position *relative to* the own estimate, not 
 position. :class:`TargetEstimate` therefore also carries ``own_position_cov``, the own estimate's
 actual error covariance (the filter's own covariance plus the GNSS bias it cannot see, carried by a
 consider analysis from ``NavigationNoise.gnss_bias_*``), and ``world_covariance`` adds it: with
-consumer GNSS the world belief's NEES was 5.5 (median, consistent 2.4) with the filter's covariance
-and 2.2 with this one (docs/tracking_results.md, "Is the covariance honest?").
+consumer GNSS the world belief's NEES was 5.3 (median over 35,890 closed-loop steps; consistent 2.37)
+with the filter's covariance and 2.5 with this one (README, "Is the covariance honest?").
 
 **False detections.** Three layers: the tracker's M-of-N confirmation and gating (random false
 alarms never line up), a per-detection confidence gate, and a track-level confidence test (SPEC §3

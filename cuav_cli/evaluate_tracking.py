@@ -32,9 +32,15 @@ def print_summary(result: dict[str, Any]) -> None:
     print(f"  3D RMSE        tracked {_fmt(pos['tracked'])} m   raw {_fmt(pos['raw'])} m   "
           f"(common steps: camera only {_fmt(pos['camera_only'])}, radar only {_fmt(pos['radar_only'])}, "
           f"fused {_fmt(pos['fused'])})")
+    nees = result["position_nees"].get("fused")
+    if nees:
+        print(f"  NEES (fused)   median {nees['median']:.2f}, {nees['within_95']:.3f} of steps below 7.81 "
+              "(consistent: 2.37, 0.950)")
     for nav, r in result["by_navigation"].items():
+        n = r.get("position_nees") or {}
         print(f"  [{nav:8s}] az {_fmt(r['azimuth_rmse_deg'], '.3f')} deg, el {_fmt(r['elevation_rmse_deg'], '.3f')} "
-              f"deg, range {_fmt(r['range_rmse_m']['tracked'])} m, 3D {_fmt(r['position_rmse_m']['tracked'])} m")
+              f"deg, range {_fmt(r['range_rmse_m']['tracked'])} m, 3D {_fmt(r['position_rmse_m']['tracked'])} m, "
+              f"NEES median {_fmt(n.get('median'))}")
     print("  hover distance | raw range: mean err, std, RMSE (m) | tracked range: mean err, std, RMSE (m)")
     for row in result["by_hover_distance"]:
         a, b = row["range_raw"], row["range_tracked"]

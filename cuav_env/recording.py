@@ -165,7 +165,7 @@ class EpisodeLog:
             range_err = np.linalg.norm(est - obs, axis=1) - np.linalg.norm(true - obs, axis=1)
             out["range_error_m"] = {"bias": float(range_err.mean()), "std": float(range_err.std()),
                                     "rmse": float(np.sqrt(np.mean(range_err**2)))}
-            out["position_nees"] = _nees_metrics(a[has][:, col("est_nees")])
+            out["position_nees"] = nees_summary(a[has][:, col("est_nees")])
             prob = a[:, col("est_payload_prob")]
             out["final_payload_prob"] = float(prob[-1]) if np.isfinite(prob[-1]) else None
         out.update(_followed(a, has))
@@ -196,9 +196,9 @@ def position_nees(estimate: Any, truth: Any, covariance: Any) -> float:
     return float(z @ z)
 
 
-def _nees_metrics(nees: np.ndarray) -> dict[str, Any] | None:
-    """The tracked steps' position NEES: mean, median and the fraction below :data:`CHI2_3_95` (None: none
-    defined). Consistent: mean 3, median 2.37, fraction 0.95; larger means the belief is surer than it is right."""
+def nees_summary(nees: np.ndarray) -> dict[str, Any] | None:
+    """Position NEES values' mean, median and fraction below :data:`CHI2_3_95` (nan values skipped; None: none
+    left). Consistent: mean 3, median 2.37, fraction 0.95; larger means the belief is surer than it is right."""
     nees = nees[np.isfinite(nees)]
     if nees.size == 0:
         return None

@@ -38,7 +38,7 @@ from tqdm import tqdm  # noqa: E402
 
 from cuav_env.config import load_env_config  # noqa: E402
 from cuav_env.envs.pursuit import PursuitEnv  # noqa: E402
-from cuav_env.recording import CHI2_3_95  # noqa: E402
+from cuav_env.recording import CHI2_3_95, nees_summary  # noqa: E402
 from policies import EVAL_SEED, make_policy  # noqa: E402
 from policies.evaluate import check_run  # noqa: E402
 from policies.scripted import standoff_for  # noqa: E402
@@ -80,11 +80,8 @@ def episode_scores(env: PursuitEnv, seed: int, steps: int) -> dict[str, list[flo
 
 def summary(values: list[float]) -> dict[str, Any]:
     """Median, mean and the fraction below χ²(3)'s 95th percentile of NEES values (None when empty)."""
-    v = np.asarray(values, dtype=float)
-    if v.size == 0:
-        return {"median": None, "mean": None, "within_95": None, "steps": 0}
-    return {"median": float(np.median(v)), "mean": float(v.mean()), "within_95": float(np.mean(v <= CHI2_3_95)),
-            "steps": int(v.size)}
+    return nees_summary(np.asarray(values, dtype=float)) or {"median": None, "mean": None, "within_95": None,
+                                                              "steps": 0}
 
 
 def run(scenarios: list[str], episodes: int, seconds: float, seed: int, navigation: str, perception: str,

@@ -33,6 +33,14 @@ def test_short_evaluation_has_the_keys_and_writes_figures(tmp_path):
     first = result["by_hover_distance"][0]
     assert first["distance_m"] == 20.0 and first["range_raw"]["n"] > 30
     assert set(first["range_raw"]) == {"mean_error", "std", "rmse", "n"}
+    # every pipeline's belief is scored against its world covariance over its confirmed steps
+    nees = result["position_nees"]
+    assert {"fused", "camera_only", "radar_only"} <= set(nees)
+    fused = records["consumer"][0]
+    tracked = np.all(np.isfinite(fused.est["fused"]), axis=1)
+    assert np.isfinite(fused.nees["fused"][tracked]).all() and np.isnan(fused.nees["fused"][~tracked]).all()
+    assert nees["fused"]["steps"] == result["summary"]["tracked"]["n"] and 0 < nees["fused"]["median"]
+    assert result["by_navigation"]["ideal"]["position_nees"]["steps"] > 0
     json.dumps(result)  # plain data
     files = write_figures(result, records["consumer"], tmp_path)
     assert set(files) == {"tracking_time_series.png", "error_vs_distance.png", "camera_radar_fused.png"}

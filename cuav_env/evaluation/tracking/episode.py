@@ -34,6 +34,7 @@ class EpisodeRecord:
     target_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
     est: dict[str, np.ndarray] = field(default_factory=dict)  # variant -> (T, 3) world position (nan: no track)
     est_rel: dict[str, np.ndarray] = field(default_factory=dict)  # variant -> (T, 3) relative to own estimate
+    nees: dict[str, np.ndarray] = field(default_factory=dict)  # variant -> (T,) world NEES (nan: no track)
     in_view: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # fused track saw a detection
     raw_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     raw: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # world position of each raw measurement

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from cuav_env.evaluation.tracking.episode import HOLD_SPEED, HOLD_TOLERANCE, OBSERVER_START, VARIANTS, EpisodeRecord
+from cuav_env.recording import nees_summary
 from cuav_env.scenarios.behaviours import ApproachRetreat
 
 
@@ -95,6 +96,7 @@ def summarize(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
     variant = {v: _Errors() for v in VARIANTS}
     common = {v: _Errors() for v in VARIANTS}
     radar_raw: list[np.ndarray] = []
+    nees: dict[str, list[np.ndarray]] = {v: [] for v in VARIANTS}
     n_steps = n_common = 0
     for rec in records:
         raw.add(rec.raw_rel, rec.raw_target - rec.raw_observer, rec.raw, rec.raw_target)
@@ -108,6 +110,8 @@ def summarize(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
             m = masks[v]
             variant[v].add(rec.est_rel[v][m], rec.true_rel[m], rec.est[v][m], rec.target[m])
             common[v].add(rec.est_rel[v][both], rec.true_rel[both], rec.est[v][both], rec.target[both])
+            if v in rec.nees:
+                nees[v].append(rec.nees[v][m])
         iv = masks["fused"] & rec.in_view
         seen.add(rec.est_rel["fused"][iv], rec.true_rel[iv], rec.est["fused"][iv], rec.target[iv])
         tracked = variant["fused"]
@@ -121,6 +125,7 @@ def summarize(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
         "raw_radar_position_rmse_m": _rmse(radar_e),
         "track_coverage": {v: (variant[v].cat("pos").size / n_steps if n_steps else 0.0) for v in VARIANTS},
         "common_step_fraction": n_common / n_steps if n_steps else 0.0,
+        "position_nees": {v: nees_summary(np.concatenate(nees[v]) if nees[v] else np.zeros(0)) for v in VARIANTS},
     }
 
 

@@ -21,6 +21,7 @@ from cuav_env.evaluation.tracking.episode import (
     VARIANTS,
     EpisodeRecord,
 )
+from cuav_env.recording import position_nees
 from cuav_env.scenarios.behaviours import make_behaviour
 from cuav_env.sensing import TARGET_ID, TARGET_RCS_M2, SensorEstimator
 from perception.pipeline import Perception
@@ -80,6 +81,7 @@ def run_episode(pattern: str, seed: int, navigation: str = "consumer", *,
     est_rows: dict[str, list] = {v: [] for v in VARIANTS}
     in_view_rows: list[bool] = []
     rel_rows: dict[str, list] = {v: [] for v in VARIANTS}
+    nees_rows: dict[str, list] = {v: [] for v in VARIANTS}
     truths: dict[float, tuple] = {}
 
     def record(info: dict[str, Any]) -> None:
@@ -118,9 +120,11 @@ def run_episode(pattern: str, seed: int, navigation: str = "consumer", *,
             if te is None or not te.confirmed or own is None:
                 est_rows[v].append(np.full(3, np.nan))
                 rel_rows[v].append(np.full(3, np.nan))
+                nees_rows[v].append(math.nan)
             else:
                 est_rows[v].append(te.position)
                 rel_rows[v].append(te.position - own[0])
+                nees_rows[v].append(position_nees(te.position, tgt, te.world_covariance))
         for old in [k for k in truths if k < t - 0.5]:
             del truths[old]
 
@@ -148,6 +152,7 @@ def run_episode(pattern: str, seed: int, navigation: str = "consumer", *,
     rec.target_speed = np.asarray(rows["speed"])
     rec.est = {v: np.asarray(est_rows[v]).reshape(-1, 3) for v in VARIANTS}
     rec.est_rel = {v: np.asarray(rel_rows[v]).reshape(-1, 3) for v in VARIANTS}
+    rec.nees = {v: np.asarray(nees_rows[v], dtype=float) for v in VARIANTS}
     rec.in_view = np.asarray(in_view_rows, dtype=bool)
     rec.raw_t = np.asarray(rows["raw_t"])
     for key in ("raw", "raw_rel", "raw_target", "raw_observer", "radar", "radar_target"):

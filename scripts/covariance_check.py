@@ -65,7 +65,8 @@ def episode_scores(env: PursuitEnv, seed: int, steps: int) -> dict[str, list[flo
             own = per.own_state(t)
             own_actual = per.own_error_cov(t)  # read only: no state is changed
             world = np.asarray(est["covariance"])[:3, :3]
-            track = world - own_actual
+            reported = per.estimate(t)  # the env's own call of this step again: the same track, nothing changes
+            track = reported.covariance[:3, :3]
             e = np.asarray(est["position"]) - np.asarray(info["truth"]["target_position"])
             e_own = own[0] - np.asarray(info["truth"]["observer_position"])
             out["world"].append(_nees(e, world))

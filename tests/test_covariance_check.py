@@ -16,9 +16,10 @@ def test_the_check_scores_each_covariance_and_the_world_one_is_never_the_surer(t
     chase = values["chase"]
     assert set(chase) == set(check.SCORES) and len(chase["world"]) > 40
     assert all(len(v) == len(chase["world"]) for v in chase.values())
-    # the world covariance adds the own-position error to the track's: never a larger NEES, step by step
-    assert np.all(np.asarray(chase["world"]) <= np.asarray(chase["track_only"]) + 1e-9)
-    # so is the own estimate's actual-error covariance against the filter's (the bias only adds)
+    # the env reports the track's covariance with the own-position error added: never a larger NEES
+    world, track = np.asarray(chase["world"]), np.asarray(chase["track_only"])
+    assert np.all(world <= track + 1e-9) and np.median(world) < 0.8 * np.median(track)
+    # the consumer receiver's bias walk only adds to what the own filter believes
     assert np.all(np.asarray(chase["own_actual"]) <= np.asarray(chase["own_filter"]) + 1e-9)
     assert result["overall"]["world"]["steps"] == len(chase["world"])
     assert 0.0 <= result["by_scenario"]["chase"]["relative"]["within_95"] <= 1.0

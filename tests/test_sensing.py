@@ -201,3 +201,42 @@ def test_the_world_covariance_carries_the_own_position_error_and_the_relative_si
         assert world[2, 2] > P[2, 2] + 0.1  # the consumer GNSS's altitude error is not in it
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("gnss", [
+    {"bias_std_horizontal": 1.0, "bias_std_vertical": 2.0},  # a random walk from a drawn initial bias
+    {"bias_model": "gauss_markov", "bias_std_horizontal": 1.0, "bias_std_vertical": 2.0, "bias_time_constant_s": 20.0},
+])
+def test_the_own_error_covariance_matches_the_simulated_receiver(gnss):
+    """Fixes from NavigationSensors, fed as the estimator feeds them (each when it becomes available, stamped
+    when it was taken, after that step's velocity): the own estimate's error scores χ²(3) in the covariance it
+    reports, and far more in the filter's own."""
+    from cuav_env.sensing import navigation_noise
+    from cuav_env.sensors.gnss_imu import NavigationSensors
+    from perception.pipeline.own_state import OwnPosition
+
+    config = NavigationConfig.from_dict({"preset": "consumer", "gnss": gnss})
+    nav_noise = navigation_noise(config)
+    rng = np.random.default_rng(5)
+    pos, quat = np.array([0.0, 0.0, 30.0]), np.array([0.0, 0.0, 0.0, 1.0])
+    actual, filtered, early = [], [], []
+    for _ in range(80):
+        sensors = NavigationSensors(config, rng)
+        own = OwnPosition(nav_noise, accel_std=3.0)
+        last = -math.inf
+        for k in range(201):  # 20 s at 10 Hz
+            t = 0.1 * k
+            sensors.update(t, pos, quat)
+            own.add_velocity(t, rng.standard_normal(3) * 0.1, np.eye(3) * 0.01)
+            reading = sensors.latest(t)
+            if reading is not None and reading.t_stamp > last:
+                last = reading.t_stamp
+                own.add_fix(reading.t_stamp, np.asarray(reading.position_world_estimate, dtype=float))
+            if k == 20:  # 2 s in: the first fixes' share of the drawn bias still counts
+                e = own.state(t)[0] - pos
+                early.append(e @ np.linalg.solve(own.common_cov(t), e))
+        e = own.state(20.0)[0] - pos
+        actual.append(e @ np.linalg.solve(own.common_cov(20.0), e))
+        filtered.append(e @ np.linalg.solve(own.state(20.0)[2], e))
+    assert np.mean(actual) == pytest.approx(3.0, rel=0.2) and np.mean(early) == pytest.approx(3.0, rel=0.2)
+    assert np.mean(filtered) > 5 * np.mean(actual)  # the drawn bias (1 m / 2 m) is far outside the filter's σ

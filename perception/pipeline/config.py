@@ -41,6 +41,12 @@ class NavigationNoise(Config):
         "consumer": {},
     }
 
+    def validate(self) -> None:
+        for bias, total in (("gnss_bias_std_horizontal", "horizontal_std"), ("gnss_bias_std_vertical", "vertical_std")):
+            if getattr(self, bias) > getattr(self, total):
+                raise ConfigError(bias, f"{getattr(self, bias)!r} is not allowed; expected <= {total} "
+                                        f"({getattr(self, total)!r}), which includes it")
+
     @property
     def gnss_bias_cov0(self) -> np.ndarray:
         """Covariance (ENU, m²) of the GNSS bias at the first fix (zero without a bias model)."""

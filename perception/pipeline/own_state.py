@@ -101,8 +101,8 @@ class OwnStateFilter:
             return
         if t > self.t:
             self._predict(t)
-        else:  # late: compare with the state moved back along the velocity
-            z = z + (self.t - t) * self.x[3:]
+        else:  # late: compare with the state moved back along the velocity (the consider analysis, like the
+            z = z + (self.t - t) * self.x[3:]  # filter, leaves out the velocity error times that lag: ~1 mm)
         self._update(np.hstack([np.eye(3), np.zeros((3, 3))]), z, R,
                      self.bias.gnss_white_cov if self.bias is not None else None)
 
@@ -144,6 +144,7 @@ class OwnPosition:
         self.use_filter = use_filter
         self.filter = OwnStateFilter(accel_std, bias=navigation)
         self.last_nav: NavSample | None = None
+        self.first_nav_t = math.nan
 
     def add_fix(self, t: float, position: np.ndarray) -> None:
         """A GNSS fix (world ENU, m) stamped ``t`` (ignored without the filter)."""
@@ -154,6 +155,12 @@ class OwnPosition:
         """A velocity measurement (world ENU, m/s) with covariance ``R`` (ignored without the filter)."""
         if self.use_filter:
             self.filter.add_velocity(t, velocity, R)
+
+    def note_nav(self, nav: NavSample) -> None:
+        """The frame's navigation sample: the own position while the filter has no fix (or is off)."""
+        if self.last_nav is None:
+            self.first_nav_t = nav.t
+        self.last_nav = nav
 
     def state(self, t: float, nav: NavSample | None = None) -> OwnState | None:
         """(position, velocity, position covariance) at ``t``: the filter's, else ``nav`` (or the latest
@@ -167,12 +174,15 @@ class OwnPosition:
 
     def common_cov(self, t: float) -> np.ndarray | None:
         """Covariance (3x3, m²) of the own-position error at ``t``: the filter's actual error, the GNSS bias
-        included (:meth:`OwnStateFilter.error_cov_at`), or one fix's before the first fix. None before
-        any fix or sample.
+        included (:meth:`OwnStateFilter.error_cov_at`); without fixes, one sample's: its GNSS covariance plus
+        what the bias has walked since the first sample. None before any fix or sample.
 
         Every camera measurement of a frame is offset by this same error, so a track fed by them averages
         it down as if it were fresh noise; the world position of such a track is as uncertain as this at
         least (:attr:`TargetEstimate.world_covariance`)."""
         if self.filter.initialized:
             return self.filter.error_cov_at(t)
-        return None if self.state(t) is None else self.navigation.position_cov
+        if self.last_nav is None:
+            return None
+        _, walked = self.navigation.gnss_bias_step(max(t - self.first_nav_t, 0.0))
+        return self.navigation.position_cov + np.diag(walked)

@@ -158,7 +158,7 @@ class Perception:
 
     def _camera_scan(self, t: float, detections: Sequence[Detection], nav: NavSample, intr: Intrinsics,
                      mount: Mount, crops: Sequence[ImagePatch | None] | None, result: PerceptionResult) -> None:
-        self._own.last_nav = nav
+        self._own.note_nav(nav)
         cam = self.camera_pose(nav, mount)
         obs: list[CameraObservation] = []
         crop_of: list[ImagePatch | None] = []
@@ -394,7 +394,7 @@ class Perception:
         det = info.last_camera.detection if in_view and info.last_camera is not None else None
         return TargetEstimate(t, track.id, x[:3].copy(), x[3:].copy(), P, source, confirmed, in_view, det,
                               self.payload_prob(track), info.last_camera if info is not None else None,
-                              self.own_error_cov(t))
+                              self.own_error_cov(t) if track.updates_by_source.get("camera", 0) else None)
 
 
 def _never(_position: np.ndarray) -> bool:

@@ -99,11 +99,12 @@ class TargetEstimate:
     was associated with the track in the latest camera frame (``detection``); ``last_camera`` is
     the latest camera measurement of the track (any frame).
 
-    ``covariance`` is the track filter's: right for the target's position *relative to the observer's own
-    estimate*, the quantity the camera measures. ``own_position_cov`` is the observer's own-position error
-    (3x3; :meth:`OwnPosition.common_cov`), which every camera measurement shares and the filter therefore
-    averages down as if it were fresh noise; :attr:`world_covariance` adds it back for the target's world
-    position.
+    ``covariance`` is the track filter's. For a track the camera fed it is right for the target's position
+    *relative to the observer's own estimate*, the quantity the camera measures; ``own_position_cov`` is then
+    the observer's own-position error (3x3; :meth:`OwnPosition.common_cov`), which every camera measurement
+    shares and the filter therefore averages down as if it were fresh noise, and :attr:`world_covariance`
+    adds it back for the target's world position. A track no own-camera measurement fed (the radar's, a
+    ground camera's, a teammate's) carries none: its measurements are not placed through the own estimate.
     """
 
     t: float
@@ -122,8 +123,8 @@ class TargetEstimate:
     @property
     def world_covariance(self) -> np.ndarray:
         """The 6x6 covariance of the world position and velocity: ``covariance`` with ``own_position_cov``
-        added to its position block (a slight overstatement where a radar, whose measurements do not carry the
-        observer's error, dominates the track; there the radar's own σ is far larger)."""
+        added to its position block (an overstatement where a radar, whose measurements do not carry the
+        observer's error, shares the track with the camera: the share of each is not modelled)."""
         if self.own_position_cov is None:
             return self.covariance
         P = self.covariance.copy()

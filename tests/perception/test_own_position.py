@@ -28,6 +28,10 @@ def test_the_gnss_bias_model_moves_as_the_simulated_receivers():
     assert not NavigationNoise.preset("ideal").gnss_bias_step(50.0)[1].any()
     with pytest.raises(ConfigError, match="gnss_bias_model"):
         NavigationNoise(gnss_bias_model="drift")
+    with pytest.raises(ConfigError, match=r"gnss_bias_std_horizontal: 3.0 is not allowed; expected <= horizontal_std"):
+        NavigationNoise(horizontal_std=1.0, gnss_bias_std_horizontal=3.0)
+    with pytest.raises(ConfigError, match="gnss_bias_std_vertical"):
+        NavigationNoise(gnss_bias_std_vertical=3.5)
 
 
 def _fly(own: OwnPosition, rng: np.random.Generator, seconds: float, walk: np.ndarray, white: np.ndarray
@@ -69,10 +73,13 @@ def test_without_fixes_the_own_position_is_the_latest_sample_with_one_fixs_error
     own = OwnPosition(nav, accel_std=3.0, use_filter=False)
     assert own.state(0.0) is None and own.common_cov(0.0) is None
     own.add_fix(0.0, np.array([5.0, 0.0, 0.0]))  # ignored without the filter
-    own.last_nav = NavSample(1.0, np.array([1.0, 2.0, 3.0]), 0.0, 0.0, 0.0)
+    own.note_nav(NavSample(1.0, np.array([1.0, 2.0, 3.0]), 0.0, 0.0, 0.0))
     pos, vel, P = own.state(1.0)
     assert pos == pytest.approx([1.0, 2.0, 3.0]) and not vel.any()
-    assert own.common_cov(1.0) == pytest.approx(nav.position_cov)  # no bias has walked since a first fix
+    assert own.common_cov(1.0) == pytest.approx(nav.position_cov)  # the first sample: no bias has walked yet
+    own.note_nav(NavSample(26.0, np.array([1.0, 2.0, 3.0]), 0.0, 0.0, 0.0))
+    walked = np.diag([0.05**2 * 25, 0.05**2 * 25, 0.1**2 * 25])  # the consumer bias's walk over 25 s
+    assert own.common_cov(26.0) == pytest.approx(nav.position_cov + walked)
 
 
 def test_the_world_covariance_adds_the_own_error_to_the_position_block_only():
@@ -86,19 +93,28 @@ def test_the_world_covariance_adds_the_own_error_to_the_position_block_only():
     assert bare.world_covariance is P
 
 
-def test_the_pipeline_reports_its_own_error_with_every_estimate():
+def test_the_pipeline_adds_its_own_error_to_the_camera_fed_tracks_only():
     from perception.pipeline import Perception
-    from perception.tracking import PositionMeasurement
+    from tests.perception.test_pipeline import DT, INTR, MOUNT, OBSERVER, _frame, _nav, _radar
 
-    per = Perception(PerceptionConfig())
-    R = np.diag([4.0, 4.0, 9.0])
-    for k in range(21):  # fixes from t = 0 to 4 s, a radar plot of a hovering drone every 0.2 s
-        t = 0.2 * k
-        per.add_fix(t, np.zeros(3))
-        per.update_radar(t, [PositionMeasurement(t, np.array([60.0, 10.0, 20.0]), R, "radar", 1)])
-    est = per.estimate(4.0)
-    assert est is not None
-    own_P = per.own_state(4.0)[2]  # what the own filter believes; the bias (4 s of walk) adds to it
+    rng = np.random.default_rng(4)
+    radar_only = Perception(PerceptionConfig(use_camera=False))
+    fused = Perception(PerceptionConfig())
+    for k in range(121):  # 4 s: fixes and frames at 30 Hz, a radar plot every 0.2 s
+        t = k * DT
+        radar = _radar(rng, t) if k % 6 == 0 else None
+        dets, nav = _frame(rng, t, clutter=False), _nav(rng, t)
+        for p in (radar_only, fused):
+            p.add_fix(t, OBSERVER)
+            p.update(t, dets, nav, INTR, MOUNT, radar=radar)
+    t = 120 * DT
+    est = fused.estimate(t)
+    assert est is not None and est.source == "fused"
+    own_P = fused.own_state(t)[2]  # what the own filter believes; 4 s of bias walk add to it
     assert np.linalg.eigvalsh(est.own_position_cov - own_P).min() > -1e-9
     assert est.own_position_cov[2, 2] > own_P[2, 2] + 0.5 * 0.1**2 * 4.0
     assert est.world_covariance[:3, :3] == pytest.approx(est.covariance[:3, :3] + est.own_position_cov)
+    # the radar's plots are not placed through the own estimate: its track carries none of that error
+    cue = radar_only.estimate(t)
+    assert cue is not None and cue.source == "radar" and cue.own_position_cov is None
+    assert cue.world_covariance is cue.covariance

@@ -11,7 +11,7 @@ What the receiving filter does not model: each sender's measurements carry that 
 errors (its yaw and GNSS biases, the range error of a drone type's assumed width), which its pipeline books
 in ``R`` as if they were fresh noise on every frame, as the receiver's own camera's are; each teammate adds
 another such stream, so a track's covariance across the senders' lines of sight can be optimistic (in S3 it
-was not measurably: NEES median 3.14 with sharing, 3.18 without; README, "Is the covariance honest?"). With
+was not measurably: NEES median 3.15 with sharing, 3.18 without; README, "Is the covariance honest?"). With
 ``range_calibration`` on (off by default) a sender's range scale is learnt from its own track, which the
 receiver's and the radar's data also fed. A teammate's measurement is a hit like any other for confirmation
 and for the misses count (it can confirm a track the receiver's own sensors began and keep it alive while

@@ -13,7 +13,7 @@ into R with the same Jacobians as the observer's attitude and GNSS errors
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -25,9 +25,57 @@ from perception.pipeline.config import PerceptionConfig
 from perception.pipeline.interfaces import DistanceEstimator
 from perception.pipeline.records import CameraObservation, GroundCameraReading
 from perception.tracking import Track, camera_measurement
-from perception.types import Detection
+from perception.types import Detection, ImagePatch
+from perception.validation import is_finite_number
 
 _LEVEL = Mount()  # the optical axis along the head's forward axis, no offset
+
+READING_TOLERANCE_S = 0.05
+"""Largest difference (s) between a ground camera's frame time and its encoder reading's."""
+
+
+def check_ground_frame(t: float, detections: Sequence[Detection], reading: GroundCameraReading,
+                       intrinsics: Intrinsics, crops: Sequence[ImagePatch | None] | None) -> None:
+    """A ground-camera frame's inputs as :meth:`Perception.update_ground_camera` takes them (ValueError naming
+    the field otherwise)."""
+    if not is_finite_number(t):
+        raise ValueError(f"t: {t!r} is not allowed; expected the frame's finite time stamp in seconds")
+    if not isinstance(reading, GroundCameraReading):
+        raise ValueError(f"reading: {reading!r} is not allowed; expected a GroundCameraReading")
+    if abs(reading.t - t) > READING_TOLERANCE_S:
+        raise ValueError(f"reading.t: {reading.t!r} is not allowed for a frame at t={t!r}; expected within "
+                         f"{READING_TOLERANCE_S} s (the pipeline does not interpolate the encoders)")
+    if not isinstance(intrinsics, Intrinsics):
+        raise ValueError(f"intrinsics: {intrinsics!r} is not allowed; expected an Intrinsics")
+    if detections is None:
+        raise ValueError("detections: None is not allowed; pass [] for a frame without detections")
+    for i, det in enumerate(detections):
+        if not isinstance(det, Detection):
+            raise ValueError(f"detections[{i}]: {type(det).__name__} is not allowed; expected a Detection")
+    if crops is not None and len(crops) != len(detections):
+        raise ValueError(f"crops: {len(crops)} crops is not allowed for {len(detections)} detections; "
+                         "expected one (or None) per detection")
+
+
+class RepeatGate:
+    """Whether a ground-camera detection repeats one of the camera's previous frame along nearly the same line
+    of sight (``ground_confirm_deg``, at most ``ground_confirm_s`` earlier): a false alarm does not repeat, a
+    target moves a fraction of a degree per frame."""
+
+    def __init__(self) -> None:
+        self.previous: tuple[float, np.ndarray] | None = None  # the last frame: time, unit lines of sight
+
+    def repeated(self, t: float, seen: Sequence[CameraObservation | None], config: PerceptionConfig) -> list[bool]:
+        """Per detection (``seen``: the converted ones, None where unusable): whether it repeats one of the
+        previous frame's; remembers this frame's for the next."""
+        dirs = np.array([o.direction for o in seen if o is not None]).reshape(-1, 3)
+        prev, self.previous = self.previous, (t, dirs)
+        if config.ground_confirm_deg is None:
+            return [True] * len(seen)
+        if prev is None or not 0 < t - prev[0] <= config.ground_confirm_s or len(prev[1]) == 0:
+            return [False] * len(seen)
+        cos_max = math.cos(math.radians(config.ground_confirm_deg))
+        return [o is not None and bool(np.max(prev[1] @ o.direction) >= cos_max) for o in seen]
 
 
 def ground_camera_pose(reading: GroundCameraReading) -> Pose:

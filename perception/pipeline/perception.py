@@ -16,7 +16,12 @@ from perception.distance.classical import ClassicalDistance
 from perception.geometry import Mount, Pose
 from perception.pipeline.camera import calibrate_range, camera_coverage, convert_detection
 from perception.pipeline.config import PerceptionConfig
-from perception.pipeline.ground_camera import convert_ground_detection, ground_camera_pose
+from perception.pipeline.ground_camera import (
+    RepeatGate,
+    check_ground_frame,
+    convert_ground_detection,
+    ground_camera_pose,
+)
 from perception.pipeline.interfaces import AimingDistanceEstimator, DistanceEstimator, PayloadClassifier
 from perception.pipeline.own_state import OwnPosition
 from perception.pipeline.payload_belief import fuse_payload, payload_probability
@@ -32,9 +37,6 @@ from perception.pipeline.track_info import TrackInfo
 from perception.tracking import PositionMeasurement, Track, TrackManager
 from perception.types import Detection, ImagePatch
 from perception.validation import is_finite_number
-
-READING_TOLERANCE_S = 0.05
-"""Largest difference (s) between a ground camera's frame time and its encoder reading's."""
 
 
 class Perception:
@@ -80,7 +82,7 @@ class Perception:
         self._own = OwnPosition(self.config.navigation, self.config.own_accel_std, self.config.own_filter)
         self._selector.reset()
         self._last_frame_t = -math.inf
-        self._ground_prev: tuple[float, np.ndarray] | None = None  # last ground frame: time, unit lines of sight
+        self._ground_repeats = RepeatGate()
 
     # ---- own position ---------------------------------------------------------------------
     def add_fix(self, t: float, position: np.ndarray) -> None:
@@ -254,24 +256,9 @@ class Perception:
         keep a track alive on its own; a detection counts only when the previous frame had one along nearly
         the same line of sight (``ground_confirm_deg``: a false alarm does not repeat). With ``crops`` and
         ``ground_payload`` the payload classifier scores them too. ``reading`` must be taken within
-        :data:`READING_TOLERANCE_S` of ``t``. Returns the converted detections and the trusted tracks."""
-        if not is_finite_number(t):
-            raise ValueError(f"t: {t!r} is not allowed; expected the frame's finite time stamp in seconds")
-        if not isinstance(reading, GroundCameraReading):
-            raise ValueError(f"reading: {reading!r} is not allowed; expected a GroundCameraReading")
-        if abs(reading.t - t) > READING_TOLERANCE_S:
-            raise ValueError(f"reading.t: {reading.t!r} is not allowed for a frame at t={t!r}; expected within "
-                             f"{READING_TOLERANCE_S} s (the pipeline does not interpolate the encoders)")
-        if not isinstance(intrinsics, Intrinsics):
-            raise ValueError(f"intrinsics: {intrinsics!r} is not allowed; expected an Intrinsics")
-        if detections is None:
-            raise ValueError("detections: None is not allowed; pass [] for a frame without detections")
-        for i, det in enumerate(detections):
-            if not isinstance(det, Detection):
-                raise ValueError(f"detections[{i}]: {type(det).__name__} is not allowed; expected a Detection")
-        if crops is not None and len(crops) != len(detections):
-            raise ValueError(f"crops: {len(crops)} crops is not allowed for {len(detections)} detections; "
-                             "expected one (or None) per detection")
+        :data:`~perception.pipeline.ground_camera.READING_TOLERANCE_S` of ``t``. Returns the converted
+        detections and the trusted tracks."""
+        check_ground_frame(t, detections, reading, intrinsics, crops)
         result = PerceptionResult(t)
         if self.config.use_ground_camera:
             cam = ground_camera_pose(reading)
@@ -286,7 +273,7 @@ class Perception:
                     o = convert_ground_detection(det, reading, intrinsics, config=self.config, distance=ranger,
                                                  tracks=self.tracks.tracks, cam=cam)
                 seen.append(o)
-            repeated = self._repeated_in_ground_frames(t, seen)
+            repeated = self._ground_repeats.repeated(t, seen, self.config)
             for i, (det, o) in enumerate(zip(detections, seen, strict=True)):
                 if o is None or not repeated[i]:
                     result.rejected.append(det)
@@ -306,20 +293,6 @@ class Perception:
         result.tracks = self.trusted_tracks()
         result.best = self.best_track()
         return result
-
-    def _repeated_in_ground_frames(self, t: float, seen: Sequence[CameraObservation | None]) -> list[bool]:
-        """Per detection: whether one of the ground camera's previous frame (at most ``ground_confirm_s`` old)
-        lay within ``ground_confirm_deg`` of it; remembers this frame's for the next (``seen``: the converted
-        detections, None where unusable)."""
-        c = self.config
-        dirs = np.array([o.direction for o in seen if o is not None]).reshape(-1, 3)
-        prev, self._ground_prev = self._ground_prev, (t, dirs)
-        if c.ground_confirm_deg is None:
-            return [True] * len(seen)
-        if prev is None or not 0 < t - prev[0] <= c.ground_confirm_s or len(prev[1]) == 0:
-            return [False] * len(seen)
-        cos_max = math.cos(math.radians(c.ground_confirm_deg))
-        return [o is not None and bool(np.max(prev[1] @ o.direction) >= cos_max) for o in seen]
 
     def _add_payload(self, info: TrackInfo, crop: ImagePatch) -> None:
         p = float(self.payload.prob_loaded(crop))  # type: ignore[union-attr]

@@ -14,6 +14,8 @@ from perception.pipeline.records import NavSample
 from perception.tracking import process_noise
 
 OwnState = tuple[np.ndarray, np.ndarray, np.ndarray]
+_H_POSITION = np.hstack([np.eye(3), np.zeros((3, 3))])
+_H_VELOCITY = np.hstack([np.zeros((3, 3)), np.eye(3)])
 
 
 class OwnStateFilter:
@@ -35,6 +37,7 @@ class OwnStateFilter:
         self.accel_std = accel_std
         self.init_speed_std = init_speed_std
         self.bias = bias
+        self._white = bias.gnss_white_cov if bias is not None else None  # a fix's fresh part, fixed per config
         self.x: np.ndarray | None = None
         self.P = np.eye(6)
         self.t = -math.inf
@@ -95,23 +98,24 @@ class OwnStateFilter:
             if self.bias is not None:  # the first fix's error: its fresh noise plus the bias
                 self.P_bb = self.bias.gnss_bias_cov0
                 self.P_err = self.P.copy()
-                self.P_err[:3, :3] = self.bias.gnss_white_cov + self.P_bb
+                self.P_err[:3, :3] = self._white + self.P_bb
                 self.P_xb = np.vstack([self.P_bb, np.zeros((3, 3))])
             self.t = t
             return
         if t > self.t:
             self._predict(t)
-        else:  # late: compare with the state moved back along the velocity (the consider analysis, like the
-            z = z + (self.t - t) * self.x[3:]  # filter, leaves out the velocity error times that lag: ~1 mm)
-        self._update(np.hstack([np.eye(3), np.zeros((3, 3))]), z, R,
-                     self.bias.gnss_white_cov if self.bias is not None else None)
+        else:
+            # late: compare with the state moved back along the velocity (the consider analysis, like the
+            # filter, leaves out the velocity error times that lag: ~1 mm)
+            z = z + (self.t - t) * self.x[3:]
+        self._update(_H_POSITION, z, R, self._white)
 
     def add_velocity(self, t: float, velocity: np.ndarray, R: np.ndarray) -> None:
         """A velocity measurement (world ENU, m/s) with covariance ``R`` at ``t`` (ignored before the first fix)."""
         if self.x is None:
             return
         self._predict(t)
-        self._update(np.hstack([np.zeros((3, 3)), np.eye(3)]), np.asarray(velocity, dtype=float), R)
+        self._update(_H_VELOCITY, np.asarray(velocity, dtype=float), R)
 
     def _position_cov_at(self, P: np.ndarray, t: float) -> np.ndarray:
         dt = t - self.t
@@ -142,7 +146,8 @@ class OwnPosition:
     def __init__(self, navigation: NavigationNoise, accel_std: float, use_filter: bool = True):
         self.navigation = navigation
         self.use_filter = use_filter
-        self.filter = OwnStateFilter(accel_std, bias=navigation)
+        # without a bias model the actual error's covariance is the filter's own: nothing to carry beside it
+        self.filter = OwnStateFilter(accel_std, bias=navigation if navigation.gnss_bias_model != "none" else None)
         self.last_nav: NavSample | None = None
         self.first_nav_t = math.nan
 

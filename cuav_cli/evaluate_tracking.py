@@ -62,6 +62,20 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any] | None:
         if not args.accel_std > 0:
             raise ValueError(f"--accel-std: {args.accel_std!r} is not allowed; expected a number > 0 (m/s²)")
         over["accel_std"] = args.accel_std
+    if args.range_error == "correlated":
+        if args.distance != "learned":
+            raise ValueError("--range-error: 'correlated' is not allowed with --distance classical; the correlation "
+                             "is the learned range's, fitted in perception/weights/surrogate.json")
+        from cuav_env.sensing import range_error_booking
+        from cuav_env.surrogate import DEFAULT_ERROR_MODEL
+        from perception.surrogate import ErrorModel
+
+        over.update(range_error_booking(ErrorModel.load(DEFAULT_ERROR_MODEL)))  # pooled over drone types
+    if args.radar_range_priority is not None:
+        if not args.radar_range_priority >= 1:
+            raise ValueError(f"--radar-range-priority: {args.radar_range_priority!r} is not allowed; expected a "
+                             "number >= 1")
+        over["radar_range_priority"] = args.radar_range_priority
     return over or None
 
 
@@ -117,6 +131,13 @@ def add_evaluate_parser(sub: argparse._SubParsersAction) -> argparse._SubParsers
                     help="the tracker's motion model: the constant-velocity + hover IMM (default) or constant velocity")
     tr.add_argument("--accel-std", type=float, default=None,
                     help="the tracker's white-noise acceleration σ (m/s²; default: PerceptionConfig.accel_std)")
+    tr.add_argument("--range-error", default="white", choices=("white", "correlated"),
+                    help="how the tracker books the learned range's error: fresh every frame (default) or with the "
+                         "share that persists over frames as a consider state per track (the shipped error "
+                         "model's fit)")
+    tr.add_argument("--radar-range-priority", type=float, default=None,
+                    help="factor on the camera range σ of a radar-supported track (default: "
+                         "PerceptionConfig.radar_range_priority, 3; 1 with --range-error correlated)")
     tr.set_defaults(func=_cmd_tracking)
     return what
 

@@ -308,6 +308,10 @@ class EnvConfig(Config):
     distance_weights: str | None = option(None, doc="learned mode: distance checkpoint (default: shipped)")
     surrogate_model: str | None = option(None, doc="surrogate mode: error model JSON (default: shipped "
                                          "perception/weights/surrogate.json, fitted by scripts/fit_surrogate.py)")
+    range_error: str = option("white", choices=("white", "correlated"),
+                              doc="learned/surrogate modes: how the tracker books the learned range's error: "
+                                  "'white' (fresh every frame) or 'correlated' (the share that persists over "
+                                  "frames, fitted in the error model, as a consider state per track)")
     navigation: str = option("consumer", choices=("ideal", "rtk", "consumer"),
                              doc="observer GNSS/attitude preset (cuav_env/sensors/gnss_imu.py), non-oracle modes")
     detector: tuple[DetectorConfig, ...] = option(("default",), convert=to_detectors,
@@ -337,6 +341,10 @@ class EnvConfig(Config):
                                             "(cuav_env/envs/keep_clear.py); None: it flies what the policy commands")
 
     def validate(self) -> None:
+        if self.range_error != "white" and self.perception not in ("learned", "surrogate"):
+            raise ConfigError("range_error", f"{self.range_error!r} is not allowed with perception="
+                              f"{self.perception!r}; only the learned range ('learned', 'surrogate') has a "
+                              "fitted correlation")
         for name in ("payload_weights", "distance_weights"):
             if getattr(self, name) is not None and self.perception != "learned":
                 raise ConfigError(name, f"{getattr(self, name)!r} is not allowed with perception="

@@ -54,7 +54,7 @@ from cuav_env.sensors.detector import DetectorConfig, DetectorModel, TruthBox
 from cuav_env.sensors.gnss_imu import NavigationConfig, NavigationSensors
 from cuav_env.sensors.ground_camera import GroundFrame
 from cuav_env.sensors.radar import Radar, RadarConfig
-from cuav_env.surrogate import SurrogateModels, placeholder_patches
+from cuav_env.surrogate import DEFAULT_ERROR_MODEL, SurrogateModels, placeholder_patches
 from cuav_env.truth import Truth
 from perception.angles import angles_to_pixel
 from perception.data import clipped_patch_region
@@ -68,6 +68,7 @@ from perception.pipeline import (
     Perception,
     PerceptionConfig,
 )
+from perception.surrogate import ErrorModel
 from perception.types import Detection, ImagePatch
 from perception.validation import ConfigError
 
@@ -377,6 +378,21 @@ def true_centre(truth: Truth, camera: Camera) -> tuple[float, float] | None:
     return float(u), float(v)
 
 
+def range_error_booking(model: ErrorModel) -> dict[str, float]:
+    """The pipeline settings that book the learned range's persisting error share as ``model`` measured it
+    (its ``range_correlation``): {range_correlated_share, range_correlation_time_s, radar_range_priority}; no
+    share when nothing persists. The consider state takes over from ``radar_range_priority`` (a fixed factor
+    on the camera range σ of radar-supported tracks, there so that a shared bias cannot out-vote the radar),
+    so that factor is 1 here: keeping both books the same error twice (in a quick study 8-15 % more 3D error
+    in the evasive and radar_cue scenarios than with the factor at 1)."""
+    corr = model.range_correlation
+    if corr.persistent <= 0.0 or corr.rho <= 0.0:
+        return {"range_correlated_share": 0.0}
+    return {"range_correlated_share": min(corr.persistent, 0.99),
+            "range_correlation_time_s": corr.time_constant_s(model.frame_interval_s),
+            "radar_range_priority": 1.0}
+
+
 def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
     """The estimator for ``config.perception``: ``oracle`` (truth), ``classical`` (sensors +
     pipeline with the focal-length range), ``learned`` (the same with the trained distance
@@ -387,7 +403,7 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
         return OracleEstimator(target_loaded)
     rcs = TARGET_RCS_M2.get(config.target.model, 0.05)
     # with other intruders about, the operator says (unless told not to) which one this observer is sent after
-    shared = {"other_target_rcs": [TARGET_RCS_M2.get(tc.model, 0.05) for tc in config.other_targets],
+    shared: dict[str, Any] = {"other_target_rcs": [TARGET_RCS_M2.get(tc.model, 0.05) for tc in config.other_targets],
             "designate_target": bool(config.other_targets) and config.designate_target,
             "ground_camera": config.ground_camera}
     if mode == "classical":
@@ -404,6 +420,8 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
             payload = LearnedPayload(config.payload_weights)
         except ValueError as err:
             raise ConfigError("payload_weights", str(err).removeprefix("weights: ")) from None
+        if config.range_error == "correlated":
+            shared["perception"] = range_error_booking(ErrorModel.load(DEFAULT_ERROR_MODEL))
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
                                target_rcs=rcs, distance=distance, payload=payload, **shared)
     if mode == "surrogate":
@@ -413,6 +431,8 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
                                              for i, tc in enumerate(config.other_targets)])
         except ValueError as err:
             raise ConfigError("surrogate_model", str(err).removeprefix("error model: ")) from None
+        if config.range_error == "correlated":
+            shared["perception"] = range_error_booking(models.model)
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,
                                target_rcs=rcs, surrogate=models, **shared)
     raise ValueError(f"perception: {mode!r} is not allowed here; choose one of "

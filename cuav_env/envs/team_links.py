@@ -45,12 +45,14 @@ def relay_camera_measurements(estimators: Sequence[SensorEstimator], drones_of: 
         if sender.config.own_position_error == "radar":  # its R leaves its own position error out: book it in
             own = sender.own_state(inputs.frame.t)
             if own is not None:
-                sent = [PositionMeasurement(m.t, m.z, m.R + own[2], m.source, m.truth_id, m.origin) for m in sent]
+                sent = [PositionMeasurement(m.t, m.z, m.R + own[2], m.source, m.truth_id, m.origin, m.correlated)
+                        for m in sent]
         for i in live:
             if i == j:
                 continue
             mine = ids[i]
-            ms = [PositionMeasurement(m.t, m.z, m.R, "teammate",
+            # the sender's correlated range error is its own score, not the receiver's: booked as white (R_total)
+            ms = [PositionMeasurement(m.t, m.z, m.R_total, "teammate",
                                       mine[drone_of[m.truth_id]] if m.truth_id in drone_of else m.truth_id, m.origin)
                   for m in sent]
             estimators[i].perception.update_teammate(inputs.frame.t, ms)

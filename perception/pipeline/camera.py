@@ -80,6 +80,7 @@ def convert_detection(det: Detection, nav: NavSample, intr: Intrinsics, mount: M
     if cam is None:
         cam = mount.camera_pose(Pose.from_euler(own[0], nav.roll, nav.pitch, nav.yaw))
     kwargs = {"method": c.conversion, "attitude": (nav.roll, nav.pitch, nav.yaw),
+              "range_correlated_share": c.range_correlated_share,
               "attitude_cov": c.navigation.attitude_var,
               "position_cov": own[2] if c.own_position_error == "camera" else None}
     ref = predicted_direction(tracks, det.t, cam, az, el, c.orient_gate_deg)
@@ -98,8 +99,8 @@ def convert_detection(det: Detection, nav: NavSample, intr: Intrinsics, mount: M
         cov = np.diag([sig_m * sig_m, var_az, var_el])
     m = camera_measurement(det.t, rae, cov, cam, truth_id=det.truth_id, **kwargs)
     if ref is not None and c.orient_by_prediction:  # covariance along the track's line of sight
-        R = camera_measurement(det.t, np.array([rng_m, ref[0], ref[1]]), cov, cam, **kwargs).R
-        m = PositionMeasurement(m.t, m.z, R, "camera", m.truth_id, origin=m.origin)
+        along = camera_measurement(det.t, np.array([rng_m, ref[0], ref[1]]), cov, cam, **kwargs)
+        m = PositionMeasurement(m.t, m.z, along.R, "camera", m.truth_id, origin=m.origin, correlated=along.correlated)
     direction = (m.z - cam.position) / float(np.linalg.norm(m.z - cam.position))
     return CameraObservation(det, rae, cov, m, None, scale, cam.position.copy(), direction)
 

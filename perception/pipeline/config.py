@@ -124,6 +124,11 @@ class PerceptionConfig(Config):
     orient_gate_deg: float = option(3.0, gt=0, le=90, doc="largest angle to a track's prediction for that (deg)")
     radar_range_priority: float = option(3.0, ge=1, doc="factor on the camera range σ of a radar-supported track "
                                                           "before its range is calibrated (shared camera bias)")
+    range_correlated_share: float = option(0.0, ge=0, lt=1, doc="share of the camera range variance that persists "
+                                           "over frames (one target's learned-range error): booked per track as a "
+                                           "consider state (tracking/kalman.py); 0: all of it fresh every frame")
+    range_correlation_time_s: float = option(1.37, gt=0, doc="time constant of that persisting part (s); the shipped "
+                                             "error model's fit: 0.976 per 1/30 s frame")
     range_calibration: bool = option(False, doc="learn each track's camera range scale from radar-ranged frames "
                                                 "(experimental: lets the camera range dominate again)")
     calibration_window: int = option(90, ge=1, doc="frames averaged by the range calibration (~3 s at 30 Hz)")

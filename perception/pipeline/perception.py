@@ -77,6 +77,8 @@ class Perception:
             tcfg = tcfg.replace(kalman=tcfg.kalman.replace(accel_std=self.config.accel_std))
         if self.config.motion is not None:
             tcfg = tcfg.replace(kalman=tcfg.kalman.replace(motion=self.config.motion))
+        if self.config.range_correlated_share > 0:
+            tcfg = tcfg.replace(kalman=tcfg.kalman.replace(correlation_time_s=self.config.range_correlation_time_s))
         self.tracks = TrackManager(tcfg)
         self._info: dict[int, TrackInfo] = {}
         self._own = OwnPosition(self.config.navigation, self.config.own_accel_std, self.config.own_filter)
@@ -217,7 +219,7 @@ class Perception:
             if self.config.own_position_error == "radar" and ms:
                 own = self.own_state(t)
                 if own is not None:  # the radar's world position seen from the own-estimate frame
-                    ms = [PositionMeasurement(m.t, m.z, m.R + own[2], "radar", m.truth_id) for m in ms]
+                    ms = [PositionMeasurement(m.t, m.z, m.R_total + own[2], "radar", m.truth_id) for m in ms]
             before = {tr.id: tr.updates_by_source.get("radar", 0) for tr in self.tracks.tracks}
             self.tracks.step(t, ms, in_coverage)
             for tr in self.tracks.tracks:
@@ -242,7 +244,8 @@ class Perception:
             if self.config.own_position_error == "radar":
                 own = self.own_state(t)
                 if own is not None:  # a world position seen from the own-estimate frame, as a radar's is
-                    ms = [PositionMeasurement(m.t, m.z, m.R + own[2], "teammate", m.truth_id, m.origin) for m in ms]
+                    ms = [PositionMeasurement(m.t, m.z, m.R_total + own[2], "teammate", m.truth_id, m.origin)
+                          for m in ms]
             self.tracks.step(t, ms, _never)
             self._forget_dead()
         return self.trusted_tracks()

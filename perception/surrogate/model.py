@@ -46,6 +46,11 @@ class Correlation:
     def at(self, lag: float) -> float:
         return self.persistent * self.rho ** lag if lag > 0 else 1.0
 
+    def time_constant_s(self, interval_s: float) -> float:
+        """The persistent part's correlation time (s) with one lag = ``interval_s``: ρ^(dt/interval) = e^(−dt/τ)."""
+        check_number("interval_s", interval_s, gt=0.0)
+        return math.inf if self.rho >= 1.0 else (0.0 if self.rho <= 0.0 else -interval_s / math.log(self.rho))
+
 
 def _read(q: Sequence[float], u: float) -> float:
     return float(np.interp(u, QUANTILES, q))

@@ -17,7 +17,9 @@ on the variable dt between measurements). The equations are the standard IMM (Bl
 in plain numpy for speed. Gating and the speed/acceleration checks run on the combined prediction
 and, when that rejects a measurement, on the constant-velocity model's (a union gate).
 Late measurements are re-ordered exactly as in the CV filter (the snapshots carry the model states
-and mode probabilities).
+and mode probabilities). With ``correlation_time_s`` each model carries its own cross-covariance with
+the correlated score (the CV filter's Schmidt consider state), mixed like the states (the score's
+mean is 0 in every model, so the mixing adds no spread term).
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ import math
 
 import numpy as np
 
-from perception.tracking.kalman import ConstantVelocityKF, KalmanConfig, _Eval, _inv3_det
+from perception.tracking.gating import inv3_det
+from perception.tracking.kalman import ConstantVelocityKF, KalmanConfig, _Eval
 from perception.tracking.measurements import PositionMeasurement
 
 MODES = ("cv", "hover")
@@ -55,6 +58,7 @@ class IMMKF(ConstantVelocityKF):
         self._xs = np.zeros((2, 6))
         self._Ps = np.stack([np.eye(6), np.eye(6)])
         self._mu = np.array([1.0 - cfg.initial_hover_probability, cfg.initial_hover_probability])
+        self._Cs: np.ndarray | None = None  # (2, 6) per-model cov(state error, correlated score)
         super().__init__(cfg, first)
 
     @property
@@ -77,9 +81,18 @@ class IMMKF(ConstantVelocityKF):
         Pp[_DIAG_V, _DIAG_V] = cfg.hover_speed_std**2
         return xp, Pp
 
-    def _mix_predict(self, modes: tuple, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Mixing and per-model prediction over ``dt``: (xs, Ps, predicted mode probabilities cbar)."""
-        xs, Ps, mu = modes
+    def _hover_predict_C(self, C: np.ndarray, dt: float) -> np.ndarray:
+        """The hover model's cross-covariance prediction: φ F C with F = [[I, 0], [0, 0]] (or the quiet CV)."""
+        if self.config.hover_accel_std is not None:
+            return self._predict_C(C, dt)
+        out = np.zeros(6)
+        out[:3] = math.exp(-dt / self._tau) * C[:3]
+        return out
+
+    def _mix_predict(self, modes: tuple, dt: float
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """Mixing and per-model prediction over ``dt``: (xs, Ps, predicted mode probabilities cbar, Cs)."""
+        xs, Ps, mu, Cs = modes
         cfg = self.config
         (m00, m01), (m10, m11) = transition_matrix(dt, cfg.mean_move_s, cfg.mean_hover_s).tolist()
         mu0, mu1 = float(mu[0]), float(mu[1])
@@ -87,13 +100,17 @@ class IMMKF(ConstantVelocityKF):
         d = xs[0] - xs[1]
         dd = d[:, None] * d[None, :]
         out_x, out_P = np.empty((2, 6)), np.empty((2, 6, 6))
+        out_C = None if Cs is None else np.empty((2, 6))
         # omega[i, j] = P(was i | now j) = M[i, j] mu_i / c_j
-        for j, (w0, w1, predict) in enumerate(((mu0 * m00 / c0, mu1 * m10 / c0, ConstantVelocityKF._predict),
-                                               (mu0 * m01 / c1, mu1 * m11 / c1, IMMKF._hover_predict))):
+        for j, (w0, w1, predict, predict_C) in enumerate((
+                (mu0 * m00 / c0, mu1 * m10 / c0, ConstantVelocityKF._predict, ConstantVelocityKF._predict_C),
+                (mu0 * m01 / c1, mu1 * m11 / c1, IMMKF._hover_predict, IMMKF._hover_predict_C))):
             x0 = w0 * xs[0] + w1 * xs[1]
             P0 = w0 * Ps[0] + w1 * Ps[1] + (w0 * w1) * dd  # Σ w_i (x_i − x0)(x_i − x0)ᵀ for two models
             out_x[j], out_P[j] = predict(self, x0, P0, dt)
-        return out_x, out_P, np.array([c0, c1])
+            if Cs is not None:
+                out_C[j] = predict_C(self, w0 * Cs[0] + w1 * Cs[1], dt)
+        return out_x, out_P, np.array([c0, c1]), out_C
 
     @staticmethod
     def _combine(xs: np.ndarray, Ps: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -105,38 +122,53 @@ class IMMKF(ConstantVelocityKF):
     # ---- overrides of the CV filter -------------------------------------------------------
     def _predict_estimate(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """The combined estimate predicted ``dt`` > 0 ahead (mixing, both models, moment matching)."""
-        xs, Ps, cbar = self._mix_predict((self._xs, self._Ps, self._mu), dt)
+        xs, Ps, cbar, _ = self._mix_predict((self._xs, self._Ps, self._mu, self._Cs), dt)
         return self._combine(xs, Ps, cbar)
 
     def _evaluate(self, m: PositionMeasurement, state: tuple) -> _Eval:
         t0, x, P = state[:3]
-        modes = state[5]
+        modes = state[6]
         dt = m.t - t0
         if dt > 0:
-            xs, Ps, cbar = self._mix_predict(modes, dt)
+            xs, Ps, cbar, Cs = self._mix_predict(modes, dt)
         else:
-            dt, (xs, Ps, cbar) = 0.0, modes
+            dt, (xs, Ps, cbar, Cs) = 0.0, modes
         xp, Pp = self._combine(xs, Ps, cbar)
-        ev = self._check(m, x, P, xp, Pp, dt)
+        L = self._consider(m)
+        Cp = None if Cs is None else float(cbar[0]) * Cs[0] + float(cbar[1]) * Cs[1]
+        ev = self._check(m, x, P, xp, Pp, dt, self._gate_R(m, L, Cp))
         if ev.reason != "accepted":
             # union gate: a measurement the constant-velocity model accepts is kept even when the
             # hover-dominated mixture rejects it; otherwise a target that starts to move after a hover
             # is gated out before its innovations can switch the mode (with precise angles, within frames)
-            ev_cv = self._check(m, x, P, xs[0], Ps[0], dt)
+            ev_cv = self._check(m, x, P, xs[0], Ps[0], dt, self._gate_R(m, L, None if Cs is None else Cs[0]))
             if ev_cv.reason == "accepted":
                 ev = ev_cv
-        ev.modes = (xs, Ps, cbar)
+        ev.modes = (xs, Ps, cbar, Cs)
+        ev.L = L
         return ev
 
     def _apply(self, m: PositionMeasurement, ev: _Eval) -> None:
-        xs_p, Ps_p, cbar = ev.modes
+        xs_p, Ps_p, cbar, Cs_p = ev.modes
+        L = ev.L
         y = m.z - xs_p[:, :3]  # (2, 3): both models at once
-        S = Ps_p[:, :3, :3] + m.R
-        (Si0, det0), (Si1, det1) = _inv3_det(S[0]), _inv3_det(S[1])
+        if L is None:
+            S = Ps_p[:, :3, :3] + m.R_total  # a correlated part this filter does not model is taken as white
+        else:  # Schmidt consider of the correlated score, per model (kalman.py)
+            cross = Cs_p[:, :3, None] * L[None, None, :]  # (2, 3, 3): H C Lᵀ
+            S = Ps_p[:, :3, :3] + (m.R + np.outer(L, L)) + cross + cross.transpose(0, 2, 1)
+        (Si0, det0), (Si1, det1) = inv3_det(S[0]), inv3_det(S[1])
         Sinv = np.array([Si0, Si1])
-        K = Ps_p[:, :, :3] @ Sinv  # (2, 6, 3)
+        if L is None:
+            K = Ps_p[:, :, :3] @ Sinv  # (2, 6, 3)
+            Ps = Ps_p - K @ Ps_p[:, :3, :]
+            Cs = None if Cs_p is None else Cs_p - (K @ Cs_p[:, :3, None])[:, :, 0]
+        else:
+            CL = Cs_p[:, :, None] * L[None, None, :]  # (2, 6, 3): C Lᵀ
+            K = (Ps_p[:, :, :3] + CL) @ Sinv
+            Ps = Ps_p - K @ (Ps_p[:, :3, :] + L[None, :, None] * Cs_p[:, None, :])  # K (H P + L Cᵀ)
+            Cs = Cs_p - (K @ (Cs_p[:, :3] + L)[:, :, None])[:, :, 0]
         xs = xs_p + (K @ y[:, :, None])[:, :, 0]
-        Ps = Ps_p - K @ Ps_p[:, :3, :]
         Ps = 0.5 * (Ps + Ps.transpose(0, 2, 1))
         self._clamp(xs[0])
         self._clamp(xs[1])
@@ -148,8 +180,10 @@ class IMMKF(ConstantVelocityKF):
         floor = self.config.min_mode_probability
         p_hover = min(max(p_hover, floor), 1.0 - floor)
         mu = np.array([1.0 - p_hover, p_hover])
-        self._xs, self._Ps, self._mu = xs, Ps, mu
+        self._xs, self._Ps, self._mu, self._Cs = xs, Ps, mu, Cs
         self.x, self.P = self._combine(xs, Ps, mu)
+        if Cs is not None:
+            self.C = mu[0] * Cs[0] + mu[1] * Cs[1]
         self.t = m.t
         self.n_updates += 1
         self.last_update_t = m.t
@@ -158,15 +192,16 @@ class IMMKF(ConstantVelocityKF):
         super()._initialize(m)
         self._xs = np.stack([self.x, self.x])
         self._Ps = np.stack([self.P, self.P])
+        self._Cs = None if self.C is None else np.stack([self.C, self.C])
         p = self.config.initial_hover_probability
         self._mu = np.array([1.0 - p, p])
 
     def _snapshot(self) -> tuple:
-        return (*super()._snapshot()[:5], (self._xs, self._Ps, self._mu))
+        return (*super()._snapshot()[:6], (self._xs, self._Ps, self._mu, self._Cs))
 
     def _restore(self, snap: tuple) -> None:
         super()._restore(snap)
-        self._xs, self._Ps, self._mu = snap[5]
+        self._xs, self._Ps, self._mu, self._Cs = snap[6]
 
 
 def make_filter(config: KalmanConfig | None = None, first: PositionMeasurement | None = None

@@ -29,6 +29,16 @@ measurements) passes a fourth check first:
   ranged by its box), and the Cartesian gate then accepts points far along the line, even
   behind the camera; the bearing, which the camera measures well, rules them out.
 
+Correlated measurement error (``correlation_time_s``): a measurement's ``correlated`` part (a
+learned range's error, which persists over frames for one target) is a unit-variance score ξ shared
+by the track's camera measurements, a first-order Gauss–Markov process with that time constant. The
+filter does not estimate ξ (with a camera alone it cannot be told from the range); it carries the
+cross-covariance C = cov(x − x̂, ξ) (truth minus estimate) and uses it in the gain and the covariance, a Schmidt
+(consider) Kalman filter: S = HPHᵀ + HCLᵀ + LCᵀHᵀ + LLᵀ + R, K = (PHᵀ + CLᵀ)S⁻¹,
+P⁺ = P − K(HP + LCᵀ), C⁺ = C − K(HC + L), C predicted as φFC with φ = exp(−dt/τ). So frames that
+share an error are not averaged as if they were independent, and P stays the covariance of the
+actual error. Without a correlation time the correlated part is taken as white (``R_total``).
+
 After an update the speed estimate is clamped to ``max_speed``
 (``clamp_speed``), a projection of the estimate onto the physically possible set.
 
@@ -43,7 +53,6 @@ of the track (while it is still in the history) re-initialises the track and re-
 from __future__ import annotations
 
 import bisect
-import functools
 import math
 from dataclasses import dataclass
 
@@ -52,6 +61,7 @@ from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 from scipy.stats import chi2
 
+from perception.tracking.gating import bearing_d2, chi2_3, inv3
 from perception.tracking.measurements import PositionMeasurement
 from perception.validation import Config, ConfigError, option
 
@@ -61,56 +71,6 @@ _MB = np.kron(np.array([[0.0, 1.0], [1.0, 0.0]]), _I3)
 _MC = np.kron(np.array([[0.0, 0.0], [0.0, 1.0]]), _I3)
 _H = np.hstack([_I3, np.zeros((3, 3))])
 _QBASIS = np.stack([_MA.ravel(), _MB.ravel(), _MC.ravel()])
-
-
-@functools.lru_cache(maxsize=64)
-def _chi2_3(p: float) -> float:
-    return float(chi2.ppf(p, df=3))
-
-
-def _inv3_det(S: np.ndarray) -> tuple[np.ndarray, float]:
-    """(inverse, determinant) of a symmetric positive-definite 3x3 matrix by cofactors (faster than numpy's)."""
-    (a, b, c), (_, d, e), (_, _, f) = S.tolist()
-    A, B, C = d * f - e * e, c * e - b * f, b * e - c * d
-    det = a * A + b * B + c * C
-    D, E, G = a * f - c * c, b * c - a * e, a * d - b * b
-    return np.array([[A, B, C], [B, D, E], [C, E, G]]) * (1.0 / det), det
-
-
-def _bearing_d2(m: PositionMeasurement, position: np.ndarray, P: np.ndarray, behind_sigmas: float) -> float:
-    """Mahalanobis d² (2 dof) of ``position`` (covariance ``P``) off the line of sight from ``m.origin``
-    through ``m.z``, across the line; infinite when it lies behind the sensor by more than
-    ``behind_sigmas`` of its own σ along the line (a track whose range has collapsed onto the camera is
-    not shut out for good). (Scalar algebra on the measurement's precomputed
-    :attr:`~PositionMeasurement.line_of_sight`: it runs for every camera measurement and each model of
-    the IMM, where numpy's small-array calls cost more than the sums.)"""
-    los = m.line_of_sight
-    if los is None:
-        return 0.0
-    ox, oy, oz, ux, uy, uz, ax, ay, az, bx, by, bz, rho2, raa, rab, rbb = los
-    px, py, pz = position.tolist()
-    qx, qy, qz = px - ox, py - oy, pz - oz
-    (p00, p01, p02), (_, p11, p12), (_, _, p22) = P.tolist()
-    along = qx * ux + qy * uy + qz * uz
-    if along < 0.0:
-        var_along = (ux * (p00 * ux + p01 * uy + p02 * uz) + uy * (p01 * ux + p11 * uy + p12 * uz)
-                     + uz * (p02 * ux + p12 * uy + p22 * uz))
-        if along * along > behind_sigmas * behind_sigmas * var_along:
-            return math.inf
-    scale = max(1.0, (qx * qx + qy * qy + qz * qz) / rho2)  # angle errors grow with range; never shrink R
-    pa = (p00 * ax + p01 * ay + p02 * az, p01 * ax + p11 * ay + p12 * az, p02 * ax + p12 * ay + p22 * az)
-    c00 = ax * pa[0] + ay * pa[1] + az * pa[2] + scale * raa
-    c01 = bx * pa[0] + by * pa[1] + bz * pa[2] + scale * rab
-    c11 = (bx * (p00 * bx + p01 * by + p02 * bz) + by * (p01 * bx + p11 * by + p12 * bz)
-           + bz * (p02 * bx + p12 * by + p22 * bz)) + scale * rbb
-    o0 = ax * qx + ay * qy + az * qz
-    o1 = bx * qx + by * qy + bz * qz
-    return (c11 * o0 * o0 - 2.0 * c01 * o0 * o1 + c00 * o1 * o1) / (c00 * c11 - c01 * c01)
-
-
-def _inv3(S: np.ndarray) -> np.ndarray:
-    """Inverse of a symmetric positive-definite 3x3 matrix by cofactors (faster than np.linalg.inv)."""
-    return _inv3_det(S)[0]
 
 
 @dataclass(frozen=True)
@@ -137,6 +97,8 @@ class KalmanConfig(Config):
     mean_move_s: float = option(10.0, gt=0, doc="IMM: mean time the target keeps moving before it hovers (s)")
     mean_hover_s: float = option(10.0, gt=0, doc="IMM: mean time the target hovers before it moves (s)")
     initial_hover_probability: float = option(0.5, gt=0, lt=1, doc="IMM: hover probability of a new track")
+    correlation_time_s: float | None = option(None, gt=0, doc="time constant (s) of the camera measurements' "
+                                              "correlated error (a Schmidt consider state); None: taken as white")
     min_mode_probability: float = option(0.1, gt=0, lt=0.5, doc="IMM: floor of each mode's probability; keeps "
                                          "the constant-velocity model in the mixture so that, after a hover, "
                                          "radar ranges of a target flying off along the line of sight still gate in")
@@ -152,11 +114,14 @@ class KalmanConfig(Config):
         if self.motion == "imm" and self.hot_path == "filterpy":
             raise ConfigError("hot_path", "'filterpy' is not allowed with motion='imm'; the IMM runs numpy "
                                           "algebra (checked against filterpy's IMMEstimator in the tests)")
+        if self.correlation_time_s is not None and self.hot_path == "filterpy":
+            raise ConfigError("hot_path", "'filterpy' is not allowed with correlation_time_s set; filterpy's "
+                                          "KalmanFilter has no consider state")
 
     @property
     def gate_threshold(self) -> float:
         """The χ²(3) gate on d²."""
-        return _chi2_3(self.gate_probability)
+        return chi2_3(self.gate_probability)
 
 
 @dataclass(frozen=True, slots=True)
@@ -180,6 +145,8 @@ class _Eval:
     Sinv: np.ndarray | None = None
     dt: float = 0.0
     modes: tuple | None = None  # IMM: per-model predictions and predicted mode probabilities
+    C: np.ndarray | None = None  # predicted cross-covariance with the correlated score (consider state)
+    L: np.ndarray | None = None  # the measurement's correlated part, when the filter models it
 
 
 def process_noise(dt: float, accel_std: float) -> np.ndarray:
@@ -201,11 +168,13 @@ class ConstantVelocityKF:
         self._bearing_gate = -2.0 * math.log1p(-self.config.gate_probability)  # the χ²(2) quantile
         self._behind_sigmas = math.sqrt(chi2.ppf(self.config.gate_probability, 1))
         self._accel_var = self.config.accel_std**2
+        self._tau = self.config.correlation_time_s
         self._F = np.eye(6)
         self.kf = KalmanFilter(dim_x=6, dim_z=3)
         self.kf.H = _H.copy()
         self.x = np.zeros(6)
         self.P = np.eye(6)
+        self.C: np.ndarray | None = None  # cov(state error, correlated score) when correlation_time_s is set
         self.t = -math.inf
         self.initialized = False
         self.n_updates = 0
@@ -252,29 +221,55 @@ class ConstantVelocityKF:
         Q = (np.array([0.25 * var * dt2 * dt2, 0.5 * var * dt2 * dt, var * dt2]) @ _QBASIS).reshape(6, 6)
         return F @ x, F @ P @ F.T + Q
 
+    def _predict_C(self, C: np.ndarray, dt: float) -> np.ndarray:
+        """The cross-covariance with the correlated score predicted over ``dt`` by the CV model: φFC."""
+        phi = math.exp(-dt / self._tau)
+        out = C * phi
+        out[:3] += (phi * dt) * C[3:]
+        return out
+
+    def _consider(self, m: PositionMeasurement) -> np.ndarray | None:
+        """``m``'s correlated part when this filter models it (the track's own camera, a correlation time)."""
+        if self._tau is None or m.correlated is None or m.source != "camera":
+            return None
+        return m.correlated
+
+    @staticmethod
+    def _gate_R(m: PositionMeasurement, L: np.ndarray | None, Cp: np.ndarray | None) -> np.ndarray:
+        """The measurement's part of the innovation covariance: S = H P Hᵀ + this."""
+        if L is None:
+            return m.R_total
+        c = np.outer(Cp[:3], L)
+        return m.R + np.outer(L, L) + c + c.T
+
     def _evaluate(self, m: PositionMeasurement, state: tuple) -> _Eval:
         """Predict ``state`` (a :meth:`_snapshot`) to m.t and run the three checks."""
         t0, x, P = state[:3]
+        C = state[5]
         dt = m.t - t0
         if dt > 0:
             xp, Pp = self._predict(x, P, dt)
+            Cp = None if C is None else self._predict_C(C, dt)
         else:
-            dt, xp, Pp = 0.0, x, P
-        return self._check(m, x, P, xp, Pp, dt)
+            dt, xp, Pp, Cp = 0.0, x, P, C
+        L = self._consider(m)
+        ev = self._check(m, x, P, xp, Pp, dt, self._gate_R(m, L, Cp))
+        ev.C, ev.L = Cp, L
+        return ev
 
     def _check(self, m: PositionMeasurement, x: np.ndarray, P: np.ndarray, xp: np.ndarray, Pp: np.ndarray,
-               dt: float) -> _Eval:
+               dt: float, R: np.ndarray) -> _Eval:
         """Gate, speed and acceleration checks of ``m`` against the state (x, P) and its
-        prediction (xp, Pp) over ``dt``."""
+        prediction (xp, Pp) over ``dt``; ``R`` is the measurement's part of S (:meth:`_gate_R`)."""
         cfg = self.config
         y = m.z - xp[:3]
-        S = Pp[:3, :3] + m.R
-        Sinv = _inv3(S)
+        S = Pp[:3, :3] + R
+        Sinv = inv3(S)
         d2 = float(y @ Sinv @ y)
         if d2 > self._gate:
             return _Eval("gate", d2)
         if m.origin is not None:
-            b2 = _bearing_d2(m, xp[:3], Pp[:3, :3], self._behind_sigmas)
+            b2 = bearing_d2(m, xp[:3], Pp[:3, :3], self._behind_sigmas)
             if b2 > self._bearing_gate:
                 return _Eval("bearing", b2)
         k = cfg.physical_sigmas
@@ -282,7 +277,7 @@ class ConstantVelocityKF:
         dist2 = float(jump @ jump)
         reach = cfg.max_speed * dt
         if dist2 > reach * reach:  # only then can the speed limit bind
-            var = float(jump @ (P[:3, :3] + m.R) @ jump) / dist2
+            var = float(jump @ (P[:3, :3] + R) @ jump) / dist2
             if math.sqrt(dist2) > reach + k * math.sqrt(var):
                 return _Eval("speed", d2)
         ny2 = float(y @ y)
@@ -307,11 +302,22 @@ class ConstantVelocityKF:
                 )
             kf.update(m.z.reshape(3, 1), R=m.R)
             x, P = kf.x.reshape(6).copy(), kf.P.copy()
-        else:
+        elif ev.C is None:
             Pp = ev.Pp
             K = Pp[:, :3] @ ev.Sinv
             x = ev.xp + K @ ev.y
             P = Pp - K @ Pp[:3, :]
+        else:  # Schmidt: the correlated score is considered, not estimated
+            Pp, Cp, L = ev.Pp, ev.C, ev.L
+            if L is None:
+                K = Pp[:, :3] @ ev.Sinv
+                P = Pp - K @ Pp[:3, :]
+                self.C = Cp - K @ Cp[:3]
+            else:
+                K = (Pp[:, :3] + np.outer(Cp, L)) @ ev.Sinv
+                P = Pp - K @ (Pp[:3, :] + np.outer(L, Cp))
+                self.C = Cp - K @ (Cp[:3] + L)
+            x = ev.xp + K @ ev.y
         P += P.T
         P *= 0.5
         self._clamp(x)
@@ -330,8 +336,13 @@ class ConstantVelocityKF:
     def _initialize(self, m: PositionMeasurement) -> None:
         self.x = np.concatenate([m.z, np.zeros(3)])
         self.P = np.zeros((6, 6))
-        self.P[:3, :3] = m.R
+        self.P[:3, :3] = m.R_total
         self.P[3:, 3:] = self.config.init_speed_std**2 * _I3
+        if self._tau is not None:
+            L = self._consider(m)
+            self.C = np.zeros(6)
+            if L is not None:
+                self.C[:3] = -L  # the first position's error x − z = −(L ξ + w): cov(x − x̂, ξ) = −L
         self.t = m.t
         self.initialized = True
         self.n_updates = 1
@@ -384,10 +395,11 @@ class ConstantVelocityKF:
             self.P,
             self.n_updates,
             self.last_update_t,
+            self.C,
         )  # arrays are replaced, not mutated
 
     def _restore(self, snap: tuple) -> None:
-        self.t, self.x, self.P, self.n_updates, self.last_update_t = snap[:5]
+        self.t, self.x, self.P, self.n_updates, self.last_update_t, self.C = snap[:6]
 
     def _record(self, i: int, m: PositionMeasurement, snap: tuple | None) -> None:
         self._hist.insert(i, (m, snap))

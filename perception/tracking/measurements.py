@@ -40,6 +40,12 @@ class PositionMeasurement:
     was (world frame): ``z`` then lies on a line of sight from it, and the filter also gates on
     the bearing (:mod:`perception.tracking.kalman`), which a monocular range σ comparable to the
     range itself would otherwise leave open along the whole line, behind the camera included.
+
+    ``correlated`` (3,), when given, is a part of the error that the same sensor's earlier measurements of
+    the target share: the error is ``w + ξ·correlated`` with ``w`` ~ N(0, ``R``) fresh each time and ξ a
+    unit-variance score that changes slowly (a learned range's error for one target, which persists
+    over frames). A filter with a correlation time models ξ (a Schmidt consider state); one without
+    takes the error as white with the covariance :attr:`R_total` = R + correlated·correlatedᵀ.
     """
 
     t: float
@@ -48,7 +54,9 @@ class PositionMeasurement:
     source: str = "camera"
     truth_id: int | None = None
     origin: np.ndarray | None = None
+    correlated: np.ndarray | None = None
     _los: tuple[float, ...] | None = field(default=None, init=False, repr=False)
+    _R_total: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not is_finite_number(self.t):
@@ -80,6 +88,17 @@ class PositionMeasurement:
                 )
             origin.setflags(write=False)
             object.__setattr__(self, "origin", origin)
+        R_total = R
+        if self.correlated is not None:
+            corr = np.asarray(self.correlated, dtype=float).reshape(-1)
+            if corr.shape != (3,) or not np.all(np.isfinite(corr)):
+                raise ValueError(f"PositionMeasurement.correlated: {self.correlated!r} is not allowed; "
+                                 "expected 3 finite numbers (m per unit score) or None")
+            corr.setflags(write=False)
+            object.__setattr__(self, "correlated", corr)
+            R_total = R + np.outer(corr, corr)
+            R_total.setflags(write=False)
+        object.__setattr__(self, "_R_total", R_total)
         z.setflags(write=False)
         R.setflags(write=False)
         object.__setattr__(self, "t", float(self.t))
@@ -87,14 +106,20 @@ class PositionMeasurement:
         object.__setattr__(self, "R", R)
 
     @property
+    def R_total(self) -> np.ndarray:
+        """The whole error's covariance: ``R`` plus the correlated part's (``R`` itself without one)."""
+        return self._R_total
+
+    @property
     def line_of_sight(self) -> tuple[float, ...] | None:
         """With ``origin``: (origin, unit line of sight u, two unit vectors a, b across it, |z - origin|², and
-        R's across-line parts a·R·a, a·R·b, b·R·b), flat; None without an origin or with ``z`` at it.
+        :attr:`R_total`'s across-line parts a·R·a, a·R·b, b·R·b), flat; None without an origin or with ``z``
+        at it.
         Computed on first use (the filter's bearing gate, once the Cartesian gate has passed) and kept."""
         if self.origin is None:
             return None
         if self._los is None:
-            object.__setattr__(self, "_los", _line_of_sight(self.origin, self.z, self.R) or ())
+            object.__setattr__(self, "_los", _line_of_sight(self.origin, self.z, self.R_total) or ())
         return self._los or None
 
 
@@ -159,6 +184,7 @@ def camera_measurement(
     truth_id: int | None = None,
     min_variance: float = 1e-6,
     source: str = "camera",
+    range_correlated_share: float = 0.0,
 ) -> PositionMeasurement:
     """A world-frame measurement from camera (range, azimuth, elevation) in the camera frame.
 
@@ -171,12 +197,22 @@ def camera_measurement(
     lever arm from the body centre to the camera is neglected: an error below offset·σ_att).
     ``method`` picks the Jacobian (SPEC §4) or the unscented transform for the conversion.
     ``source`` names the camera ('camera': the observer's; 'ground_camera': a fixed one).
+    ``range_correlated_share`` (0..1) is the share of the range variance that persists over frames: it
+    leaves ``R`` and becomes the measurement's ``correlated`` part, along the line of sight.
     """
     _check_method(method)
+    if not (is_finite_number(range_correlated_share) and 0.0 <= range_correlated_share < 1.0):
+        raise ValueError(f"range_correlated_share: {range_correlated_share!r} is not allowed; expected 0 <= share < 1")
     rae = np.asarray(rae, dtype=float)
     if rae.shape != (3,) or not np.all(np.isfinite(rae)) or rae[0] <= 0:
         raise ValueError(f"rae: {rae.tolist()} is not allowed; expected (range > 0, azimuth, elevation)")
     cov = _cov3("cov_rae", cov_rae)
+    correlated_c = None
+    if range_correlated_share > 0.0:
+        cov = cov.copy()
+        range_var = float(cov[0, 0])
+        cov[0, 0] = (1.0 - range_correlated_share) * range_var
+        correlated_c = math.sqrt(range_correlated_share * range_var)
     if method == "jacobian":
         xyz = camera_rae_to_xyz(rae)
         J = camera_rae_jacobian(rae)
@@ -199,8 +235,9 @@ def camera_measurement(
     if pos is not None:
         R = R + pos
     R = R + min_variance * np.eye(3)
+    correlated = None if correlated_c is None else r_world * (correlated_c / float(np.linalg.norm(r_world)))
     return PositionMeasurement(t, camera_pose.position + r_world, R, source, truth_id,
-                               origin=camera_pose.position)
+                               origin=camera_pose.position, correlated=correlated)
 
 
 def radar_measurement(

@@ -453,7 +453,7 @@ def test_moving_average() -> None:
 
 
 def test_the_bearing_gate_algebra_matches_a_plain_numpy_projection() -> None:
-    from perception.tracking.kalman import _bearing_d2
+    from perception.tracking.gating import bearing_d2 as _bearing_d2
 
     rng = np.random.default_rng(5)
     for _ in range(50):

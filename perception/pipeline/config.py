@@ -176,6 +176,10 @@ class PerceptionConfig(Config):
         if self.designation_gate_max_m < self.designation_gate_m:
             raise ConfigError("designation_gate_max_m", f"{self.designation_gate_max_m!r} is not allowed; expected "
                                                         f">= designation_gate_m ({self.designation_gate_m!r})")
+        if self.range_calibration and self.range_correlated_share > 0:
+            raise ConfigError("range_correlated_share", f"{self.range_correlated_share!r} is not allowed with "
+                                                        "range_calibration True, which books the shared range bias "
+                                                        "its own way; set one of them")
         if not (self.use_camera or self.use_radar):
             raise ConfigError("use_camera", "False is not allowed together with use_radar False; "
                                             "enable at least one sensor")

@@ -277,8 +277,8 @@ class ConstantVelocityKF:
         dist2 = float(jump @ jump)
         reach = cfg.max_speed * dt
         if dist2 > reach * reach:  # only then can the speed limit bind
-            var = float(jump @ (P[:3, :3] + R) @ jump) / dist2
-            if math.sqrt(dist2) > reach + k * math.sqrt(var):
+            var = float(jump @ (P[:3, :3] + R) @ jump) / dist2  # R's cross terms are at m.t: clamp at 0
+            if math.sqrt(dist2) > reach + k * math.sqrt(max(var, 0.0)):
                 return _Eval("speed", d2)
         ny2 = float(y @ y)
         slack = 0.5 * cfg.max_accel * dt * dt
@@ -300,7 +300,7 @@ class ConstantVelocityKF:
                 kf.predict(
                     F=F, Q=Q_discrete_white_noise(2, ev.dt, self._accel_var, block_size=3, order_by_dim=False)
                 )
-            kf.update(m.z.reshape(3, 1), R=m.R)
+            kf.update(m.z.reshape(3, 1), R=m.R_total)
             x, P = kf.x.reshape(6).copy(), kf.P.copy()
         elif ev.C is None:
             Pp = ev.Pp

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from perception.geometry import Pose
+from perception.pipeline import PerceptionConfig
 from perception.tracking import PositionMeasurement, camera_measurement
-from perception.tracking.imm import make_filter
-from perception.tracking.kalman import KalmanConfig
+from perception.tracking.imm import make_filter, transition_matrix
+from perception.tracking.kalman import KalmanConfig, process_noise
 from perception.validation import ConfigError
 
 TARGET = np.array([40.0, 40.0, 10.0])
@@ -65,10 +66,11 @@ def test_consider_state_keeps_the_covariance_honest(motion):
     assert rmse < 1.25 * white_rmse
 
 
-def test_without_a_correlation_time_the_correlated_part_is_white():
+@pytest.mark.parametrize("hot_path", ["lean", "filterpy"])
+def test_without_a_correlation_time_the_correlated_part_is_white(hot_path):
     _, R, L = _geometry(0.5)
     rng = np.random.default_rng(1)
-    a, b = make_filter(KalmanConfig()), make_filter(KalmanConfig())
+    a, b = make_filter(KalmanConfig(hot_path=hot_path)), make_filter(KalmanConfig(hot_path=hot_path))
     for i in range(40):
         z = TARGET + rng.normal(0.0, 2.0, 3)
         a.process(PositionMeasurement(i / 30, z, R, "camera", origin=np.zeros(3), correlated=L))
@@ -148,6 +150,8 @@ def test_bad_input_is_named():
         KalmanConfig(correlation_time_s=1.0, hot_path="filterpy")
     with pytest.raises(ConfigError, match="correlation_time_s"):
         KalmanConfig(correlation_time_s=0.0)
+    with pytest.raises(ConfigError, match="range_correlated_share: 0.3 is not allowed with range_calibration"):
+        PerceptionConfig(range_calibration=True, range_correlated_share=0.3)
 
 
 def test_the_first_frames_are_exactly_consistent():
@@ -155,3 +159,96 @@ def test_the_first_frames_are_exactly_consistent():
     model is exact: the mean NEES is χ²(3)'s mean, 3 (it is ~17 with the cross-covariance's sign flipped)."""
     nees, _ = _monte_carlo("cv", 20.0, share=0.9, tau=20.0, runs=1500, seconds=5 / 30 + 1e-9, seed=7)
     assert 2.6 < nees < 3.4
+
+
+def _schmidt_reference(cfg: KalmanConfig, ms: list[PositionMeasurement], models: tuple[str, ...]
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[float]]:
+    """(x, P, C, each measurement's gate d²) of an independent Schmidt filter: each model's joint state [x; ξ]
+    (7) with the textbook (IMM) mixing, prediction and a Joseph-form update whose gain on ξ is zero,
+    moment-matched at the end; d² against the moment-matched prediction."""
+    tau, first = cfg.correlation_time_s, ms[0]
+    Pa = np.zeros((7, 7))
+    Pa[:3, :3] = first.R_total
+    Pa[3:6, 3:6] = cfg.init_speed_std**2 * np.eye(3)
+    Pa[6, 6] = 1.0
+    if first.source == "camera":
+        Pa[:3, 6] = Pa[6, :3] = -first.correlated  # x − z = −(L ξ + w)
+    xs = [np.concatenate([first.z, np.zeros(4)]) for _ in models]
+    Ps = [Pa.copy() for _ in models]
+    mu = np.array([1.0 - cfg.initial_hover_probability, cfg.initial_hover_probability])[: len(models)]
+    mu = mu / mu.sum()
+    t, d2s = first.t, []
+    for m in ms[1:]:
+        dt, t = m.t - t, m.t
+        phi = math.exp(-dt / tau)
+        if len(models) == 2:  # mixing
+            M = transition_matrix(dt, cfg.mean_move_s, cfg.mean_hover_s)
+            cbar = mu @ M
+            mixed = []
+            for j in range(2):
+                w = M[:, j] * mu / cbar[j]
+                x0 = sum(w[i] * xs[i] for i in range(2))
+                mixed.append((x0, sum(w[i] * (Ps[i] + np.outer(xs[i] - x0, xs[i] - x0)) for i in range(2))))
+        else:
+            cbar, mixed = np.ones(1), [(xs[0], Ps[0])]
+        L = m.correlated if m.source == "camera" else np.zeros(3)
+        Ha = np.hstack([np.eye(3), np.zeros((3, 3)), L[:, None]])
+        likes, predicted = [], []
+        for j, model in enumerate(models):
+            F, Q = np.eye(7), np.zeros((7, 7))
+            F[6, 6], Q[6, 6] = phi, 1.0 - phi * phi
+            if model == "cv":
+                F[:3, 3:6] = dt * np.eye(3)
+                Q[:6, :6] = process_noise(dt, cfg.accel_std)
+            else:
+                F[3:6, 3:6] = 0.0
+                Q[:6, :6] = np.diag([cfg.hover_position_std**2 * dt] * 3 + [cfg.hover_speed_std**2] * 3)
+            x, P = F @ mixed[j][0], F @ mixed[j][1] @ F.T + Q
+            predicted.append((x, P))
+            S = Ha @ P @ Ha.T + m.R
+            K = np.zeros((7, 3))
+            K[:6] = (P @ Ha.T @ np.linalg.inv(S))[:6]  # ξ is considered: no gain on it
+            y = m.z - Ha @ x
+            A = np.eye(7) - K @ Ha
+            xs[j], Ps[j] = x + K @ y, A @ P @ A.T + K @ m.R @ K.T
+            likes.append(math.exp(-0.5 * float(y @ np.linalg.solve(S, y))) / math.sqrt(np.linalg.det(S)))
+        xc = sum(cbar[j] * predicted[j][0] for j in range(len(models)))
+        Pc = sum(cbar[j] * (predicted[j][1] + np.outer(predicted[j][0] - xc, predicted[j][0] - xc))
+                 for j in range(len(models)))
+        yc = m.z - Ha @ xc
+        d2s.append(float(yc @ np.linalg.solve(Ha @ Pc @ Ha.T + m.R, yc)))
+        mu = cbar * np.array(likes)
+        mu = mu / mu.sum()
+    x = sum(mu[j] * xs[j] for j in range(len(models)))
+    P = sum(mu[j] * (Ps[j] + np.outer(xs[j] - x, xs[j] - x)) for j in range(len(models)))
+    return x[:6], P[:6, :6], P[:6, 6], d2s
+
+
+@pytest.mark.parametrize("motion", ["cv", "imm"])
+def test_the_filter_is_the_textbook_schmidt_filter(motion):
+    """Random time steps, radar and camera measurements (each with its own correlated part): x, P and C equal
+    an independent joint-state Schmidt filter (and, for the IMM, the textbook mixing of the joint states)."""
+    cfg = KalmanConfig(motion=motion, correlation_time_s=1.5, clamp_speed=False, min_mode_probability=1e-12,
+                       gate_probability=1 - 1e-12, max_speed=1e3, max_accel=1e4)
+    rng = np.random.default_rng(5)
+    _, R, L = _geometry(0.6)
+    chol = np.linalg.cholesky(R)
+    ms, t = [], 0.0
+    for k in range(80):
+        t += float(rng.uniform(0.01, 0.12))
+        truth = TARGET + np.array([3.0 * min(t, 3.0), 0.0, 0.0])
+        if k % 4 == 3:
+            ms.append(PositionMeasurement(t, truth + rng.normal(0.0, 0.7, 3), 0.5 * np.eye(3), "radar"))
+        else:
+            ms.append(PositionMeasurement(t, truth + chol @ rng.standard_normal(3) + 0.5 * L, R, "camera",
+                                          origin=np.zeros(3),
+                                          correlated=L * float(rng.uniform(0.5, 1.5))))
+    x, P, C, d2s = _schmidt_reference(cfg, ms, ("cv",) if motion == "cv" else ("cv", "hover"))
+    kf = make_filter(cfg)
+    for k, m in enumerate(ms):
+        if k:
+            assert kf.assess(m)[1] == pytest.approx(d2s[k - 1], rel=1e-8)  # the gate sees the same S
+        assert kf.process(m).accepted
+    np.testing.assert_allclose(kf.x, x, rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(kf.P, P, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(kf.C, C, rtol=1e-8, atol=1e-10)

@@ -137,7 +137,7 @@ def add_evaluate_parser(sub: argparse._SubParsersAction) -> argparse._SubParsers
                          "model's fit)")
     tr.add_argument("--radar-range-priority", type=float, default=None,
                     help="factor on the camera range σ of a radar-supported track (default: "
-                         "PerceptionConfig.radar_range_priority, 3; 1 with --range-error correlated)")
+                         "PerceptionConfig.radar_range_priority, 3)")
     tr.set_defaults(func=_cmd_tracking)
     return what
 

@@ -380,17 +380,16 @@ def true_centre(truth: Truth, camera: Camera) -> tuple[float, float] | None:
 
 def range_error_booking(model: ErrorModel) -> dict[str, float]:
     """The pipeline settings that book the learned range's persisting error share as ``model`` measured it
-    (its ``range_correlation``): {range_correlated_share, range_correlation_time_s, radar_range_priority}; no
-    share when nothing persists. The consider state takes over from ``radar_range_priority`` (a fixed factor
-    on the camera range σ of radar-supported tracks, there so that a shared bias cannot out-vote the radar),
-    so that factor is 1 here: keeping both books the same error twice (in a quick study 8-15 % more 3D error
-    in the evasive and radar_cue scenarios than with the factor at 1)."""
+    (its ``range_correlation``): {range_correlated_share, range_correlation_time_s}; no share when nothing
+    persists. ``radar_range_priority`` (the factor on the camera range σ of radar-supported tracks) is left as
+    it is: the zero-mean persisting share is not the networks' whole shared error (on the flight-test
+    patterns they overestimate the edge-on Phantom), and with the factor at 1 the tracked 3D error there
+    grew from 1.30 to 1.57 m (README, "The learned range's persisting error")."""
     corr = model.range_correlation
     if corr.persistent <= 0.0 or corr.rho <= 0.0:
         return {"range_correlated_share": 0.0}
     return {"range_correlated_share": min(corr.persistent, 0.99),
-            "range_correlation_time_s": corr.time_constant_s(model.frame_interval_s),
-            "radar_range_priority": 1.0}
+            "range_correlation_time_s": corr.time_constant_s(model.frame_interval_s)}
 
 
 def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:

@@ -12,9 +12,9 @@ per booking (:data:`VARIANTS`):
   radar-supported track raised by ``radar_range_priority`` (3), the fixed factor that keeps a shared
   bias from out-voting the radar;
 * ``white_priority_1``: the same without that factor;
-* ``correlated_priority_3``: the persisting share as a consider state per track (``range_error:
-  correlated``) and the factor kept;
-* ``correlated``: the consider state alone, what ``range_error: correlated`` runs.
+* ``correlated``: the persisting share as a consider state per track, the factor kept (what
+  ``range_error: correlated`` runs);
+* ``correlated_priority_1``: the consider state without the factor.
 
 Writes ``range_error_study.json`` (per booking and scenario: the mean 3D RMSE, NEES median, fraction of
 steps inside χ²(3)'s 95 % bound, in-band fraction and cue RMSE, with 90 % intervals over episodes, from
@@ -46,8 +46,8 @@ from policies.scripted import standoff_for  # noqa: E402
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "white": ("white", {}),
     "white_priority_1": ("white", {"radar_range_priority": 1.0}),
-    "correlated_priority_3": ("correlated", {"radar_range_priority": 3.0}),
     "correlated": ("correlated", {}),
+    "correlated_priority_1": ("correlated", {"radar_range_priority": 1.0}),
 }
 """Booking name -> (the env's ``range_error``, PerceptionConfig fields changed on top of it)."""
 FIGURES = ("position_rmse_m", "position_nees_median", "nees_within_95_fraction", "in_standoff_fraction",

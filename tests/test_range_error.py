@@ -64,7 +64,7 @@ def test_booking_from_an_error_model():
     model = ErrorModel.load(DEFAULT_ERROR_MODEL)
     booked = range_error_booking(model)
     assert booked["range_correlated_share"] == pytest.approx(model.range_correlation.persistent)
-    assert booked["radar_range_priority"] == 1.0  # the consider state replaces the fixed σ factor
+    assert set(booked) == {"range_correlated_share", "range_correlation_time_s"}  # the σ factor is left alone
     nothing = ErrorModel(model.bins, Correlation(), model.payload_correlation)
     assert range_error_booking(nothing) == {"range_correlated_share": 0.0}
 
@@ -76,7 +76,7 @@ def test_cli_range_error(tmp_path, capsys):
                  "--radar-range-priority", "2"]) == 0
     over = json.loads(out.read_text())["perception_overrides"]
     assert 0 < over["range_correlated_share"] < 1 and over["range_correlation_time_s"] > 0
-    assert over["radar_range_priority"] == 2.0  # the command line's factor over the booking's 1
+    assert over["radar_range_priority"] == 2.0
     capsys.readouterr()
     assert main(["evaluate", "tracking", "--json", str(out), "--seconds", "1", "--distance", "classical",
                  "--range-error", "correlated"]) == 2

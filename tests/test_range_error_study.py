@@ -12,7 +12,7 @@ from tests.script_module import load_script
 def test_each_booking_builds_the_pipeline_it_names():
     study = load_script("range_error_study")
     expected = {"white": (0.0, 3.0, None), "white_priority_1": (0.0, 1.0, None),
-                "correlated_priority_3": (0.47, 3.0, 1.37), "correlated": (0.47, 1.0, 1.37)}
+                "correlated": (0.47, 3.0, 1.37), "correlated_priority_1": (0.47, 1.0, 1.37)}
     assert set(expected) == set(study.VARIANTS)
     for variant, (share, priority, tau) in expected.items():
         env = study.make_env("chase", variant)

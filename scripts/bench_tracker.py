@@ -10,6 +10,9 @@ Reports microseconds per measurement (median and best over the repeats) for:
   camera_meas    building a PositionMeasurement from camera (range, az, el) + covariance
   *_no_bearing   kf_lean / imm_lean on the same measurements without their camera origin, so without
                  the bearing gate: the gate's cost as a ratio measured in the same run
+  *_consider     kf_lean / imm_lean on the same measurements with half the range variance as a correlated
+                 part, tracked with its Schmidt consider state (correlation_time_s 1.37 s): its cost as a
+                 ratio against the default, alternated in the same run
 """
 
 from __future__ import annotations
@@ -68,10 +71,12 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit("--n must be >= 10 and --repeats >= 1")
     ms, raes, cam, cov = _measurements(args.n)
     no_origin = [PositionMeasurement(m.t, m.z, m.R, m.source) for m in ms]
+    split = [camera_measurement(k / 30, rae, cov, cam, range_correlated_share=0.5) for k, rae in enumerate(raes)]
 
-    def kf_run(hot_path: str, motion: str = "cv", stream: list[PositionMeasurement] = ms):
+    def kf_run(hot_path: str, motion: str = "cv", stream: list[PositionMeasurement] = ms,
+               correlation_time_s: float | None = None):
         def run() -> None:
-            kf = make_filter(KalmanConfig(hot_path=hot_path, motion=motion))
+            kf = make_filter(KalmanConfig(hot_path=hot_path, motion=motion, correlation_time_s=correlation_time_s))
             for m in stream:
                 kf.process(m)
 
@@ -105,6 +110,17 @@ def main(argv: list[str] | None = None) -> dict:
         runs = results[f"{name}_no_bearing"].pop("runs")
         results[f"{name}_no_bearing"] = {"median_us": statistics.median(runs), "best_us": min(runs),
                                          "bearing_gate_cost_ratio": statistics.median(ratios[name])}
+    consider: dict[str, list[float]] = {"kf_lean": [], "imm_lean": []}
+    for _ in range(args.repeats):
+        for name, motion in (("kf_lean", "cv"), ("imm_lean", "imm")):
+            plain = _time(kf_run("lean", motion), args.n, 1)["best_us"]
+            with_state = _time(kf_run("lean", motion, split, 1.37), args.n, 1)["best_us"]
+            consider[name].append(with_state / plain)
+            results.setdefault(f"{name}_consider", {"runs": []})["runs"].append(with_state)
+    for name in ("kf_lean", "imm_lean"):
+        runs = results[f"{name}_consider"].pop("runs")
+        results[f"{name}_consider"] = {"median_us": statistics.median(runs), "best_us": min(runs),
+                                       "consider_cost_ratio": statistics.median(consider[name])}
     out = {
         "benchmark": "tracker_update",
         "unit": "us_per_measurement",
@@ -120,8 +136,9 @@ def main(argv: list[str] | None = None) -> dict:
         "results": results,
     }
     for name, r in results.items():
-        ratio = r.get("bearing_gate_cost_ratio")
+        ratio, cost = r.get("bearing_gate_cost_ratio"), r.get("consider_cost_ratio")
         extra = "" if ratio is None else f"   with the gate / without: {ratio:.3f}"
+        extra += "" if cost is None else f"   with the consider state / without: {cost:.3f}"
         print(f"{name:20s} median {r['median_us']:7.1f} us   best {r['best_us']:7.1f} us{extra}")
     print(f"target <= 100 us per measurement: kf_lean {'met' if out['meets_target'] else 'NOT met'}, "
           f"imm_lean {'met' if out['imm_meets_target'] else 'NOT met'}")

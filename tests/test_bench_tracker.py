@@ -14,4 +14,6 @@ def test_bench_tracker_reports_every_path_and_the_gate_ratio(tmp_path):
         assert out["results"][name]["best_us"] > 0
     for name in ("kf_lean_no_bearing", "imm_lean_no_bearing"):
         assert out["results"][name]["bearing_gate_cost_ratio"] > 0
+    for name in ("kf_lean_consider", "imm_lean_consider"):
+        assert out["results"][name]["consider_cost_ratio"] > 0
     assert json.loads((tmp_path / "b.json").read_text())["results"].keys() == out["results"].keys()

@@ -86,7 +86,7 @@ def summary(values: list[float]) -> dict[str, Any]:
 
 
 def run(scenarios: list[str], episodes: int, seconds: float, seed: int, navigation: str, perception: str,
-        progress: bool = True) -> tuple[dict[str, Any], dict[str, dict[str, list[float]]]]:
+        progress: bool = True, range_error: str = "white") -> tuple[dict[str, Any], dict[str, dict[str, list[float]]]]:
     """Fly every scenario's seeded episodes; returns (the summary, the pooled NEES values per scenario)."""
     scenarios = list(check_run(scenarios, episodes, seed, seconds))
     if perception == "oracle":
@@ -95,7 +95,8 @@ def run(scenarios: list[str], episodes: int, seconds: float, seed: int, navigati
     values: dict[str, dict[str, list[float]]] = {}
     bar = tqdm(total=len(scenarios) * episodes, desc="covariance check", unit="episode", disable=not progress)
     for scenario in scenarios:
-        config = load_env_config({"perception": perception, "navigation": navigation, "scenario": scenario})
+        config = load_env_config({"perception": perception, "navigation": navigation, "scenario": scenario,
+                                  "range_error": range_error})
         env = PursuitEnv(config)
         pooled: dict[str, list[float]] = {k: [] for k in SCORES}
         try:
@@ -109,7 +110,8 @@ def run(scenarios: list[str], episodes: int, seconds: float, seed: int, navigati
     bar.close()
     everything = {k: [x for s in scenarios for x in values[s][k]] for k in SCORES}
     result = {"config": {"scenarios": scenarios, "episodes": episodes, "seconds": seconds, "seed": seed,
-                         "navigation": navigation, "perception": perception, "policy": "pure_pursuit"},
+                         "navigation": navigation, "perception": perception, "range_error": range_error,
+                         "policy": "pure_pursuit"},
               "consistent": {"median": float(chi2.median(3)), "mean": 3.0, "within_95": 0.95},
               "overall": {k: summary(everything[k]) for k in SCORES},
               "by_scenario": {s: {k: summary(values[s][k]) for k in SCORES} for s in scenarios},
@@ -149,17 +151,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=EVAL_SEED)
     ap.add_argument("--navigation", default="consumer", help="ideal, rtk or consumer (default)")
     ap.add_argument("--perception", default="surrogate", help="surrogate (default), learned or classical")
+    ap.add_argument("--range-error", default="white", help="white (default) or correlated: EnvConfig.range_error")
     args = ap.parse_args(argv)
     try:
         result, values = run(args.scenarios, args.episodes, args.seconds, args.seed, args.navigation,
-                             args.perception)
+                             args.perception, range_error=args.range_error)
     except ValueError as err:  # ConfigError is one: it names the field, the value and what is allowed
         print(f"covariance_check: {err}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "covariance_check.json").write_text(json.dumps(result, indent=2))
     plot(values, args.out / "covariance_check.png",
-         f"NEES, {args.perception} perception, {args.navigation} navigation, seeds {args.seed}.."
+         f"NEES, {args.perception} perception ({args.range_error} range error), {args.navigation} navigation, "
+         f"seeds {args.seed}.."
          f"{args.seed + args.episodes - 1}, pure pursuit")
     print(f"{'score':12s} {'median':>7s} {'mean':>7s} {'in χ²95':>7s}   (consistent: 2.37, 3.00, 0.950)")
     for name, s in result["overall"].items():

@@ -39,3 +39,13 @@ def test_bad_options_name_the_field(tmp_path, capsys):
     assert "perception: 'oracle' is not allowed" in capsys.readouterr().err
     assert check.main(["--out", str(tmp_path), "--episodes", "0"]) == 2
     assert "episodes" in capsys.readouterr().err
+    assert check.main(["--out", str(tmp_path), "--range-error", "pink"]) == 2
+    assert "range_error" in capsys.readouterr().err
+
+
+def test_the_check_runs_with_the_consider_state(tmp_path):
+    check = load_script("covariance_check")
+    assert check.main(["--out", str(tmp_path), "--episodes", "1", "--seconds", "2", "--scenarios", "chase",
+                       "--range-error", "correlated"]) == 0
+    written = json.loads((tmp_path / "covariance_check.json").read_text())
+    assert written["config"]["range_error"] == "correlated" and written["overall"]["world"]["steps"] > 20

@@ -252,3 +252,26 @@ def test_the_filter_is_the_textbook_schmidt_filter(motion):
     np.testing.assert_allclose(kf.x, x, rtol=1e-8, atol=1e-9)
     np.testing.assert_allclose(kf.P, P, rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(kf.C, C, rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("motion", ["cv", "imm"])
+def test_another_sensors_correlated_part_is_taken_as_white(motion):
+    """A teammate's (or the ground camera's) correlated part is its own sensor's score, not this track's ξ."""
+    _, R, L = _geometry(0.6)
+    rng = np.random.default_rng(4)
+    cfg = KalmanConfig(motion=motion, correlation_time_s=1.5)
+    a, b = make_filter(cfg), make_filter(cfg)
+    fused = 0
+    for i in range(30):
+        own = PositionMeasurement(i / 30, TARGET + rng.normal(0.0, 0.3, 3), R, "camera", origin=np.zeros(3),
+                                  correlated=L)
+        z = TARGET + rng.normal(0.0, 0.3, 3)
+        a.process(own)
+        b.process(own)
+        fused += a.process(PositionMeasurement(i / 30 + 0.01, z, R, "teammate", origin=np.ones(3),
+                                               correlated=L)).accepted
+        b.process(PositionMeasurement(i / 30 + 0.01, z, R + np.outer(L, L), "teammate", origin=np.ones(3)))
+    assert fused > 10
+    np.testing.assert_allclose(a.x, b.x, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(a.P, b.P, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(a.C, b.C, rtol=1e-12, atol=1e-12)

@@ -260,12 +260,13 @@ def test_another_sensors_correlated_part_is_taken_as_white(motion):
     _, R, L = _geometry(0.6)
     rng = np.random.default_rng(4)
     cfg = KalmanConfig(motion=motion, correlation_time_s=1.5)
+    chol, chol_total = np.linalg.cholesky(R), np.linalg.cholesky(R + np.outer(L, L))
     a, b = make_filter(cfg), make_filter(cfg)
     fused = 0
     for i in range(30):
-        own = PositionMeasurement(i / 30, TARGET + rng.normal(0.0, 0.3, 3), R, "camera", origin=np.zeros(3),
-                                  correlated=L)
-        z = TARGET + rng.normal(0.0, 0.3, 3)
+        own = PositionMeasurement(i / 30, TARGET + chol @ rng.standard_normal(3) + 0.5 * L, R, "camera",
+                                  origin=np.zeros(3), correlated=L)
+        z = TARGET + chol_total @ rng.standard_normal(3)
         a.process(own)
         b.process(own)
         fused += a.process(PositionMeasurement(i / 30 + 0.01, z, R, "teammate", origin=np.ones(3),

@@ -61,6 +61,17 @@ def _time(fn, n: int, repeats: int) -> dict[str, float]:
     return {"median_us": statistics.median(runs), "best_us": min(runs)}
 
 
+def _alternating(n: int, repeats: int, pairs: dict[str, tuple]) -> dict[str, tuple[list[float], list[float]]]:
+    """Best µs per measurement of each pair's two runs, one run of each in turn ``repeats`` times, so that a
+    machine's drift hits both alike: {name: (first's runs, second's runs)}."""
+    out: dict[str, tuple[list[float], list[float]]] = {name: ([], []) for name in pairs}
+    for _ in range(repeats):
+        for name, (first, second) in pairs.items():
+            out[name][0].append(_time(first, n, 1)["best_us"])
+            out[name][1].append(_time(second, n, 1)["best_us"])
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=3000, help="measurements per run")
@@ -98,29 +109,19 @@ def main(argv: list[str] | None = None) -> dict:
         "manager_1x1": _time(manager_run, args.n, args.repeats),
         "camera_meas": _time(meas_run, args.n, args.repeats),
     }
-    # alternate with and without the gate, so that a machine's drift hits both alike
-    ratios: dict[str, list[float]] = {"kf_lean": [], "imm_lean": []}
-    for _ in range(args.repeats):
-        for name, motion in (("kf_lean", "cv"), ("imm_lean", "imm")):
-            with_gate = _time(kf_run("lean", motion), args.n, 1)["best_us"]
-            without = _time(kf_run("lean", motion, no_origin), args.n, 1)["best_us"]
-            ratios[name].append(with_gate / without)
-            results.setdefault(f"{name}_no_bearing", {"runs": []})["runs"].append(without)
-    for name in ("kf_lean", "imm_lean"):
-        runs = results[f"{name}_no_bearing"].pop("runs")
-        results[f"{name}_no_bearing"] = {"median_us": statistics.median(runs), "best_us": min(runs),
-                                         "bearing_gate_cost_ratio": statistics.median(ratios[name])}
-    consider: dict[str, list[float]] = {"kf_lean": [], "imm_lean": []}
-    for _ in range(args.repeats):
-        for name, motion in (("kf_lean", "cv"), ("imm_lean", "imm")):
-            plain = _time(kf_run("lean", motion), args.n, 1)["best_us"]
-            with_state = _time(kf_run("lean", motion, split, 1.37), args.n, 1)["best_us"]
-            consider[name].append(with_state / plain)
-            results.setdefault(f"{name}_consider", {"runs": []})["runs"].append(with_state)
-    for name in ("kf_lean", "imm_lean"):
-        runs = results[f"{name}_consider"].pop("runs")
-        results[f"{name}_consider"] = {"median_us": statistics.median(runs), "best_us": min(runs),
-                                       "consider_cost_ratio": statistics.median(consider[name])}
+    motions = (("kf_lean", "cv"), ("imm_lean", "imm"))
+    gate = _alternating(args.n, args.repeats, {name: (kf_run("lean", motion), kf_run("lean", motion, no_origin))
+                                               for name, motion in motions})
+    for name, (with_gate, without) in gate.items():
+        results[f"{name}_no_bearing"] = {"median_us": statistics.median(without), "best_us": min(without),
+                                         "bearing_gate_cost_ratio": statistics.median(
+                                             [a / b for a, b in zip(with_gate, without, strict=True)])}
+    consider = _alternating(args.n, args.repeats, {name: (kf_run("lean", motion), kf_run("lean", motion, split, 1.37))
+                                                   for name, motion in motions})
+    for name, (plain, with_state) in consider.items():
+        results[f"{name}_consider"] = {"median_us": statistics.median(with_state), "best_us": min(with_state),
+                                       "consider_cost_ratio": statistics.median(
+                                           [b / a for a, b in zip(plain, with_state, strict=True)])}
     out = {
         "benchmark": "tracker_update",
         "unit": "us_per_measurement",

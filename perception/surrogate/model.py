@@ -49,7 +49,7 @@ class Correlation:
     def time_constant_s(self, interval_s: float) -> float:
         """The persistent part's correlation time (s) with one lag = ``interval_s``: ρ^(dt/interval) = e^(−dt/τ)."""
         check_number("interval_s", interval_s, gt=0.0)
-        return math.inf if self.rho >= 1.0 else (0.0 if self.rho <= 0.0 else -interval_s / math.log(self.rho))
+        return -interval_s / math.log(self.rho) if self.rho > 0.0 else 0.0  # rho < 1 is checked at construction
 
 
 def _read(q: Sequence[float], u: float) -> float:

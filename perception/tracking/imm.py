@@ -152,22 +152,22 @@ class IMMKF(ConstantVelocityKF):
         xs_p, Ps_p, cbar, Cs_p = ev.modes
         L = ev.L
         y = m.z - xs_p[:, :3]  # (2, 3): both models at once
-        if L is None:
-            S = Ps_p[:, :3, :3] + m.R_total  # a correlated part this filter does not model is taken as white
-        else:  # Schmidt consider of the correlated score, per model (kalman.py)
+        S = Ps_p[:, :3, :3] + m.R_total  # a correlated part this filter does not model is taken as white
+        if L is not None:  # Schmidt consider of the correlated score, per model (kalman.py)
             cross = Cs_p[:, :3, None] * L[None, None, :]  # (2, 3, 3): H C Lᵀ
-            S = Ps_p[:, :3, :3] + (m.R + np.outer(L, L)) + cross + cross.transpose(0, 2, 1)
+            S = S + cross + cross.transpose(0, 2, 1)
         (Si0, det0), (Si1, det1) = inv3_det(S[0]), inv3_det(S[1])
         Sinv = np.array([Si0, Si1])
         if L is None:
             K = Ps_p[:, :, :3] @ Sinv  # (2, 6, 3)
             Ps = Ps_p - K @ Ps_p[:, :3, :]
-            Cs = None if Cs_p is None else Cs_p - (K @ Cs_p[:, :3, None])[:, :, 0]
         else:
-            CL = Cs_p[:, :, None] * L[None, None, :]  # (2, 6, 3): C Lᵀ
-            K = (Ps_p[:, :, :3] + CL) @ Sinv
+            K = (Ps_p[:, :, :3] + Cs_p[:, :, None] * L[None, None, :]) @ Sinv  # (P Hᵀ + C Lᵀ) S⁻¹
             Ps = Ps_p - K @ (Ps_p[:, :3, :] + L[None, :, None] * Cs_p[:, None, :])  # K (H P + L Cᵀ)
-            Cs = Cs_p - (K @ (Cs_p[:, :3] + L)[:, :, None])[:, :, 0]
+        Cs = None
+        if Cs_p is not None:
+            HC_L = Cs_p[:, :3] if L is None else Cs_p[:, :3] + L
+            Cs = Cs_p - (K @ HC_L[:, :, None])[:, :, 0]
         xs = xs_p + (K @ y[:, :, None])[:, :, 0]
         Ps = 0.5 * (Ps + Ps.transpose(0, 2, 1))
         self._clamp(xs[0])

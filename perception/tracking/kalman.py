@@ -240,7 +240,7 @@ class ConstantVelocityKF:
         if L is None:
             return m.R_total
         c = np.outer(Cp[:3], L)
-        return m.R + np.outer(L, L) + c + c.T
+        return m.R_total + c + c.T
 
     def _evaluate(self, m: PositionMeasurement, state: tuple) -> _Eval:
         """Predict ``state`` (a :meth:`_snapshot`) to m.t and run the three checks."""
@@ -302,22 +302,17 @@ class ConstantVelocityKF:
                 )
             kf.update(m.z.reshape(3, 1), R=m.R_total)
             x, P = kf.x.reshape(6).copy(), kf.P.copy()
-        elif ev.C is None:
-            Pp = ev.Pp
-            K = Pp[:, :3] @ ev.Sinv
-            x = ev.xp + K @ ev.y
-            P = Pp - K @ Pp[:3, :]
-        else:  # Schmidt: the correlated score is considered, not estimated
+        else:
             Pp, Cp, L = ev.Pp, ev.C, ev.L
             if L is None:
                 K = Pp[:, :3] @ ev.Sinv
                 P = Pp - K @ Pp[:3, :]
-                self.C = Cp - K @ Cp[:3]
-            else:
+            else:  # Schmidt: the correlated score is considered, not estimated
                 K = (Pp[:, :3] + np.outer(Cp, L)) @ ev.Sinv
                 P = Pp - K @ (Pp[:3, :] + np.outer(L, Cp))
-                self.C = Cp - K @ (Cp[:3] + L)
             x = ev.xp + K @ ev.y
+            if Cp is not None:
+                self.C = Cp - K @ (Cp[:3] if L is None else Cp[:3] + L)
         P += P.T
         P *= 0.5
         self._clamp(x)

@@ -1,4 +1,4 @@
-"""``cuav`` command line: demo, benchmark, dataset, train, evaluate."""
+"""``cuav`` command line: demo, benchmark, dataset, edit-scenario, train, evaluate."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import json
 import sys
 
 from cuav_cli.dataset_cmd import add_dataset_parser
+from cuav_cli.editor_cmd import add_edit_scenario_parser
 from cuav_cli.env_options import GROUND_CAMERA_HELP, OTHER_TARGETS_HELP, other_targets, target_overrides
 from cuav_cli.evaluate_tracking import add_evaluate_parser
 from cuav_cli.perception_cmd import add_evaluate_perception, add_train_parser
@@ -112,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=_cmd_benchmark)
 
     add_dataset_parser(sub)
+    add_edit_scenario_parser(sub)
     trainings = add_train_parser(sub)
     add_train_policy(trainings)
     evaluations = add_evaluate_parser(sub)

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from cuav_cli.env_options import add_env_arguments, env_options, other_targets
-from perception.validation import check_output
+from perception.validation import ConfigError, check_number, check_output
 from policies import EVAL_SEED
 
 
@@ -24,8 +24,13 @@ def _cmd_evaluate_team(args: argparse.Namespace) -> int:
     out = check_output("out", args.out, folder=True)
     config, env = env_options(args)
     env.pop("scenario", None)  # set per scenario (--scenarios)
+    targets = other_targets(args.targets, "--targets")
+    if args.pairs is not None:
+        if targets is not None:
+            raise ConfigError("pairs", "is not allowed with --targets; the pairs' targets are the --config's drones")
+        targets, env = drawn_pairs(env, args.pairs)
     follows = args.ground_camera_follows
-    options: dict[str, Any] = {"targets": other_targets(args.targets, "--targets"), "spacing_m": args.spacing,
+    options: dict[str, Any] = {"targets": targets, "spacing_m": args.spacing,
                                "spread_m": args.spread, "ground_camera_follows": follows,
                                "share_detections": True if args.share_detections else None, "env": env}
     options = {k: v for k, v in options.items() if v is not None}
@@ -50,6 +55,23 @@ def _cmd_evaluate_team(args: argparse.Namespace) -> int:
     videos = [out / f"team_{s}.mp4" for s in args.scenarios] if args.video else []
     print(f"wrote {json_path}, {', '.join(str(f) for f in [*figures, *videos])}")
     return 0
+
+
+def drawn_pairs(env: dict[str, Any], pairs: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The first ``pairs`` drones of a config whose target flies a flight-plan curve (a scenario from
+    ``cuav edit-scenario``: its target, then its other_targets) as the team's targets, one observer each;
+    the rest stay intruders. Returns (targets, env options without the target)."""
+    drones = [env.get("target") or {}, *(env.get("other_targets") or [])]
+    if not drones[0].get("flight_plan"):
+        raise ConfigError("pairs", "needs a --config whose target flies a flight_plan curve (cuav edit-scenario "
+                                   "writes one); without one give --targets")
+    check_number("pairs", pairs, ge=1, integer=True)
+    if pairs > len(drones):
+        raise ConfigError("pairs", f"{pairs} is not allowed: the --config has {len(drones)} drone(s) (its target "
+                                   "and other_targets)")
+    rest = {k: v for k, v in env.items() if k != "target"}
+    rest["other_targets"] = drones[pairs:]
+    return drones[:pairs], rest
 
 
 def print_team_summary(result: Mapping[str, Any]) -> None:
@@ -95,6 +117,10 @@ def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
                          ".zip from cuav train policy; every observer flies its own copy")
     ev.add_argument("--targets", nargs="+", default=None, metavar="MODEL[:PAYLOAD]",
                     help="one observer is sent after each (default phantom phantom; 1 to 5)")
+    ev.add_argument("--pairs", type=int, default=None,
+                    help="instead of --targets: the first N drones of the --config (its target, then its "
+                         "other_targets; e.g. a scenario drawn with cuav edit-scenario) each get an observer, "
+                         "flying their drawn paths; the rest stay intruders")
     ev.add_argument("--spacing", type=float, default=None, help="the observers start at least this far apart "
                                                                  "(m, default 40)")
     ev.add_argument("--spread", type=float, default=None, help="observers after the first start within this "

@@ -348,3 +348,31 @@ def test_editing_a_loaded_scenario_saves_it_where_it_was():
     assert _out_folder(argparse.Namespace(out=None, load="runs/s1/scenario.yaml")) == "runs/s1"
     assert _out_folder(argparse.Namespace(out="elsewhere", load="runs/s1/scenario.yaml")) == "elsewhere"
     assert _out_folder(argparse.Namespace(out=None, load=None)) == "scenario"
+
+
+def test_a_drawn_scenario_flies_as_a_team_with_one_observer_per_drawn_target(tmp_path, capsys):
+    _, scenario = _two_curve_draft().save(tmp_path / "s")
+    js = tmp_path / "team.json"
+    assert main(["evaluate", "team", "--config", str(scenario), "--pairs", "2", "--episodes", "1", "--seconds", "1",
+                 "--json", str(js), "--out", str(tmp_path / "figs")]) == 0
+    result = json.loads(js.read_text())
+    targets = result["config"]["team_options"]["targets"]
+    assert [(t["model"], t["flight_plan_curve"]) for t in targets] == [("mavic", 1), ("phantom", 2)]
+    assert result["config"]["team_options"]["env"]["other_targets"] == []
+    for episode in result["episodes"]:  # each observer starts 30 m behind its own target's drawn start
+        assert episode["range_m"]["max"] == pytest.approx(30.0, abs=0.5)
+    assert main(["evaluate", "team", "--config", str(scenario), "--pairs", "1", "--episodes", "1", "--seconds", "1",
+                 "--json", str(js), "--out", str(tmp_path / "figs")]) == 0
+    options = json.loads(js.read_text())["config"]["team_options"]  # the drone without an observer: an intruder
+    assert [t["flight_plan_curve"] for t in options["targets"]] == [1]
+    assert [t["flight_plan_curve"] for t in options["env"]["other_targets"]] == [2]
+    capsys.readouterr()
+    one = ["evaluate", "team", "--config", str(scenario), "--episodes", "1", "--seconds", "1", "--json", str(js)]
+    assert main([*one, "--pairs", "3"]) == 2
+    assert "pairs: 3 is not allowed: the --config has 2 drone(s)" in capsys.readouterr().err
+    assert main([*one, "--pairs", "1", "--targets", "fpv"]) == 2
+    assert "not allowed with --targets" in capsys.readouterr().err
+    plain = tmp_path / "plain.yaml"
+    plain.write_text("world: flat\n")
+    assert main(["evaluate", "team", "--config", str(plain), "--pairs", "1", "--json", str(js)]) == 2
+    assert "needs a --config whose target flies a flight_plan curve" in capsys.readouterr().err

@@ -32,7 +32,8 @@ def _cmd_evaluate_team(args: argparse.Namespace) -> int:
     follows = args.ground_camera_follows
     options: dict[str, Any] = {"targets": targets, "spacing_m": args.spacing,
                                "spread_m": args.spread, "ground_camera_follows": follows,
-                               "share_detections": True if args.share_detections else None, "env": env}
+                               "share_detections": True if args.share_detections else None,
+                               "datalink": datalink_options(args), "env": env}
     options = {k: v for k, v in options.items() if v is not None}
     standoff = standoff_for(config.reward.standoff)
     make_policy(args.policy, standoff=standoff, control_hz=config.control_hz)  # a bad name fails before any work
@@ -55,6 +56,16 @@ def _cmd_evaluate_team(args: argparse.Namespace) -> int:
     videos = [out / f"team_{s}.mp4" for s in args.scenarios] if args.video else []
     print(f"wrote {json_path}, {', '.join(str(f) for f in [*figures, *videos])}")
     return 0
+
+
+def datalink_options(args: argparse.Namespace) -> dict[str, Any] | None:
+    """``TeamConfig.datalink`` from --datalink (a preset) and the --link-* flags (which win), or None."""
+    fields = {name: value for name, value in (("latency_steps", args.link_latency_steps),
+                                              ("loss_probability", args.link_loss),
+                                              ("max_range_m", args.link_range)) if value is not None}
+    if args.datalink is None and not fields:
+        return None
+    return {**({"preset": args.datalink} if args.datalink else {}), **fields}
 
 
 def drawn_pairs(env: dict[str, Any], pairs: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
@@ -99,6 +110,11 @@ def print_team_summary(result: Mapping[str, Any]) -> None:
     if followed:
         print("  the ground camera followed: " + ", ".join(f"observer_{k} {v:.3f}" for k, v in followed.items())
               + " of the steps")
+    link = result.get("datalink")
+    if link and link.get("sent"):
+        print(f"  shared camera messages: {link['sent']} sent, {link['lost']} lost, {link['out_of_range']} out of "
+              f"range, {link['delivered']} delivered ({link['delivered_fraction']:.3f}), "
+              f"{link['measurements_delivered']} measurements")
 
 
 def _pair_or_name(value: str) -> int | str:
@@ -132,6 +148,15 @@ def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
     ev.add_argument("--share-detections", action="store_true",
                     help="each observer's pipeline also fuses the others' camera measurements (an ideal datalink, "
                          "one step late; sensor perception modes only)")
+    ev.add_argument("--datalink", default=None, metavar="PRESET",
+                    help="with --share-detections: the link, 'ideal' (default: one step late, no loss, any range) "
+                         "or 'degraded' (6 steps, 20 %% loss, 300 m)")
+    ev.add_argument("--link-latency-steps", type=int, default=None, metavar="N",
+                    help="with --share-detections: control steps from a frame to its arrival (default 1)")
+    ev.add_argument("--link-loss", type=float, default=None, metavar="P",
+                    help="with --share-detections: probability that a frame's message to a teammate is lost")
+    ev.add_argument("--link-range", type=float, default=None, metavar="M",
+                    help="with --share-detections: no messages between observers farther apart than this (m)")
     ev.add_argument("--json", required=True, help="write the results here")
     ev.add_argument("--out", default="runs/evaluate_team", help="folder for the figures (the first episode of each "
                                                                 "scenario)")

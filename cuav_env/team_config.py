@@ -31,6 +31,31 @@ def to_team_targets(field: str, value: Any) -> tuple[TargetConfig, ...]:
 LEAST_SEEN = "least_seen"
 
 
+@dataclass(frozen=True)
+class DatalinkConfig(Config):
+    """The link the observers share their camera measurements over (``TeamConfig.share_detections``).
+
+    Each frame's measurements from one observer to another are one message: lost with
+    ``loss_probability`` (independent draws, a stream of the episode's own), not sent when the two are
+    farther apart than ``max_range_m`` when it is sent, and otherwise fused ``latency_steps`` control steps
+    after the frame (1: the receiver's next estimate uses it; later ones are fused at their own time stamp,
+    the filters re-processing what came after). The default is the ideal link of one step."""
+
+    latency_steps: int = option(1, ge=1, le=300, doc="control steps from a frame to its arrival (1: the next "
+                                                     "step's estimate uses it)")
+    loss_probability: float = option(0.0, ge=0.0, lt=1.0, doc="each message (one frame, one sender to one "
+                                                              "receiver) is lost with this probability")
+    max_range_m: float | None = option(None, gt=0.0, doc="messages between observers farther apart than this "
+                                                         "(m) are not delivered; None: any distance")
+
+    PRESETS = {"ideal": {}, "degraded": {"latency_steps": 6, "loss_probability": 0.2, "max_range_m": 300.0}}
+
+    @property
+    def is_ideal(self) -> bool:
+        """Whether this is the default link (one step, no loss, any range)."""
+        return self == DatalinkConfig()
+
+
 def to_follows(field: str, value: Any) -> int | str:
     """A pair index (0 to ``MAX_PAIRS - 1``) or ``'least_seen'``."""
     if value == LEAST_SEEN:
@@ -64,14 +89,20 @@ class TeamConfig(Config):
                                                   "has lacked it longest")
 
     share_detections: bool = option(False, doc="each observer's pipeline also fuses the other observers' camera "
-                                               "measurements (world frame, an ideal datalink one control step "
-                                               "late; they add evidence only: no misses, no new tracks)")
+                                               "measurements (world frame, over ``datalink``; they add evidence "
+                                               "only: no misses, no new tracks)")
+    datalink: DatalinkConfig = option(default_factory=DatalinkConfig,
+                                      doc="with share_detections: the link's latency, loss and range (a preset "
+                                          "'ideal' (default: one step, no loss) or 'degraded', or a mapping of "
+                                          "DatalinkConfig fields)")
 
     def validate(self) -> None:
         env = self.env
         if self.share_detections and env.perception == "oracle":
             raise ConfigError("share_detections", "True is not allowed with env.perception 'oracle', which has no "
                                                   "camera measurements; choose classical, learned or surrogate")
+        if not self.datalink.is_ideal and not self.share_detections:
+            raise ConfigError("datalink", "is not allowed without share_detections: nothing is sent over it")
         if env.target != TargetConfig():
             raise ConfigError("env.target", "is not allowed in a team: each observer's target is one of targets")
         follows = self.ground_camera_follows

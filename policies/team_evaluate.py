@@ -61,6 +61,8 @@ def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: 
                         "collided_with": info.get("collided_with")})
         if taken:
             figures["ground_camera_followed_fraction"] = followed[agent] / taken
+        if env.config.share_detections:  # the teammates' messages to this observer
+            figures["datalink"] = env.datalink.received_by(k)
         records.append(figures)
     return records, logs
 
@@ -76,8 +78,9 @@ def evaluate_team(policy_for: Callable[[str], Policy], team_options: Mapping[str
     ``video_dir``, the first episode of each scenario is also written as ``team_<scenario>.mp4`` there (every
     observer's onboard view, tiled; rendering draws nothing from the env's streams, so the figures are the
     same without it).
-    Returns ``{"config", "overall", "by_scenario", "by_observer", "collision_episodes", "episodes", "wall_s"}``;
-    ``collision_episodes`` counts the episodes where an observer flew into another observer."""
+    Returns ``{"config", "overall", "by_scenario", "by_observer", "collision_episodes", "episodes", "wall_s"}``
+    (and ``"datalink"``, the shared messages' counts, with ``share_detections``); ``collision_episodes`` counts
+    the episodes where an observer flew into another observer."""
     scenarios = check_run(scenarios, episodes, seed, seconds)
     options = dict(team_options or {})
     env_options = options.get("env") or {}
@@ -131,7 +134,19 @@ def evaluate_team(policy_for: Callable[[str], Policy], team_options: Mapping[str
             "by_observer": {str(k): _by_observer([r for r in records if r["observer"] == k], seed)
                             for k in range(base.pairs)},
             "collision_episodes": collisions,
+            **({"datalink": _link_totals(records)} if base.share_detections else {}),
             "episodes": records, "wall_s": time.perf_counter() - t0}
+
+
+def _link_totals(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The teammates' messages over every observer-episode (``datalink`` counts summed), and the fraction
+    of those sent that were delivered."""
+    totals: dict[str, Any] = {}
+    for r in records:
+        for name, n in r["datalink"].items():
+            totals[name] = totals.get(name, 0) + n
+    totals["delivered_fraction"] = totals["delivered"] / totals["sent"] if totals.get("sent") else None
+    return totals
 
 
 def _by_observer(records: Sequence[Mapping[str, Any]], seed: int) -> dict[str, Any]:

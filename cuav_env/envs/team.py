@@ -13,7 +13,8 @@ is one radar whose every scan all observers' pipelines read (:mod:`cuav_env.sens
 ``env.ground_camera`` is one pan-tilt camera whose every frame they all read, its head following pair
 ``ground_camera_follows`` (:mod:`cuav_env.envs.team_ground`); each observer's onboard detector and
 navigation sensors draw their own noise. With ``share_detections`` each pipeline also fuses the other
-observers' camera measurements, one step late (:mod:`cuav_env.envs.team_links`); tracks are never shared. The
+observers' camera measurements over a datalink (``datalink``: by default ideal, one step late;
+:mod:`cuav_env.envs.team_links`); tracks are never shared. The
 detector model reports the targets and intruders, not the other observers: they are the operator's own
 fleet, whose positions it knows (they are in the pixels and can hide a target). An observer that has crashed
 or lost its target is done; its drone is commanded to hover for the rest of the episode (its
@@ -50,7 +51,7 @@ from cuav_env.envs.onboard import (
 from cuav_env.envs.spaces import action_space, action_to_setpoint, observation_space, parse_action
 from cuav_env.envs.stage import ClosesStages
 from cuav_env.envs.team_ground import least_seen_pair, shared_ground_frames
-from cuav_env.envs.team_links import relay_camera_measurements
+from cuav_env.envs.team_links import Datalink, relay_camera_measurements
 from cuav_env.envs.team_stage import Seat, TeamStage, build_team_stage, share_radar
 from cuav_env.envs.team_starts import draw_pair_starts
 from cuav_env.envs.views import draw_overlay, labelled, tile_two_across
@@ -93,6 +94,8 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         self._max_yaw_rate = math.radians(self.team.observers[0].spec.max_yaw_rate_deg)
         self.seats = [Seat(make_estimator(c, payload_of(c.target).loaded)) for c in self._observer_configs]
         self.radar = share_radar([seat.estimator for seat in self.seats])
+        self.datalink = Datalink(cfg.datalink)
+        """The link of ``share_detections``; ``datalink.counts`` are the episode's messages."""
         self._steps = 0
         self.followed: int = 0
         """The pair whose belief the ground camera's head turned towards at the latest step (``ground_camera_follows``
@@ -154,6 +157,8 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         if self.radar is not None:  # one radar, whichever observer reads it first: a stream of its own in a team
             # (the single env's stream for a team of one, which then draws as PursuitEnv does)
             self.radar.new_episode(rng if len(starts) == 1 else rng.spawn(1)[0])
+        # the link's losses: a stream of their own, spawned only when it can lose (so an ideal link changes no draw)
+        self.datalink.reset(rng.spawn(1)[0] if self.config.datalink.loss_probability > 0 else None)
         for seat in self.seats:
             seat.prev_action, seat.last_uv, seat.last_seen_t, seat.done = (0.0, 0.0, 0.0, 0.0), None, 0.0, False
             seat.ground_frame = None
@@ -314,7 +319,8 @@ class TeamPursuitEnv(ClosesStages, ParallelEnv):
         if self.config.share_detections:
             estimators = [seat.estimator for seat in self.seats]
             assert all(isinstance(e, SensorEstimator) for e in estimators)  # TeamConfig refuses the oracle
-            relay_camera_measurements(estimators, self.team.seen, live)
+            positions = [np.asarray(self._states[o].position) for o in self.team.observers]
+            relay_camera_measurements(estimators, self.team.seen, live, self.datalink, self._steps, positions)
 
     def _ground_frames(self) -> list[GroundFrame | None]:
         """Each observer's ground-camera frame when one is due now (:func:`shared_ground_frames`), else Nones."""

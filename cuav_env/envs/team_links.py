@@ -3,9 +3,13 @@
 After every observer's pipeline has taken its step, each one's camera measurements of its latest frame (every
 detection it converted, false alarms included, in the world frame with the covariance its pipeline gave them:
 its own position and attitude errors booked in) go to every other live observer's pipeline as source
-``'teammate'`` (:meth:`Perception.update_teammate`), relabelled with the receiver's truth ids. They arrive one
-control step after the receiver's own estimate of that step, so they shape its next one: an ideal link with one
-step of latency, no loss. What is sent is measurements, not tracks, so no estimate is counted twice.
+``'teammate'`` (:meth:`Perception.update_teammate`), relabelled with the receiver's truth ids. One frame from one
+sender to one receiver is one message, carried by a :class:`Datalink` (``TeamConfig.datalink``): by default an
+ideal link, where it arrives one control step after the receiver's own estimate of that step, so it shapes its
+next one; a degraded link loses messages, drops those between observers too far apart, and delivers the rest
+``latency_steps`` steps after their frame (each filter fuses a late measurement at its own time stamp and
+re-processes what came after it; one older than a filter's history is rejected as ``too_old``). What is sent is
+measurements, not tracks, so no estimate is counted twice.
 
 What the receiving filter does not model: each sender's measurements carry that observer's per-episode
 errors (its yaw and GNSS biases, the range error of a drone type's assumed width), which its pipeline books
@@ -20,20 +24,117 @@ the receiver's camera misses it); it starts no track and counts no miss.
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
 
 from cuav_env.drones.drone import Drone
 from cuav_env.envs.team_ground import truth_ids
 from cuav_env.sensing import SensorEstimator
+from cuav_env.team_config import DatalinkConfig
 from perception.tracking import PositionMeasurement
 
 
+@dataclass(frozen=True, eq=False)
+class Message:
+    """One frame's camera measurements from observer ``sender`` to observer ``receiver`` (its truth ids)."""
+
+    sender: int
+    receiver: int
+    t: float
+    measurements: tuple[PositionMeasurement, ...]
+
+
+@dataclass
+class LinkCounts:
+    """An episode's messages to one receiver: sent (one per frame with measurements, sender and receiver
+    live), lost, out of range, delivered (the receiver still live when they arrived), and the measurements
+    they held."""
+
+    sent: int = 0
+    lost: int = 0
+    out_of_range: int = 0
+    delivered: int = 0
+    measurements_delivered: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return dict(self.__dict__)
+
+
+@dataclass
+class Datalink:
+    """Carries :class:`Message` objects with the latency, loss and range of ``config``; ``reset`` at each
+    episode with a random stream of its own (drawn from only when messages can be lost)."""
+
+    config: DatalinkConfig = field(default_factory=DatalinkConfig)
+    counts: dict[int, LinkCounts] = field(default_factory=dict)
+    """The episode's messages by receiver."""
+    _queue: deque[tuple[int, Message]] = field(default_factory=deque)
+    _rng: np.random.Generator | None = None
+
+    def reset(self, rng: np.random.Generator | None) -> None:
+        """A new episode: nothing in flight, the counts at zero; ``rng`` draws the losses (None: a link that
+        loses nothing)."""
+        if rng is None and self.config.loss_probability > 0:
+            raise ValueError("rng: None is not allowed for a link that loses messages")
+        self._queue.clear()
+        self.counts = {}
+        self._rng = rng
+
+    def received_by(self, receiver: int) -> dict[str, int]:
+        """The episode's messages to observer ``receiver`` (:class:`LinkCounts` as a dict)."""
+        return self.counts.get(receiver, LinkCounts()).as_dict()
+
+    def send(self, step: int, messages: Sequence[Message], positions: Sequence[np.ndarray]) -> None:
+        """Queue this step's ``messages`` (``positions[i]``: observer ``i``'s position when they are sent)."""
+        cfg = self.config
+        for m in messages:
+            counts = self.counts.setdefault(m.receiver, LinkCounts())
+            counts.sent += 1
+            if cfg.max_range_m is not None and math.dist(positions[m.sender], positions[m.receiver]) > cfg.max_range_m:
+                counts.out_of_range += 1
+                continue
+            if cfg.loss_probability > 0.0 and self._rng is not None and self._rng.random() < cfg.loss_probability:
+                counts.lost += 1
+                continue
+            self._queue.append((step + cfg.latency_steps - 1, m))
+
+    def deliver(self, step: int, estimators: Sequence[SensorEstimator], live: Sequence[int]) -> int:
+        """Fuse every message due by ``step`` into its receiver's pipeline (dropped when the receiver is done);
+        returns the measurements delivered."""
+        delivered = 0
+        alive = set(live)
+        while self._queue and self._queue[0][0] <= step:
+            _, m = self._queue.popleft()
+            if m.receiver in alive:
+                estimators[m.receiver].perception.update_teammate(m.t, list(m.measurements))
+                counts = self.counts[m.receiver]
+                counts.delivered += 1
+                counts.measurements_delivered += len(m.measurements)
+                delivered += len(m.measurements)
+        return delivered
+
+
 def relay_camera_measurements(estimators: Sequence[SensorEstimator], drones_of: Sequence[Sequence[Drone]],
-                              live: Sequence[int]) -> int:
+                              live: Sequence[int], link: Datalink | None = None, step: int = 0,
+                              positions: Sequence[np.ndarray] | None = None) -> int:
     """Send each live observer's camera measurements of this step's frame to every other live observer
-    (``drones_of[i]``: observer ``i``'s target then its other intruders, its truth ids' order). Returns how many
-    measurements were delivered."""
-    delivered = 0
+    (``drones_of[i]``: observer ``i``'s target then its other intruders, its truth ids' order) over ``link``
+    (None: the ideal one; ``positions`` the observers' positions, needed for a link with a range), and deliver
+    what is due. Returns how many measurements were delivered."""
+    link = link if link is not None else Datalink()
+    link.send(step, camera_messages(estimators, drones_of, live), positions or [np.zeros(3)] * len(estimators))
+    return link.deliver(step, estimators, live)
+
+
+def camera_messages(estimators: Sequence[SensorEstimator], drones_of: Sequence[Sequence[Drone]],
+                    live: Sequence[int]) -> list[Message]:
+    """This step's messages: each live observer's camera measurements of its latest frame, one message to
+    each other live observer, relabelled with the receiver's truth ids."""
+    messages: list[Message] = []
     ids = [truth_ids(drones) for drones in drones_of]
     for j in live:
         inputs = estimators[j].last_inputs
@@ -52,9 +153,8 @@ def relay_camera_measurements(estimators: Sequence[SensorEstimator], drones_of: 
                 continue
             mine = ids[i]
             # the sender's correlated range error is its own score, not the receiver's: booked as white (R_total)
-            ms = [PositionMeasurement(m.t, m.z, m.R_total, "teammate",
-                                      mine[drone_of[m.truth_id]] if m.truth_id in drone_of else m.truth_id, m.origin)
-                  for m in sent]
-            estimators[i].perception.update_teammate(inputs.frame.t, ms)
-            delivered += len(ms)
-    return delivered
+            ms = tuple(PositionMeasurement(m.t, m.z, m.R_total, "teammate",
+                                           mine[drone_of[m.truth_id]] if m.truth_id in drone_of else m.truth_id,
+                                           m.origin) for m in sent)
+            messages.append(Message(j, i, inputs.frame.t, ms))
+    return messages

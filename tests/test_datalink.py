@@ -1,0 +1,128 @@
+"""The datalink of shared camera measurements (``TeamConfig.datalink``): latency, loss, range, counts."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from cuav_env.envs.team import TeamPursuitEnv
+from cuav_env.envs.team_links import Datalink, Message
+from cuav_env.team_config import DatalinkConfig, TeamConfig
+from perception.tracking import PositionMeasurement
+from perception.validation import ConfigError
+from policies.scripted import PurePursuit
+
+
+def _receivers(n: int) -> tuple[list, dict[int, list]]:
+    got: dict[int, list] = {k: [] for k in range(n)}
+    estimators = [SimpleNamespace(perception=SimpleNamespace(update_teammate=lambda t, ms, k=k: got[k].append(t)))
+                  for k in range(n)]
+    return estimators, got
+
+
+def _message(sender: int, receiver: int, t: float) -> Message:
+    m = PositionMeasurement(t, [0.0, 0.0, 30.0], np.eye(3), "teammate", 1, [0.0, 0.0, 0.0])
+    return Message(sender, receiver, t, (m,))
+
+
+def test_a_message_arrives_latency_steps_after_its_frame_and_not_to_a_done_receiver():
+    link = Datalink(DatalinkConfig(latency_steps=3))
+    link.reset(None)
+    estimators, got = _receivers(3)
+    here = [np.zeros(3)] * 3
+    link.send(5, [_message(0, 1, 0.5), _message(0, 2, 0.5)], here)
+    assert link.deliver(5, estimators, [0, 1, 2]) == 0 and link.deliver(6, estimators, [0, 1, 2]) == 0
+    assert link.deliver(7, estimators, [0, 1]) == 1  # observer 2 is done by then: its message is dropped
+    assert got == {0: [], 1: [0.5], 2: []}
+    assert link.received_by(1) == {"sent": 1, "lost": 0, "out_of_range": 0, "delivered": 1,
+                                   "measurements_delivered": 1}
+    assert link.received_by(2)["delivered"] == 0 and link.received_by(0)["sent"] == 0
+    ideal = Datalink()
+    ideal.reset(None)
+    ideal.send(9, [_message(1, 0, 0.3)], here)
+    assert ideal.deliver(9, estimators, [0, 1]) == 1  # the ideal link: the same step (the next estimate)
+
+
+def test_losses_are_drawn_from_the_links_own_stream_and_range_is_checked_at_sending():
+    def delivered(seed: int) -> list[int]:
+        link = Datalink(DatalinkConfig(loss_probability=0.3))
+        link.reset(np.random.default_rng(seed))
+        estimators, got = _receivers(2)
+        for step in range(2000):
+            link.send(step, [_message(0, 1, step / 30.0)], [np.zeros(3), np.zeros(3)])
+            link.deliver(step, estimators, [0, 1])
+        counts = link.received_by(1)
+        assert counts["sent"] == 2000 and counts["lost"] + counts["delivered"] == 2000
+        return [round(t * 30) for t in got[1]]
+
+    first = delivered(4)
+    assert 0.66 < len(first) / 2000 < 0.74 and first == delivered(4) and first != delivered(5)
+    link = Datalink(DatalinkConfig(max_range_m=100.0))
+    link.reset(None)
+    estimators, got = _receivers(3)
+    link.send(0, [_message(0, 1, 0.0), _message(0, 2, 0.0)],
+              [np.zeros(3), np.array([60.0, 80.0, 0.0]), np.array([60.0, 80.1, 0.0])])  # 100 m and just beyond
+    link.deliver(0, estimators, [0, 1, 2])
+    assert got[1] == [0.0] and got[2] == [] and link.received_by(2)["out_of_range"] == 1
+    with pytest.raises(ValueError, match="rng"):
+        Datalink(DatalinkConfig(loss_probability=0.1)).reset(None)
+
+
+def test_the_link_is_configured_by_preset_or_fields_and_refused_without_sharing():
+    sharing = {"share_detections": True, "env": {"perception": "surrogate"}}
+    assert TeamConfig.from_dict({**sharing, "datalink": "degraded"}).datalink == DatalinkConfig(6, 0.2, 300.0)
+    assert TeamConfig.from_dict({**sharing, "datalink": {"latency_steps": 4}}).datalink.latency_steps == 4
+    assert TeamConfig.from_dict(sharing).datalink.is_ideal
+    for bad, field in (({"latency_steps": 0}, "datalink.latency_steps"), ({"loss_probability": 1.0},
+                                                                          "datalink.loss_probability"),
+                       ({"max_range_m": -1.0}, "datalink.max_range_m"), ("lossy", "datalink")):
+        with pytest.raises(ConfigError) as err:
+            TeamConfig.from_dict({**sharing, "datalink": bad})
+        assert err.value.field == field
+    with pytest.raises(ConfigError, match="datalink: is not allowed without share_detections"):
+        TeamConfig.from_dict({"datalink": "degraded"})
+
+
+def test_a_late_lossy_link_in_the_team_delivers_late_measurements_that_still_fuse():
+    env = TeamPursuitEnv(targets=["phantom", "phantom"], share_detections=True,
+                         datalink={"latency_steps": 4, "loss_probability": 0.5},
+                         env={"perception": "surrogate", "scenario": "chase"})
+    try:
+        obs, _ = env.reset(seed=1000)
+        arrivals = []
+        receive = env.seats[1].estimator.perception.update_teammate
+        env.seats[1].estimator.perception.update_teammate = lambda t, ms: (arrivals.append((env._steps, t)),
+                                                                           receive(t, ms))[1]
+        chase = {a: PurePursuit() for a in env.agents}
+        for _ in range(90):
+            obs, _, _, _, _ = env.step({a: chase[a](obs[a]) for a in env.agents})
+        counts = env.datalink.received_by(1)
+        teammate = sum(tr.updates_by_source["teammate"] for tr in env.seats[1].estimator.perception.tracks.tracks)
+    finally:
+        env.close()
+    assert counts["sent"] >= 80 and 0.3 < counts["lost"] / counts["sent"] < 0.7
+    assert len(arrivals) == counts["delivered"]
+    for step, t in arrivals:  # the frame stamped t is the estimate of step 30 t + 1; it is fused 4 steps after t
+        assert step - round(t * 30) == 4  # (the ideal link: 1, the next step's estimate)
+    assert teammate > 0  # late measurements are fused at their own time stamps (the filters re-order them)
+
+
+def test_the_team_evaluation_takes_the_link_from_its_flags_and_reports_its_messages(tmp_path, capsys):
+    import json
+
+    from cuav_cli.main import main
+
+    js = tmp_path / "team.json"
+    run = ["evaluate", "team", "--perception", "surrogate", "--episodes", "1", "--seconds", "2", "--json", str(js),
+           "--out", str(tmp_path / "figs")]
+    assert main([*run, "--share-detections", "--datalink", "degraded", "--link-loss", "0.5"]) == 0
+    result = json.loads(js.read_text())
+    assert result["config"]["team_options"]["datalink"] == {"preset": "degraded", "loss_probability": 0.5}
+    link = result["datalink"]
+    assert link["sent"] == sum(e["datalink"]["sent"] for e in result["episodes"]) > 0
+    assert link["delivered_fraction"] == pytest.approx(link["delivered"] / link["sent"])
+    assert "shared camera messages:" in capsys.readouterr().out
+    assert main([*run, "--link-latency-steps", "3"]) == 2  # no sharing: nothing to carry
+    assert "datalink: is not allowed without share_detections" in capsys.readouterr().err

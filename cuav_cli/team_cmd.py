@@ -112,9 +112,10 @@ def print_team_summary(result: Mapping[str, Any]) -> None:
               + " of the steps")
     link = result.get("datalink")
     if link and link.get("sent"):
+        fused = "n/a" if link["fused_fraction"] is None else f"{link['fused_fraction']:.3f}"
         print(f"  shared camera messages: {link['sent']} sent, {link['lost']} lost, {link['out_of_range']} out of "
-              f"range, {link['delivered']} delivered ({link['delivered_fraction']:.3f}), "
-              f"{link['measurements_delivered']} measurements")
+              f"range, {link['delivered']} delivered ({link['delivered_fraction']:.3f}); of their "
+              f"{link['measurements_delivered']} measurements the tracks took {link['measurements_fused']} ({fused})")
 
 
 def _pair_or_name(value: str) -> int | str:
@@ -146,13 +147,14 @@ def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
                          "whose belief its head follows (default 0), or least_seen (the pair whose observer has "
                          "gone longest without its target in view)")
     ev.add_argument("--share-detections", action="store_true",
-                    help="each observer's pipeline also fuses the others' camera measurements (an ideal datalink, "
-                         "one step late; sensor perception modes only)")
+                    help="each observer's pipeline also fuses the others' camera measurements (over --datalink, "
+                         "ideal by default: one step late; sensor perception modes only)")
     ev.add_argument("--datalink", default=None, metavar="PRESET",
                     help="with --share-detections: the link, 'ideal' (default: one step late, no loss, any range) "
                          "or 'degraded' (6 steps, 20 %% loss, 300 m)")
     ev.add_argument("--link-latency-steps", type=int, default=None, metavar="N",
-                    help="with --share-detections: control steps from a frame to its arrival (default 1)")
+                    help="with --share-detections: control steps from a frame to its arrival (default 1, at most "
+                         "60)")
     ev.add_argument("--link-loss", type=float, default=None, metavar="P",
                     help="with --share-detections: probability that a frame's message to a teammate is lost")
     ev.add_argument("--link-range", type=float, default=None, metavar="M",

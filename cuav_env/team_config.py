@@ -41,8 +41,10 @@ class DatalinkConfig(Config):
     after the frame (1: the receiver's next estimate uses it; later ones are fused at their own time stamp,
     the filters re-processing what came after). The default is the ideal link of one step."""
 
-    latency_steps: int = option(1, ge=1, le=300, doc="control steps from a frame to its arrival (1: the next "
-                                                     "step's estimate uses it)")
+    # at most 2 s: a filter keeps 64 measurements of its track for re-processing late ones (about 2 s of the
+    # receiver's own frames alone); older ones are rejected as too_old, so a longer latency would fuse nothing
+    latency_steps: int = option(1, ge=1, le=60, doc="control steps from a frame to its arrival (1: the next "
+                                                    "step's estimate uses it; at most 60)")
     loss_probability: float = option(0.0, ge=0.0, lt=1.0, doc="each message (one frame, one sender to one "
                                                               "receiver) is lost with this probability")
     max_range_m: float | None = option(None, gt=0.0, doc="messages between observers farther apart than this "

@@ -139,13 +139,15 @@ def evaluate_team(policy_for: Callable[[str], Policy], team_options: Mapping[str
 
 
 def _link_totals(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """The teammates' messages over every observer-episode (``datalink`` counts summed), and the fraction
-    of those sent that were delivered."""
+    """The teammates' messages over every observer-episode (``datalink`` counts summed), the fraction of
+    those sent that were delivered, and of the measurements delivered that the tracks took."""
     totals: dict[str, Any] = {}
     for r in records:
         for name, n in r["datalink"].items():
             totals[name] = totals.get(name, 0) + n
     totals["delivered_fraction"] = totals["delivered"] / totals["sent"] if totals.get("sent") else None
+    held = totals.get("measurements_delivered")
+    totals["fused_fraction"] = totals["measurements_fused"] / held if held else None
     return totals
 
 

@@ -15,11 +15,19 @@ from perception.validation import ConfigError
 from policies.scripted import PurePursuit
 
 
-def _receivers(n: int) -> tuple[list, dict[int, list]]:
+def _receivers(n: int, fuses: bool = True) -> tuple[list, dict[int, list]]:
+    """Fake pipelines that note each arrival's stamp (and take every measurement, or none)."""
     got: dict[int, list] = {k: [] for k in range(n)}
-    estimators = [SimpleNamespace(perception=SimpleNamespace(update_teammate=lambda t, ms, k=k: got[k].append(t)))
-                  for k in range(n)]
-    return estimators, got
+
+    def perception(k: int) -> SimpleNamespace:
+        tracks = SimpleNamespace(accepted_by_source={"teammate": 0})
+
+        def update_teammate(t, ms):
+            got[k].append(t)
+            tracks.accepted_by_source["teammate"] += len(ms) if fuses else 0
+        return SimpleNamespace(update_teammate=update_teammate, tracks=tracks)
+
+    return [SimpleNamespace(perception=perception(k)) for k in range(n)], got
 
 
 def _message(sender: int, receiver: int, t: float) -> Message:
@@ -36,9 +44,19 @@ def test_a_message_arrives_latency_steps_after_its_frame_and_not_to_a_done_recei
     assert link.deliver(5, estimators, [0, 1, 2]) == 0 and link.deliver(6, estimators, [0, 1, 2]) == 0
     assert link.deliver(7, estimators, [0, 1]) == 1  # observer 2 is done by then: its message is dropped
     assert got == {0: [], 1: [0.5], 2: []}
-    assert link.received_by(1) == {"sent": 1, "lost": 0, "out_of_range": 0, "delivered": 1,
-                                   "measurements_delivered": 1}
-    assert link.received_by(2)["delivered"] == 0 and link.received_by(0)["sent"] == 0
+    assert link.received_by(1) == {"sent": 1, "lost": 0, "out_of_range": 0, "delivered": 1, "dropped_done": 0,
+                                   "in_flight": 0, "measurements_delivered": 1, "measurements_fused": 1}
+    assert link.received_by(2)["dropped_done"] == 1 and link.received_by(0)["sent"] == 0
+    link.send(8, [_message(1, 0, 0.6)], here)
+    assert link.received_by(0)["in_flight"] == 1
+    link.reset(None)  # a new episode: nothing from the last one arrives
+    assert link.deliver(10, estimators, [0, 1, 2]) == 0 and link.received_by(0)["sent"] == 0
+    deaf, _ = _receivers(1, fuses=False)  # delivered is not fused: the counts tell them apart
+    lossless = Datalink()
+    lossless.reset(None)
+    lossless.send(0, [_message(1, 0, 0.0)], None)
+    lossless.deliver(0, deaf, [0])
+    assert (lossless.received_by(0)["measurements_delivered"], lossless.received_by(0)["measurements_fused"]) == (1, 0)
     ideal = Datalink()
     ideal.reset(None)
     ideal.send(9, [_message(1, 0, 0.3)], here)
@@ -59,6 +77,18 @@ def test_losses_are_drawn_from_the_links_own_stream_and_range_is_checked_at_send
 
     first = delivered(4)
     assert 0.66 < len(first) / 2000 < 0.74 and first == delivered(4) and first != delivered(5)
+
+    def pattern(other_traffic: bool) -> list[int]:  # 0 -> 1's losses, with or without 1 -> 0's messages
+        link = Datalink(DatalinkConfig(loss_probability=0.5))
+        link.reset(np.random.default_rng(7))
+        estimators, got = _receivers(2)
+        for step in range(300):
+            extra = [_message(1, 0, step / 30.0)] if other_traffic and step % 3 else []
+            link.send(step, [_message(0, 1, step / 30.0), *extra], [np.zeros(3), np.zeros(3)])
+            link.deliver(step, estimators, [0, 1])
+        return [round(t * 30) for t in got[1]]
+
+    assert pattern(True) == pattern(False)  # common random numbers: another pair's traffic shifts nothing
     link = Datalink(DatalinkConfig(max_range_m=100.0))
     link.reset(None)
     estimators, got = _receivers(3)
@@ -68,6 +98,8 @@ def test_losses_are_drawn_from_the_links_own_stream_and_range_is_checked_at_send
     assert got[1] == [0.0] and got[2] == [] and link.received_by(2)["out_of_range"] == 1
     with pytest.raises(ValueError, match="rng"):
         Datalink(DatalinkConfig(loss_probability=0.1)).reset(None)
+    with pytest.raises(ValueError, match="positions"):
+        link.send(1, [_message(0, 1, 0.0)], None)
 
 
 def test_the_link_is_configured_by_preset_or_fields_and_refused_without_sharing():
@@ -75,7 +107,9 @@ def test_the_link_is_configured_by_preset_or_fields_and_refused_without_sharing(
     assert TeamConfig.from_dict({**sharing, "datalink": "degraded"}).datalink == DatalinkConfig(6, 0.2, 300.0)
     assert TeamConfig.from_dict({**sharing, "datalink": {"latency_steps": 4}}).datalink.latency_steps == 4
     assert TeamConfig.from_dict(sharing).datalink.is_ideal
-    for bad, field in (({"latency_steps": 0}, "datalink.latency_steps"), ({"loss_probability": 1.0},
+    for bad, field in (({"latency_steps": 0}, "datalink.latency_steps"), ({"latency_steps": 61},
+                                                                          "datalink.latency_steps"),
+                       ({"loss_probability": 1.0},
                                                                           "datalink.loss_probability"),
                        ({"max_range_m": -1.0}, "datalink.max_range_m"), ("lossy", "datalink")):
         with pytest.raises(ConfigError) as err:
@@ -123,6 +157,30 @@ def test_the_team_evaluation_takes_the_link_from_its_flags_and_reports_its_messa
     link = result["datalink"]
     assert link["sent"] == sum(e["datalink"]["sent"] for e in result["episodes"]) > 0
     assert link["delivered_fraction"] == pytest.approx(link["delivered"] / link["sent"])
+    assert 0 < link["measurements_fused"] <= link["measurements_delivered"]
+    assert link["sent"] == sum(link[k] for k in ("lost", "out_of_range", "delivered", "dropped_done", "in_flight"))
     assert "shared camera messages:" in capsys.readouterr().out
     assert main([*run, "--link-latency-steps", "3"]) == 2  # no sharing: nothing to carry
     assert "datalink: is not allowed without share_detections" in capsys.readouterr().err
+
+
+def test_a_late_teammate_hit_fuses_but_does_not_undo_the_misses_counted_after_its_frame():
+    from perception.tracking import TrackManager, TrackManagerConfig
+
+    manager = TrackManager(TrackManagerConfig(initiate_from=("camera", "radar"), confirm_m=1, confirm_n=1))
+
+    def at(t: float, source: str) -> PositionMeasurement:
+        return PositionMeasurement(t, [10.0 * t, 0.0, 30.0], np.eye(3), source, 1, None)
+
+    for k in range(10):
+        manager.step(k * 0.1, [at(k * 0.1, "camera")])
+    (track,) = manager.tracks
+    for k in range(10, 13):  # the own camera misses three frames
+        manager.step(k * 0.1, [])
+    assert track.consecutive_misses == 3
+    manager.step(0.95, [at(0.95, "teammate")], lambda x: False)  # a teammate's frame from before the misses
+    assert track.updates_by_source["teammate"] == 1 and manager.accepted_by_source["teammate"] == 1
+    assert track.consecutive_misses == 3
+    manager.step(1.25, [at(1.25, "teammate")], lambda x: False)  # one from after them: a hit
+    assert track.consecutive_misses == 0  # (the first camera measurement started the track: 9 updates after it)
+    assert manager.accepted_by_source == {**manager.accepted_by_source, "camera": 9, "teammate": 2}

@@ -220,6 +220,7 @@ def test_the_relay_sends_every_measurement_to_every_other_live_observer_drone_by
         ms = [PositionMeasurement(0.5, [float(n), 0.0, 30.0], np.eye(3), "camera", ids.get(d, -1), [0.0, 0.0, 0.0])
               for n, d in enumerate(seen)]
         perception = SimpleNamespace(config=SimpleNamespace(own_position_error="camera"),
+                                     tracks=SimpleNamespace(accepted_by_source={"teammate": 0}),
                                      update_teammate=lambda t, got: received[k].extend((t, m) for m in got))
         return SimpleNamespace(perception=perception, last_inputs=SimpleNamespace(
             frame=SimpleNamespace(t=0.5), result=SimpleNamespace(observations=[SimpleNamespace(measurement=m)

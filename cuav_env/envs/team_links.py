@@ -7,8 +7,11 @@ its own position and attitude errors booked in) go to every other live observer'
 sender to one receiver is one message, carried by a :class:`Datalink` (``TeamConfig.datalink``): by default an
 ideal link, where it arrives one control step after the receiver's own estimate of that step, so it shapes its
 next one; a degraded link loses messages, drops those between observers too far apart, and delivers the rest
-``latency_steps`` steps after their frame (each filter fuses a late measurement at its own time stamp and
-re-processes what came after it; one older than a filter's history is rejected as ``too_old``). What is sent is
+``latency_steps`` steps after their frame. Each filter fuses a late measurement at its own time stamp and
+re-processes what came after it; one older than the filter's history (``KalmanConfig.history_length``, 64
+measurements of that track: about 2 s of the receiver's own frames, less with radar and other teammates) is
+rejected as ``too_old``, so a long latency fuses less (``LinkCounts.measurements_fused`` says how much), and a
+late hit does not undo the misses the receiver's own camera counted after its frame. What is sent is
 measurements, not tracks, so no estimate is counted twice.
 
 What the receiving filter does not model: each sender's measurements carry that observer's per-episode
@@ -50,17 +53,23 @@ class Message:
 
 @dataclass
 class LinkCounts:
-    """An episode's messages to one receiver: sent (one per frame with measurements, sender and receiver
-    live), lost, out of range, delivered (the receiver still live when they arrived), and the measurements
-    they held."""
+    """An episode's messages to one receiver. ``sent`` (one per frame with measurements, sender and
+    receiver live) = ``lost`` + ``out_of_range`` (the two farther apart than the link's range when it was
+    sent) + ``delivered`` (handed to the receiver's pipeline) + ``dropped_done`` (the receiver was done when
+    it arrived) + ``in_flight`` (not arrived yet). ``measurements_delivered`` counts what the delivered ones
+    held, ``measurements_fused`` what the receiver's tracks took of it (not gated out, not ``too_old``)."""
 
     sent: int = 0
     lost: int = 0
     out_of_range: int = 0
     delivered: int = 0
+    dropped_done: int = 0
+    in_flight: int = 0
     measurements_delivered: int = 0
+    measurements_fused: int = 0
 
     def as_dict(self) -> dict[str, int]:
+        """The counts as a plain dict (JSON)."""
         return dict(self.__dict__)
 
 
@@ -71,9 +80,9 @@ class Datalink:
 
     config: DatalinkConfig = field(default_factory=DatalinkConfig)
     counts: dict[int, LinkCounts] = field(default_factory=dict)
-    """The episode's messages by receiver."""
-    _queue: deque[tuple[int, Message]] = field(default_factory=deque)
-    _rng: np.random.Generator | None = None
+    """The episode's messages by receiver (``in_flight`` is filled in by :meth:`received_by`)."""
+    _queue: deque[tuple[int, Message]] = field(default_factory=deque, init=False, repr=False)
+    _rng: np.random.Generator | None = field(default=None, init=False, repr=False)
 
     def reset(self, rng: np.random.Generator | None) -> None:
         """A new episode: nothing in flight, the counts at zero; ``rng`` draws the losses (None: a link that
@@ -85,21 +94,37 @@ class Datalink:
         self._rng = rng
 
     def received_by(self, receiver: int) -> dict[str, int]:
-        """The episode's messages to observer ``receiver`` (:class:`LinkCounts` as a dict)."""
-        return self.counts.get(receiver, LinkCounts()).as_dict()
+        """The episode's messages to observer ``receiver`` so far (:class:`LinkCounts` as a dict)."""
+        out = self.counts.get(receiver, LinkCounts()).as_dict()
+        out["in_flight"] = sum(1 for _, m in self._queue if m.receiver == receiver)
+        return out
 
-    def send(self, step: int, messages: Sequence[Message], positions: Sequence[np.ndarray]) -> None:
-        """Queue this step's ``messages`` (``positions[i]``: observer ``i``'s position when they are sent)."""
+    def send(self, step: int, messages: Sequence[Message], positions: Sequence[np.ndarray] | None) -> None:
+        """Queue this step's ``messages`` (``positions[i]``: observer ``i``'s position now; needed for a link
+        with a range). Call it at every step, with or without messages: a lossy link draws one number per
+        (sender, receiver) pair at each step whatever is sent, so one pair's traffic never shifts another's
+        losses (paired comparisons keep their common random numbers)."""
         cfg = self.config
+        if cfg.max_range_m is not None and positions is None:
+            raise ValueError("positions: None is not allowed for a link with a range (max_range_m)")
+        draws = None
+        if cfg.loss_probability > 0.0:
+            if self._rng is None:
+                raise ValueError("reset(rng) first: a lossy link draws its losses from the episode's stream")
+            n = len(positions) if positions is not None else 1 + max((max(m.sender, m.receiver) for m in messages),
+                                                                     default=0)
+            draws = self._rng.random((n, n))
         for m in messages:
             counts = self.counts.setdefault(m.receiver, LinkCounts())
             counts.sent += 1
             if cfg.max_range_m is not None and math.dist(positions[m.sender], positions[m.receiver]) > cfg.max_range_m:
                 counts.out_of_range += 1
                 continue
-            if cfg.loss_probability > 0.0 and self._rng is not None and self._rng.random() < cfg.loss_probability:
+            if draws is not None and draws[m.sender, m.receiver] < cfg.loss_probability:
                 counts.lost += 1
                 continue
+            # due latency_steps - 1 steps after this one: this step's frames are stamped one step back (the
+            # pipelines read the sensors interpolated to the previous step), so latency 1 is the next estimate
             self._queue.append((step + cfg.latency_steps - 1, m))
 
     def deliver(self, step: int, estimators: Sequence[SensorEstimator], live: Sequence[int]) -> int:
@@ -109,12 +134,17 @@ class Datalink:
         alive = set(live)
         while self._queue and self._queue[0][0] <= step:
             _, m = self._queue.popleft()
-            if m.receiver in alive:
-                estimators[m.receiver].perception.update_teammate(m.t, list(m.measurements))
-                counts = self.counts[m.receiver]
-                counts.delivered += 1
-                counts.measurements_delivered += len(m.measurements)
-                delivered += len(m.measurements)
+            counts = self.counts[m.receiver]
+            if m.receiver not in alive:
+                counts.dropped_done += 1
+                continue
+            perception = estimators[m.receiver].perception
+            before = perception.tracks.accepted_by_source["teammate"]
+            perception.update_teammate(m.t, list(m.measurements))
+            counts.delivered += 1
+            counts.measurements_delivered += len(m.measurements)
+            counts.measurements_fused += perception.tracks.accepted_by_source["teammate"] - before
+            delivered += len(m.measurements)
         return delivered
 
 
@@ -126,7 +156,7 @@ def relay_camera_measurements(estimators: Sequence[SensorEstimator], drones_of: 
     (None: the ideal one; ``positions`` the observers' positions, needed for a link with a range), and deliver
     what is due. Returns how many measurements were delivered."""
     link = link if link is not None else Datalink()
-    link.send(step, camera_messages(estimators, drones_of, live), positions or [np.zeros(3)] * len(estimators))
+    link.send(step, camera_messages(estimators, drones_of, live), positions)
     return link.deliver(step, estimators, live)
 
 

@@ -87,6 +87,8 @@ class Track:
         self.status = "tentative"
         self.hits: deque[bool] = deque([True], maxlen=config.confirm_n)
         self.consecutive_misses = 0
+        self.last_miss_t = -math.inf
+        """The scan time of the latest miss counted (a teammate's hit older than it does not undo it)."""
         self.created_t = first.t
         self.updates_by_source = {s: 0 for s in SOURCES}
         self.updates_by_source[first.source] += 1
@@ -169,11 +171,15 @@ class TrackManager:
         self._gate = self.config.kalman.gate_threshold
         self.tracks: list[Track] = []
         self._ids = itertools.count(1)
+        self.accepted_by_source: dict[str, int] = dict.fromkeys(SOURCES, 0)
+        """Measurements every track took, by source, since the last reset (a late one that a filter rejected
+        as ``too_old``, or any that gated out, is not counted)."""
 
     def reset(self) -> None:
         """Forget all tracks; ids restart at 1."""
         self.tracks = []
         self._ids = itertools.count(1)
+        self.accepted_by_source = dict.fromkeys(SOURCES, 0)
 
     def confirmed_tracks(self) -> list[Track]:
         """The confirmed tracks, oldest first."""
@@ -237,8 +243,11 @@ class TrackManager:
         for tr, mi in sorted(pairs, key=lambda p: ms[p[1]].t):
             res = tr.kf.process(ms[mi])
             if res.accepted:
-                hit_tracks.add(tr.id)
+                # a teammate's frame that arrived late is evidence from before the misses counted since
+                if ms[mi].source != "teammate" or ms[mi].t >= tr.last_miss_t:
+                    hit_tracks.add(tr.id)
                 tr.updates_by_source[ms[mi].source] += 1
+                self.accepted_by_source[ms[mi].source] += 1
                 if ms[mi].t >= tr.last_update_t:
                     tr.last_update_source = ms[mi].source
                 tr._note_truth(ms[mi])
@@ -253,6 +262,7 @@ class TrackManager:
             elif in_coverage is None or in_coverage(x[:3]):
                 tr.hits.append(False)
                 tr.consecutive_misses += 1
+                tr.last_miss_t = t
             if not tr.confirmed and sum(tr.hits) >= cfg.confirm_m:
                 tr.status = "confirmed"
             if self._keep(tr, t, P):

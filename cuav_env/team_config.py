@@ -36,8 +36,8 @@ class DatalinkConfig(Config):
     """The link the observers share their camera measurements over (``TeamConfig.share_detections``).
 
     Each frame's measurements from one observer to another are one message: lost with
-    ``loss_probability`` (independent draws, a stream of the episode's own), not sent when the two are
-    farther apart than ``max_range_m`` when it is sent, and otherwise fused ``latency_steps`` control steps
+    ``loss_probability`` (independent draws, a stream of the episode's own), not delivered when the two
+    are farther apart than ``max_range_m`` when it is sent, and otherwise fused ``latency_steps`` control steps
     after the frame (1: the receiver's next estimate uses it; later ones are fused at their own time stamp,
     the filters re-processing what came after). The default is the ideal link of one step."""
 

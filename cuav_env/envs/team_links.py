@@ -27,6 +27,7 @@ the receiver's camera misses it); it starts no track and counts no miss.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -56,21 +57,17 @@ class LinkCounts:
     """An episode's messages to one receiver. ``sent`` (one per frame with measurements, sender and
     receiver live) = ``lost`` + ``out_of_range`` (the two farther apart than the link's range when it was
     sent) + ``delivered`` (handed to the receiver's pipeline) + ``dropped_done`` (the receiver was done when
-    it arrived) + ``in_flight`` (not arrived yet). ``measurements_delivered`` counts what the delivered ones
-    held, ``measurements_fused`` what the receiver's tracks took of it (not gated out, not ``too_old``)."""
+    it arrived) + in flight (not arrived yet: :meth:`Datalink.received_by` counts them from its queue).
+    ``measurements_delivered`` counts what the delivered ones held, ``measurements_fused`` what the
+    receiver's tracks took of it (not gated out, not ``too_old``)."""
 
     sent: int = 0
     lost: int = 0
     out_of_range: int = 0
     delivered: int = 0
     dropped_done: int = 0
-    in_flight: int = 0
     measurements_delivered: int = 0
     measurements_fused: int = 0
-
-    def as_dict(self) -> dict[str, int]:
-        """The counts as a plain dict (JSON)."""
-        return dict(self.__dict__)
 
 
 @dataclass
@@ -80,7 +77,7 @@ class Datalink:
 
     config: DatalinkConfig = field(default_factory=DatalinkConfig)
     counts: dict[int, LinkCounts] = field(default_factory=dict)
-    """The episode's messages by receiver (``in_flight`` is filled in by :meth:`received_by`)."""
+    """The episode's messages by receiver."""
     _queue: deque[tuple[int, Message]] = field(default_factory=deque, init=False, repr=False)
     _rng: np.random.Generator | None = field(default=None, init=False, repr=False)
 
@@ -94,26 +91,24 @@ class Datalink:
         self._rng = rng
 
     def received_by(self, receiver: int) -> dict[str, int]:
-        """The episode's messages to observer ``receiver`` so far (:class:`LinkCounts` as a dict)."""
-        out = self.counts.get(receiver, LinkCounts()).as_dict()
-        out["in_flight"] = sum(1 for _, m in self._queue if m.receiver == receiver)
-        return out
+        """The episode's messages to observer ``receiver`` so far (:class:`LinkCounts` as a dict, with
+        ``in_flight``: those still queued)."""
+        in_flight = sum(1 for _, m in self._queue if m.receiver == receiver)
+        return {**dataclasses.asdict(self.counts.get(receiver, LinkCounts())), "in_flight": in_flight}
 
     def send(self, step: int, messages: Sequence[Message], positions: Sequence[np.ndarray] | None) -> None:
-        """Queue this step's ``messages`` (``positions[i]``: observer ``i``'s position now; needed for a link
-        with a range). Call it at every step, with or without messages: a lossy link draws one number per
-        (sender, receiver) pair at each step whatever is sent, so one pair's traffic never shifts another's
-        losses (paired comparisons keep their common random numbers)."""
+        """Queue this step's ``messages`` (``positions[i]``: observer ``i``'s position now, one per observer;
+        needed for a link with a range or losses). Call it at every step, with or without messages: a lossy
+        link draws one number per (sender, receiver) pair of observers at each step whatever is sent, so one
+        pair's traffic never shifts another's losses (paired comparisons keep their common random numbers)."""
         cfg = self.config
-        if cfg.max_range_m is not None and positions is None:
-            raise ValueError("positions: None is not allowed for a link with a range (max_range_m)")
+        lossy = cfg.loss_probability > 0.0
+        if positions is None and (cfg.max_range_m is not None or lossy):
+            raise ValueError("positions: None is not allowed for a link with a range or losses")
         draws = None
-        if cfg.loss_probability > 0.0:
-            if self._rng is None:
-                raise ValueError("reset(rng) first: a lossy link draws its losses from the episode's stream")
-            n = len(positions) if positions is not None else 1 + max((max(m.sender, m.receiver) for m in messages),
-                                                                     default=0)
-            draws = self._rng.random((n, n))
+        if lossy:
+            assert self._rng is not None and positions is not None  # reset refuses a lossy link without a stream
+            draws = self._rng.random((len(positions), len(positions)))
         for m in messages:
             counts = self.counts.setdefault(m.receiver, LinkCounts())
             counts.sent += 1

@@ -121,10 +121,6 @@ class ScenarioDraft:
         """A copy with ``curve`` added after the others."""
         return dataclasses.replace(self, curves=(*self.curves, curve))
 
-    def without_last_curve(self) -> ScenarioDraft:
-        """A copy without the most recent curve (no change when there is none)."""
-        return dataclasses.replace(self, curves=self.curves[:-1])
-
     def cleared(self) -> ScenarioDraft:
         """A copy with no curves (the radar, points and other options kept)."""
         return dataclasses.replace(self, curves=())
@@ -177,11 +173,6 @@ class ScenarioDraft:
         scenario.write_text(header + yaml.safe_dump(_plain(options), sort_keys=False), encoding="utf-8")
         load_env_config(scenario)  # what was written flies: a bad combination is refused here, not later
         return plan, scenario
-
-    def env_config(self, folder: str | Path) -> EnvConfig:
-        """The :class:`EnvConfig` of the scenario as saved in ``folder`` (saves it first)."""
-        _, scenario = self.save(folder)
-        return load_env_config(scenario)
 
 
 def load_draft(path: str | Path) -> ScenarioDraft:

@@ -66,7 +66,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any] | None:
         if args.distance != "learned":
             raise ValueError("--range-error: 'correlated' is not allowed with --distance classical; the correlation "
                              "is the learned range's, fitted in perception/weights/surrogate.json")
-        from cuav_env.sensing import range_error_booking
+        from cuav_env.estimators import range_error_booking
         from cuav_env.surrogate import DEFAULT_ERROR_MODEL
         from perception.surrogate import ErrorModel
 

@@ -10,7 +10,8 @@ from cuav_cli.dataset_cmd import add_dataset_parser
 from cuav_cli.editor_cmd import add_edit_scenario_parser
 from cuav_cli.env_options import GROUND_CAMERA_HELP, OTHER_TARGETS_HELP, other_targets, target_overrides
 from cuav_cli.evaluate_tracking import add_evaluate_parser
-from cuav_cli.perception_cmd import add_evaluate_perception, add_train_parser
+from cuav_cli.perception_cmd import add_train_parser
+from cuav_cli.perception_eval_cmd import add_evaluate_perception
 from cuav_cli.policy_cmd import add_evaluate_policy, add_train_policy
 from cuav_cli.speed_cmd import add_evaluate_speed
 from cuav_cli.team_cmd import add_evaluate_team

@@ -14,7 +14,7 @@ import statistics
 from pathlib import Path
 from typing import Any
 
-from cuav_cli.perception_cmd import add_weights_arguments
+from cuav_cli.perception_eval_cmd import add_weights_arguments
 from perception.validation import check_output
 
 

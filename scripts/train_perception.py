@@ -30,7 +30,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cuav_cli.perception_cmd import evaluate_perception, train_model
+from cuav_cli.perception_cmd import train_model
+from cuav_cli.perception_eval_cmd import evaluate_perception
 from perception.checkpoints import load_distance, load_payload
 from perception.distance.sigma_scale import SigmaScale
 from perception.speed import inference_speed

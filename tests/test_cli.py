@@ -78,7 +78,7 @@ def test_evaluate_speed_writes_the_per_crop_times(tmp_path, capsys):
 
 
 def test_evaluate_perception_summary_lines_round_and_name_what_is_missing():
-    from cuav_cli.perception_cmd import summary_lines
+    from cuav_cli.perception_eval_cmd import summary_lines
 
     result = {"payload": {"accuracy": 0.93712, "accuracy_ge12px": 0.96705, "accuracy_20_100m": None},
               "distance": {"rmse_m": 6.184, "rel_rmse_ge12px": 0.08498, "rel_rmse_lt12px": 0.09566,

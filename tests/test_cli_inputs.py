@@ -110,7 +110,7 @@ def test_ctrl_c_ends_a_command_without_a_traceback(tmp_path, monkeypatch, capsys
 
 
 def test_training_seeds_are_found_at_any_depth_of_a_checkpoints_metadata():
-    from cuav_cli.perception_cmd import training_seeds
+    from cuav_cli.perception_eval_cmd import training_seeds
 
     meta = {"data_info": {"seed": 61}, "data_info_all": {"a": {"seed": 61}, "b": {"seed": 62}},
             "init": {"data_info_all": {"c": {"seed": 1}}}, "members": [{"data_info": {"seed": 51}}, "x"]}

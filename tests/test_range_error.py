@@ -11,7 +11,7 @@ import pytest
 from cuav_cli.main import main
 from cuav_env.config import EnvConfig
 from cuav_env.envs.pursuit import PursuitEnv
-from cuav_env.sensing import range_error_booking
+from cuav_env.estimators import range_error_booking
 from cuav_env.surrogate import DEFAULT_ERROR_MODEL
 from perception.surrogate import Correlation, ErrorModel
 from perception.validation import ConfigError

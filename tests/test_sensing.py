@@ -14,7 +14,8 @@ from cuav_env.config import EnvConfig
 from cuav_env.envs.pursuit import PursuitEnv
 from cuav_env.envs.spaces import OBS_NAMES, unscale_observation
 from cuav_env.estimation import OracleEstimator
-from cuav_env.sensing import SensorEstimator, make_estimator
+from cuav_env.estimators import make_estimator
+from cuav_env.sensing import SensorEstimator
 from cuav_env.sensors.detector import DetectorConfig
 from cuav_env.sensors.gnss_imu import NavigationConfig
 from cuav_env.sensors.radar import RadarConfig

@@ -29,9 +29,10 @@ from cuav_env.envs.stage import ClosesStages, Stage, build_stage
 from cuav_env.envs.team_ground import shared_ground_frames
 from cuav_env.envs.views import chase_view, draw_overlay
 from cuav_env.estimation import Estimate
+from cuav_env.estimators import make_estimator
 from cuav_env.scenarios.behaviours import Behaviour, FollowPath
 from cuav_env.scenarios.presets import SCENARIOS, path_start, sample_start
-from cuav_env.sensing import SensorEstimator, make_estimator
+from cuav_env.sensing import SensorEstimator
 from cuav_env.sensors.camera import CameraPose, ImageEffects
 from cuav_env.sensors.ground_camera import GroundFrame
 from cuav_env.truth import Truth, compute_truth

@@ -3,7 +3,7 @@
 SPEC §6's S1 (two observers, two targets; hovering observers are a policy, :class:`HoverAndWatch`),
 S3 (two observer/target pairs) and S4 (five). Observer ``observer_i`` is sent after ``targets[i]``; all
 drones fly in one world through the same dynamics, every camera sees every drone, and each observer's
-own sensors and perception pipeline (:func:`~cuav_env.sensing.make_estimator`, one per observer) take the
+own sensors and perception pipeline (:func:`~cuav_env.estimators.make_estimator`, one per observer) take the
 other targets as other intruders, with the operator's designation of its own target at each reset
 (``env.designate_target``). Each observer's observation, action, reward and ``info`` are those of
 :class:`~cuav_env.envs.pursuit.PursuitEnv` (the same functions, :mod:`cuav_env.envs.onboard`).
@@ -56,8 +56,9 @@ from cuav_env.envs.team_stage import Seat, TeamStage, build_team_stage, share_ra
 from cuav_env.envs.team_starts import draw_pair_starts
 from cuav_env.envs.views import draw_overlay, labelled, tile_two_across
 from cuav_env.estimation import Estimate, other_target_id
+from cuav_env.estimators import make_estimator
 from cuav_env.scenarios.presets import SCENARIOS
-from cuav_env.sensing import SensorEstimator, make_estimator
+from cuav_env.sensing import SensorEstimator
 from cuav_env.sensors.camera import ImageEffects
 from cuav_env.sensors.ground_camera import GroundFrame
 from cuav_env.team_config import LEAST_SEEN, TeamConfig

@@ -2,7 +2,8 @@
 position measurements, multi-target track management and a moving-average baseline."""
 
 from perception.tracking.imm import IMMKF, make_filter
-from perception.tracking.kalman import ConstantVelocityKF, KalmanConfig, UpdateResult, process_noise
+from perception.tracking.kalman import ConstantVelocityKF, UpdateResult, process_noise
+from perception.tracking.kalman_config import KalmanConfig
 from perception.tracking.measurements import PositionMeasurement, camera_measurement, radar_measurement
 from perception.tracking.smoothing import MovingAverage, moving_average
 from perception.tracking.track_manager import Track, TrackManager, TrackManagerConfig

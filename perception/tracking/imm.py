@@ -29,7 +29,8 @@ import math
 import numpy as np
 
 from perception.tracking.gating import inv3_det
-from perception.tracking.kalman import ConstantVelocityKF, KalmanConfig, _Eval
+from perception.tracking.kalman import ConstantVelocityKF, _Eval
+from perception.tracking.kalman_config import KalmanConfig
 from perception.tracking.measurements import PositionMeasurement
 
 MODES = ("cv", "hover")

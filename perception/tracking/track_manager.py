@@ -34,7 +34,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from perception.tracking.imm import make_filter
-from perception.tracking.kalman import KalmanConfig
+from perception.tracking.kalman_config import KalmanConfig
 from perception.tracking.measurements import SOURCES, PositionMeasurement
 from perception.validation import Config, ConfigError, is_finite_number, option
 

@@ -11,7 +11,8 @@ from perception.geometry import Pose
 from perception.pipeline import PerceptionConfig
 from perception.tracking import PositionMeasurement, camera_measurement
 from perception.tracking.imm import make_filter, transition_matrix
-from perception.tracking.kalman import KalmanConfig, process_noise
+from perception.tracking.kalman import process_noise
+from perception.tracking.kalman_config import KalmanConfig
 from perception.validation import ConfigError
 
 TARGET = np.array([40.0, 40.0, 10.0])

@@ -52,6 +52,10 @@ def add_env_arguments(parser: argparse.ArgumentParser, scenario: bool, target: b
     parser.add_argument("--keep-clear", type=float, default=None, metavar="M",
                         help="the autopilot keeps this far (m) from every other drone the observer knows of (its "
                              "pipeline's other tracks; in a team also the other observers); default off")
+    parser.add_argument("--designation-std", type=float, nargs=2, default=None, metavar=("M", "M_S"),
+                        help="with other intruders: the operator's hand-off of the target is off by an error of "
+                             "this σ per axis in position (m) and velocity (m/s), drawn once per episode; "
+                             "default exact")
     if target:
         parser.add_argument("--target", default=None, help="target model (phantom, quadrotor, inspire, mavic, fpv)")
         parser.add_argument("--payload", default=None, help="none, attached or hanging")
@@ -71,6 +75,8 @@ def env_options(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     overrides: dict[str, Any] = {name: getattr(args, name) for name in names if getattr(args, name, None)}
     if getattr(args, "keep_clear", None) is not None:
         overrides["keep_clear_m"] = args.keep_clear
+    if getattr(args, "designation_std", None) is not None:
+        overrides["designation_std"] = list(args.designation_std)
     target = target_overrides(args)
     if target:
         overrides["target"] = target

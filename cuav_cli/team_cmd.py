@@ -62,7 +62,8 @@ def datalink_options(args: argparse.Namespace) -> dict[str, Any] | None:
     """``TeamConfig.datalink`` from --datalink (a preset) and the --link-* flags (which win), or None."""
     fields = {name: value for name, value in (("latency_steps", args.link_latency_steps),
                                               ("loss_probability", args.link_loss),
-                                              ("max_range_m", args.link_range)) if value is not None}
+                                              ("max_range_m", args.link_range),
+                                              ("burst_length_steps", args.link_burst_steps)) if value is not None}
     if args.datalink is None and not fields:
         return None
     return {**({"preset": args.datalink} if args.datalink else {}), **fields}
@@ -150,8 +151,9 @@ def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
                     help="each observer's pipeline also fuses the others' camera measurements (over --datalink, "
                          "ideal by default: one step late; sensor perception modes only)")
     ev.add_argument("--datalink", default=None, metavar="PRESET",
-                    help="with --share-detections: the link, 'ideal' (default: one step late, no loss, any range) "
-                         "or 'degraded' (6 steps, 20 %% loss, 300 m)")
+                    help="with --share-detections: the link, 'ideal' (default: one step late, no loss, any range), "
+                         "'degraded' (6 steps, 20 %% loss, 300 m) or 'fading' (the same losses in fades of 15 steps "
+                         "on average)")
     ev.add_argument("--link-latency-steps", type=int, default=None, metavar="N",
                     help="with --share-detections: control steps from a frame to its arrival (default 1, at most "
                          "60)")
@@ -159,6 +161,9 @@ def add_evaluate_team(evaluations: argparse._SubParsersAction) -> None:
                     help="with --share-detections: probability that a frame's message to a teammate is lost")
     ev.add_argument("--link-range", type=float, default=None, metavar="M",
                     help="with --share-detections: no messages between observers farther apart than this (m)")
+    ev.add_argument("--link-burst-steps", type=float, default=None, metavar="L",
+                    help="with --share-detections and a loss: losses come in fades, runs of L control steps on "
+                         "average on each pair's link (a Gilbert-Elliott channel; default: independent losses)")
     ev.add_argument("--json", required=True, help="write the results here")
     ev.add_argument("--out", default="runs/evaluate_team", help="folder for the figures (the first episode of each "
                                                                 "scenario)")

@@ -36,10 +36,15 @@ def make_estimator(config: EnvConfig, target_loaded: bool) -> Estimator:
     mode = config.perception
     if mode == "oracle":
         return OracleEstimator(target_loaded)
+    if any(config.designation_std) and not config.other_targets:
+        raise ConfigError("designation_std", f"{tuple(config.designation_std)!r} is not allowed without other "
+                                             "intruders: the target alone is not designated; give (0, 0), or "
+                                             "other_targets (in a team: two or more targets)")
     rcs = TARGET_RCS_M2.get(config.target.model, 0.05)
     # with other intruders about, the operator says (unless told not to) which one this observer is sent after
     shared: dict[str, Any] = {"other_target_rcs": [TARGET_RCS_M2.get(tc.model, 0.05) for tc in config.other_targets],
             "designate_target": bool(config.other_targets) and config.designate_target,
+            "designation_std": config.designation_std,
             "ground_camera": config.ground_camera}
     if mode == "classical":
         return SensorEstimator(navigation=config.navigation, detector=config.detector, radar=config.radar,

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from cuav_env.config import GroundCameraConfig
+from cuav_env.camera_config import GroundCameraConfig
 from cuav_env.estimation import (
     TARGET_ID,
     UNKNOWN3,
@@ -85,6 +85,29 @@ TARGET_RCS_M2: dict[str, float] = {"phantom": 0.05, "quadrotor": 0.08, "inspire"
 multirotors (0.01–0.1 m², growing with size and metal content). A modelling choice, not a measurement."""
 
 
+DESIGNATION_STREAM_TAG = 0x44455349  # "DESI"
+"""Tags the designation error's :func:`side_stream`."""
+
+
+def side_stream(rng: np.random.Generator, tag: int) -> np.random.Generator:
+    """A generator seeded from ``rng``'s current state and ``tag``, for draws that an option adds: taking it
+    neither advances ``rng`` nor spawns from it (``Generator.spawn`` would move its seed sequence's child counter,
+    and so every stream spawned after it, in this episode and, without a new seed, the next ones)."""
+    words: list[int] = []
+
+    def collect(value: Any) -> None:
+        if isinstance(value, dict):
+            for v in value.values():
+                collect(v)
+        elif isinstance(value, int | np.integer) and not isinstance(value, bool):
+            words.append(int(value) % (1 << 128))
+        elif isinstance(value, np.ndarray):
+            words.extend(int(v) for v in value.ravel())
+
+    collect(rng.bit_generator.state)
+    return np.random.default_rng(np.random.SeedSequence([*words, tag]))
+
+
 def navigation_noise(config: NavigationConfig) -> NavigationNoise:
     """The σ the pipeline assumes for a navigation preset: white noise and bias in quadrature, and how the GNSS
     bias moves (so the pipeline can report the own-position error that filtering does not remove)."""
@@ -126,7 +149,9 @@ class SensorEstimator:
     ``other_target_rcs``: the radar cross-sections of the other intruders whose truths :meth:`update`
     takes as ``others``. ``designate_target``: at each reset, hand the pipeline the target's start position
     and velocity as the operator's designation (:meth:`Perception.designate`), so that it follows that
-    intruder among several.
+    intruder among several; ``designation_std`` (σ per axis of its position, m, and velocity, m/s) makes it
+    off by an error drawn once per episode from a :func:`side_stream` of ``rng`` (which neither draws from
+    ``rng`` nor spawns from it, so every other draw and stream of the episode and the next stays the same).
     """
 
     def __init__(self, navigation: NavigationConfig | str | Mapping = "consumer",
@@ -136,7 +161,8 @@ class SensorEstimator:
                  time_alignment: str = "interpolate", velocity_std: float | str | None = "auto",
                  distance: DistanceEstimator | None = None, payload: PayloadClassifier | None = None,
                  surrogate: SurrogateModels | None = None, ground_camera: GroundCameraConfig | None = None,
-                 other_target_rcs: Sequence[float] = (), designate_target: bool = False):
+                 other_target_rcs: Sequence[float] = (), designate_target: bool = False,
+                 designation_std: tuple[float, float] = (0.0, 0.0)):
         if time_alignment not in ("interpolate", "hold"):
             raise ValueError(f"time_alignment: {time_alignment!r} is not allowed; choose one of "
                              "['interpolate', 'hold']")
@@ -165,6 +191,13 @@ class SensorEstimator:
         self.target_rcs = float(target_rcs)
         self.other_target_rcs = tuple(float(v) for v in other_target_rcs)
         self.designate_target = bool(designate_target)
+        if (not isinstance(designation_std, Sequence) or len(designation_std) != 2
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) and v >= 0 for v in designation_std)):
+            raise ValueError(f"designation_std: {designation_std!r} is not allowed; expected (position σ m, "
+                             "velocity σ m/s), each >= 0")
+        self.designation_std = (float(designation_std[0]), float(designation_std[1]))
+        self.designation: tuple[np.ndarray, np.ndarray] | None = None
+        """The episode's designation (world position and velocity handed to the pipeline), None without one."""
         self.time_alignment = time_alignment
         self.velocity_std = self._velocity_std(velocity_std)
         placeholder = np.random.default_rng(0)  # replaced by the env's generator at reset
@@ -205,9 +238,16 @@ class SensorEstimator:
         if self.surrogate is not None:
             self.surrogate.reset(rng)
         self.perception.reset()
+        self.designation = None
         if self.designate_target:
-            self.perception.designate(truth.t, np.asarray(truth.target.position, dtype=float),
-                                      np.asarray(truth.target.velocity, dtype=float))
+            position = np.array(truth.target.position, dtype=float)
+            velocity = np.array(truth.target.velocity, dtype=float)
+            if self.designation_std != (0.0, 0.0):
+                errors = side_stream(rng, DESIGNATION_STREAM_TAG)
+                position += errors.normal(0.0, self.designation_std[0], 3)
+                velocity += errors.normal(0.0, self.designation_std[1], 3)
+            self.designation = (position, velocity)
+            self.perception.designate(truth.t, position, velocity)
         self._reset_state()
 
     # ---- sensors -------------------------------------------------------------------------

@@ -36,10 +36,16 @@ class DatalinkConfig(Config):
     """The link the observers share their camera measurements over (``TeamConfig.share_detections``).
 
     Each frame's measurements from one observer to another are one message: lost with
-    ``loss_probability`` (independent draws, a stream of the episode's own), not delivered when the two
+    ``loss_probability`` (a stream of the episode's own), not delivered when the two
     are farther apart than ``max_range_m`` when it is sent, and otherwise fused ``latency_steps`` control steps
     after the frame (1: the receiver's next estimate uses it; later ones are fused at their own time stamp,
-    the filters re-processing what came after). The default is the ideal link of one step."""
+    the filters re-processing what came after). The default is the ideal link of one step.
+
+    Losses are independent from message to message unless ``burst_length_steps`` is given: then each
+    (sender, receiver) pair's link is a two-state Markov chain (Gilbert–Elliott, every message sent in the
+    bad state lost, none in the good one) whose bad state lasts that many steps on average and holds
+    ``loss_probability`` of the time, so losses come in fades. Independent losses are the chain whose mean
+    run of losses is 1 / (1 − loss_probability) steps, the shortest allowed."""
 
     # at most 2 s: a filter keeps 64 measurements of its track for re-processing late ones (about 2 s of the
     # receiver's own frames alone); older ones are rejected as too_old, so a longer latency would fuse nothing
@@ -49,8 +55,40 @@ class DatalinkConfig(Config):
                                                               "receiver) is lost with this probability")
     max_range_m: float | None = option(None, gt=0.0, doc="messages between observers farther apart than this "
                                                          "(m) are not delivered; None: any distance")
+    burst_length_steps: float | None = option(None, ge=1.0, le=1e6,
+                                              doc="mean run of lost messages (control steps) on a pair's link, "
+                                                  "losses in fades; None: each message lost independently")
 
-    PRESETS = {"ideal": {}, "degraded": {"latency_steps": 6, "loss_probability": 0.2, "max_range_m": 300.0}}
+    PRESETS = {"ideal": {}, "degraded": {"latency_steps": 6, "loss_probability": 0.2, "max_range_m": 300.0},
+               "fading": {"latency_steps": 6, "loss_probability": 0.2, "max_range_m": 300.0,
+                          "burst_length_steps": 15.0}}
+
+    def validate(self) -> None:
+        if self.burst_length_steps is None:
+            return
+        if self.loss_probability == 0.0:
+            raise ConfigError("burst_length_steps", f"{self.burst_length_steps!r} is not allowed with "
+                                                    "loss_probability 0; a link that loses nothing has no fades")
+        shortest = 1.0 / (1.0 - self.loss_probability)
+        if self.burst_length_steps < shortest * (1.0 - 1e-12):
+            raise ConfigError("burst_length_steps", f"{self.burst_length_steps!r} is not allowed with loss_probability "
+                                                    f"{self.loss_probability!r}; give at least {shortest:.6g} (the "
+                                                    "mean run of independent losses) or None")
+
+    def fade_correlation(self) -> float | None:
+        """λ = 1 − 1 / (L·(1 − p)) of the Gilbert–Elliott chain (L ``burst_length_steps``, p ``loss_probability``):
+        P(lost | the step before lost) − P(lost | the step before delivered), 0 for independent losses; None without
+        fades. The chain loses a message after a loss with probability p + (1 − p)·λ, after a delivery p·(1 − λ)."""
+        if self.burst_length_steps is None:
+            return None
+        return max(0.0, 1.0 - 1.0 / (self.burst_length_steps * (1.0 - self.loss_probability)))
+
+    def fade_transitions(self) -> tuple[float, float] | None:
+        """(P(good → bad), P(bad → good)) per step of the Gilbert–Elliott chain, or None for independent losses."""
+        lam = self.fade_correlation()
+        if lam is None:
+            return None
+        return self.loss_probability * (1.0 - lam), (1.0 - self.loss_probability) * (1.0 - lam)
 
     @property
     def is_ideal(self) -> bool:

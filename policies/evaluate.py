@@ -74,6 +74,15 @@ def episode_figures(log: EpisodeLog, config: EnvConfig, planned_steps: int | Non
     return metrics
 
 
+def designation_error_m(estimator: Any, target_position: Any) -> float | None:
+    """How far (m) the estimator's designation of the target (drawn at reset) is from the target's position then,
+    where it was drawn with an error (``EnvConfig.designation_std``); None otherwise."""
+    designation = getattr(estimator, "designation", None)
+    if designation is None or not any(getattr(estimator, "designation_std", (0.0, 0.0))):
+        return None
+    return float(np.linalg.norm(designation[0] - np.asarray(target_position, dtype=float)))
+
+
 def run_episode(env: PursuitEnv, policy: Policy, seed: int, steps: int) -> dict[str, Any]:
     """Fly ``policy`` for up to ``steps`` control steps from ``env.reset(seed=seed)`` (and the policy's own
     ``reset()``, when it has one); stop at a crash
@@ -83,6 +92,7 @@ def run_episode(env: PursuitEnv, policy: Policy, seed: int, steps: int) -> dict[
     if callable(getattr(policy, "reset", None)):  # a policy with memory starts the episode fresh
         policy.reset()
     start_range = float(info["truth"]["distance"])
+    off = designation_error_m(env.estimator, env.truth.target.position)
     log = EpisodeLog()
     lost = False
     for _ in range(steps):
@@ -93,6 +103,8 @@ def run_episode(env: PursuitEnv, policy: Policy, seed: int, steps: int) -> dict[
             break
     figures = episode_figures(log, env.config, planned_steps=steps)
     figures.update({"seed": seed, "start_range_m": start_range, "lost_timeout": lost})
+    if off is not None:
+        figures["designation_error_m"] = off
     return figures
 
 

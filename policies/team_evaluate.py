@@ -20,7 +20,15 @@ from cuav_env.recording import EpisodeLog, VideoWriter
 from cuav_env.team_config import TeamConfig
 from perception.validation import ConfigError
 from policies import EVAL_SEED
-from policies.evaluate import Policy, _flat, check_policy, check_run, episode_figures, summarise
+from policies.evaluate import (
+    Policy,
+    _flat,
+    check_policy,
+    check_run,
+    designation_error_m,
+    episode_figures,
+    summarise,
+)
 
 
 def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: int, steps: int,
@@ -37,6 +45,8 @@ def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: 
             policies[agent].reset()
     logs = {a: EpisodeLog() for a in env.possible_agents}
     start = {a: float(i["truth"]["distance"]) for a, i in infos.items()}
+    designation_error = {a: designation_error_m(env.seats[k].estimator, env.truth(a).target.position)
+                         for k, a in enumerate(env.possible_agents)}  # where drawn with an error
     last: dict[str, dict[str, Any]] = {}
     followed = dict.fromkeys(env.possible_agents, 0)  # steps the ground camera's head followed each pair
     taken = 0
@@ -59,6 +69,8 @@ def run_team_episode(env: TeamPursuitEnv, policies: Mapping[str, Policy], seed: 
         figures.update({"seed": seed, "observer": k, "target": env.config.targets[k].model,
                         "start_range_m": start[agent], "lost_timeout": bool(info.get("lost")),
                         "collided_with": info.get("collided_with")})
+        if designation_error[agent] is not None:
+            figures["designation_error_m"] = designation_error[agent]
         if taken:
             figures["ground_camera_followed_fraction"] = followed[agent] / taken
         if env.config.share_detections:  # the teammates' messages to this observer

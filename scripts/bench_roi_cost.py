@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cuav_env.config import CameraConfig
+from cuav_env.camera_config import CameraConfig
 from cuav_env.drones.catalog import get_spec
 from cuav_env.sensors.camera import Camera, CameraPose
 from cuav_env.sensors.ground import GroundConfig

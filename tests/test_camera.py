@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from cuav_env.config import CameraConfig
+from cuav_env.camera_config import CameraConfig
 from cuav_env.envs.pursuit import PursuitEnv
 from cuav_env.sensors.camera import ImageEffects
 from cuav_env.sensors.weather import WeatherConfig

@@ -184,3 +184,84 @@ def test_a_late_teammate_hit_fuses_but_does_not_undo_the_misses_counted_after_it
     manager.step(1.25, [at(1.25, "teammate")], lambda x: False)  # one from after them: a hit
     assert track.consecutive_misses == 0  # (the first camera measurement started the track: 9 updates after it)
     assert manager.accepted_by_source == {**manager.accepted_by_source, "camera": 9, "teammate": 2}
+
+
+def _loss_matrix(config: DatalinkConfig, steps: int, seed: int, observers: int = 3) -> np.ndarray:
+    """How many of each step's two messages to observer 1 (from 0 and from 2) were lost, one entry per step."""
+    link = Datalink(config)
+    link.reset(np.random.default_rng(seed))
+    here = [np.zeros(3)] * observers
+    lost = []
+    for step in range(steps):
+        before = link.received_by(1)["lost"]
+        link.send(step, [_message(0, 1, step / 30), _message(2, 1, step / 30)], here)
+        link.deliver(step, _receivers(observers)[0], list(range(observers)))
+        after = link.counts[1]
+        lost.append(after.lost - before)
+    return np.array(lost)
+
+
+def _runs(lost: np.ndarray) -> list[int]:
+    """Lengths of the runs of consecutive lost messages on one pair's link."""
+    runs, n = [], 0
+    for x in lost:
+        if x:
+            n += 1
+        elif n:
+            runs.append(n)
+            n = 0
+    return runs + ([n] if n else [])
+
+
+def test_fades_lose_the_same_share_in_long_runs_and_the_shortest_fade_is_the_independent_link():
+    p = 0.2
+    iid = DatalinkConfig(loss_probability=p)
+    # the chain whose mean run is that of independent losses draws the very same losses from the same stream
+    shortest = DatalinkConfig(loss_probability=p, burst_length_steps=1.0 / (1.0 - p))
+    assert np.array_equal(_loss_matrix(iid, 400, seed=3), _loss_matrix(shortest, 400, seed=3))
+
+    def one_pair(config):  # observer 0 -> 1 only, over a long episode
+        link = Datalink(config)
+        link.reset(np.random.default_rng(11))
+        here = [np.zeros(3)] * 2
+        out = []
+        for step in range(20_000):
+            lost = link.counts.get(1).lost if 1 in link.counts else 0
+            link.send(step, [_message(0, 1, 0.0)], here)
+            out.append(link.counts[1].lost - lost)
+            link._queue.clear()
+        return np.array(out)
+
+    fading = one_pair(DatalinkConfig(loss_probability=p, burst_length_steps=20.0))
+    independent = one_pair(iid)
+    assert 0.15 < fading.mean() < 0.25 and 0.18 < independent.mean() < 0.22  # the same share lost...
+    assert 15.0 < np.mean(_runs(fading)) < 26.0  # ...in fades of 20 steps on average
+    assert np.mean(_runs(independent)) == pytest.approx(1.0 / (1.0 - p), rel=0.08)  # against 1.25 independently
+    # each pair's chain starts in its stationary distribution: the first message is lost with p, not never
+    first = []
+    for seed in range(3000):
+        link = Datalink(DatalinkConfig(loss_probability=p, burst_length_steps=20.0))
+        link.reset(np.random.default_rng(seed))
+        link.send(0, [_message(0, 1, 0.0)], [np.zeros(3)] * 2)
+        first.append(link.counts[1].lost)
+    assert 0.17 < np.mean(first) < 0.23
+
+
+def test_a_fading_link_is_a_preset_a_flag_and_refuses_fades_shorter_than_independent_losses():
+    sharing = {"share_detections": True, "env": {"perception": "surrogate"}}
+    fading = TeamConfig.from_dict({**sharing, "datalink": "fading"}).datalink
+    assert fading == DatalinkConfig(6, 0.2, 300.0, 15.0)
+    to_bad, to_good = fading.fade_transitions()
+    assert to_good == pytest.approx(1 / 15) and to_bad / (to_bad + to_good) == pytest.approx(0.2)  # bad 20 % of steps
+    assert DatalinkConfig(loss_probability=0.2).fade_transitions() is None
+    for bad, says in (({"loss_probability": 0.2, "burst_length_steps": 1.1}, "give at least 1.25"),
+                      ({"burst_length_steps": 5.0}, "loss_probability 0"),
+                      ({"loss_probability": 0.2, "burst_length_steps": 0.5}, "burst_length_steps")):
+        with pytest.raises(ConfigError, match=says) as err:
+            TeamConfig.from_dict({**sharing, "datalink": bad})
+        assert err.value.field == "datalink.burst_length_steps"
+    from cuav_cli.team_cmd import datalink_options
+
+    flags = SimpleNamespace(datalink="degraded", link_latency_steps=None, link_loss=None, link_range=None,
+                            link_burst_steps=12.0)
+    assert datalink_options(flags) == {"preset": "degraded", "burst_length_steps": 12.0}

@@ -225,3 +225,63 @@ def test_two_intruders_may_not_fly_the_same_curve(tmp_path):
                                                {"flight_plan": plan, "flight_plan_curve": 2}]})
     with pytest.raises(ConfigError, match=r"other_targets\[0\].flight_plan_curve: 1 is not allowed"):
         EnvConfig.from_dict({"target": {"flight_plan": plan}, "other_targets": [{"flight_plan": plan}]})
+
+
+def test_a_designation_off_by_its_error_leaves_the_sensors_draws_as_they_were():
+    exact = PursuitEnv(perception="surrogate", other_targets=["mavic"])
+    off = PursuitEnv(perception="surrogate", other_targets=["mavic"], designation_std=(4.0, 1.0))
+    errors = []
+    try:
+        for seed in range(40):
+            exact.reset(seed=seed)
+            off.reset(seed=seed)
+            position, velocity = off.estimator.designation
+            ref = off.estimator.perception._selector._reference
+            assert ref.position == pytest.approx(position) and ref.velocity == pytest.approx(velocity)
+            assert exact.estimator.designation[0] == pytest.approx(exact.truth.target.position)
+            errors.append(np.concatenate([position - off.truth.target.position,
+                                          velocity - off.truth.target.velocity]))
+            # the error comes from a side stream: neither a draw nor a spawn of the env's, so every sensor draw
+            # and every stream spawned after it are those without it
+            assert off.estimator.rng.bit_generator.state == exact.estimator.rng.bit_generator.state
+            assert (off.np_random.bit_generator.seed_seq.n_children_spawned
+                    == exact.np_random.bit_generator.seed_seq.n_children_spawned)
+        exact.reset()  # without a seed, the next episode does not depend on the designation either
+        off.reset()
+        assert off.np_random.bit_generator.state == exact.np_random.bit_generator.state
+        assert off.truth.target.position == pytest.approx(exact.truth.target.position)
+        assert off.intruder_truths[0].target.position == pytest.approx(exact.intruder_truths[0].target.position)
+    finally:
+        exact.close()
+        off.close()
+    errors = np.array(errors)
+    assert 0.7 * 4.0 < errors[:, :3].std() < 1.3 * 4.0 and 0.7 < errors[:, 3:].std() < 1.3
+    assert abs(errors[:, :3].mean()) < 1.5 and abs(errors[:, 3:].mean()) < 0.4  # about 3 σ of a mean of 120
+    with pytest.raises(ConfigError, match=r"designation_std: \(4.0, 1.0\) is not allowed without other intruders"):
+        PursuitEnv(perception="surrogate", designation_std=(4.0, 1.0))  # the target alone is not designated
+
+
+def test_a_designation_error_needs_a_designation_and_is_a_flag():
+    for options, says in (({"designate_target": False}, "designate_target=False"),
+                          ({"perception": "oracle"}, "perception='oracle'")):
+        with pytest.raises(ConfigError, match=says) as err:
+            EnvConfig.from_dict({"perception": "surrogate", "designation_std": [5, 1], **options})
+        assert err.value.field == "designation_std"
+    with pytest.raises(ConfigError, match=r"designation_std\[1\]"):
+        EnvConfig.from_dict({"perception": "surrogate", "designation_std": [5, -1]})
+    parser = argparse.ArgumentParser()
+    add_env_arguments(parser, scenario=False)
+    config, options = env_options(parser.parse_args(["--perception", "surrogate", "--designation-std", "5", "1"]))
+    assert config.designation_std == (5.0, 1.0) and options["designation_std"] == [5.0, 1.0]
+
+
+def test_an_episodes_figures_say_how_far_off_its_designation_was():
+    figures = {}
+    for std in ((0.0, 0.0), (6.0, 1.0)):
+        env = PursuitEnv(perception="surrogate", other_targets=["mavic"], designation_std=std)
+        figures[std] = run_episode(env, PurePursuit(), 1000, 3)
+        env.reset(seed=1000)
+        drawn = float(np.linalg.norm(env.estimator.designation[0] - env.truth.target.position))
+        env.close()
+    assert "designation_error_m" not in figures[(0.0, 0.0)]
+    assert figures[(6.0, 1.0)]["designation_error_m"] == pytest.approx(drawn) and drawn > 0.0

@@ -6,7 +6,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from cuav_env.config import CameraConfig
+from cuav_env.camera_config import CameraConfig
 from cuav_env.dataset.payload_pixels import payload_box_in_world, visible_payload_pixels
 from cuav_env.drones.builder import build_drone
 from cuav_env.drones.catalog import get_spec

@@ -400,3 +400,20 @@ def test_collision_episodes_count_observers_flying_into_observers(monkeypatch):
     assert result["collision_episodes"] == 1  # the observer flying into its target is a crash, not this
     assert [e["collided_with"] for e in result["episodes"]] == [None, None, "target_0", None, "observer_1",
                                                                 "observer_0"]
+
+
+def test_the_team_evaluation_reports_how_far_off_each_observers_designation_was(tmp_path):
+    import json
+
+    from cuav_cli.main import main
+
+    js = tmp_path / "team.json"
+    run = ["evaluate", "team", "--perception", "surrogate", "--episodes", "2", "--seconds", "1", "--json", str(js),
+           "--out", str(tmp_path / "figs")]
+    assert main([*run, "--designation-std", "6", "0.5"]) == 0
+    result = json.loads(js.read_text())
+    assert result["config"]["team_options"]["env"]["designation_std"] == [6.0, 0.5]
+    errors = [e["designation_error_m"] for e in result["episodes"]]
+    assert len(errors) == 4 and len(set(errors)) == 4 and all(0.0 < e < 40.0 for e in errors)
+    assert main(run) == 0  # exact: nothing to report
+    assert all("designation_error_m" not in e for e in json.loads(js.read_text())["episodes"])

@@ -10,7 +10,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from cuav_env.config import CameraConfig, EnvConfig
+from cuav_env.camera_config import CameraConfig
+from cuav_env.config import EnvConfig
 from cuav_env.drones.catalog import get_spec
 from cuav_env.envs.pursuit import PursuitEnv
 from cuav_env.sensors.camera import Camera, CameraPose

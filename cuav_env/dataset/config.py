@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cuav_env.config import NAMED_COLORS, PAYLOAD_KINDS, WEATHERS, WORLDS, CameraConfig, choice_list
+from cuav_env.camera_config import CameraConfig
+from cuav_env.config import NAMED_COLORS, PAYLOAD_KINDS, WEATHERS, WORLDS, choice_list
 from cuav_env.drones.catalog import TARGET_MODELS
 from perception.validation import Config, ConfigError, option
 

@@ -1,18 +1,18 @@
 """Observers sharing what their cameras measure (``TeamConfig.share_detections``): a datalink between pipelines.
 
 After every observer's pipeline has taken its step, each one's camera measurements of its latest frame (every
-detection it converted, false alarms included, in the world frame with the covariance its pipeline gave them:
-its own position and attitude errors booked in) go to every other live observer's pipeline as source
-``'teammate'`` (:meth:`Perception.update_teammate`), relabelled with the receiver's truth ids. One frame from one
-sender to one receiver is one message, carried by a :class:`Datalink` (``TeamConfig.datalink``): by default an
-ideal link, where it arrives one control step after the receiver's own estimate of that step, so it shapes its
-next one; a degraded link loses messages, drops those between observers too far apart, and delivers the rest
-``latency_steps`` steps after their frame. Each filter fuses a late measurement at its own time stamp and
-re-processes what came after it; one older than the filter's history (``KalmanConfig.history_length``, 64
-measurements of that track: about 2 s of the receiver's own frames, less with radar and other teammates) is
-rejected as ``too_old``, so a long latency fuses less (``LinkCounts.measurements_fused`` says how much), and a
-late hit does not undo the misses the receiver's own camera counted after its frame. What is sent is
-measurements, not tracks, so no estimate is counted twice.
+detection it converted, false alarms included, in the world frame with the covariance its pipeline gave them: its
+own position and attitude errors booked in) go to every other live observer's pipeline as source ``'teammate'``
+(:meth:`Perception.update_teammate`), relabelled with the receiver's truth ids. One frame from one sender to one
+receiver is one message, carried by a :class:`Datalink` (``TeamConfig.datalink``): by default an ideal link, where
+it arrives one control step after the receiver's own estimate of that step, so it shapes its next one; a degraded
+link loses messages (independently, or in fades: ``burst_length_steps``), drops those between observers too far
+apart, and delivers the rest ``latency_steps`` steps after their frame. Each filter fuses a late measurement at
+its own time stamp and re-processes what came after it; one older than the filter's history
+(``KalmanConfig.history_length``, 64 measurements of that track: about 2 s of the receiver's own frames, less with
+radar and other teammates) is rejected as ``too_old``, so a long latency fuses less
+(``LinkCounts.measurements_fused`` says how much), and a late hit does not undo the misses the receiver's own
+camera counted after its frame. What is sent is measurements, not tracks, so no estimate is counted twice.
 
 What the receiving filter does not model: each sender's measurements carry that observer's per-episode
 errors (its yaw and GNSS biases, the range error of a drone type's assumed width), which its pipeline books
@@ -80,6 +80,7 @@ class Datalink:
     """The episode's messages by receiver."""
     _queue: deque[tuple[int, Message]] = field(default_factory=deque, init=False, repr=False)
     _rng: np.random.Generator | None = field(default=None, init=False, repr=False)
+    _fading: np.ndarray | None = field(default=None, init=False, repr=False)  # pairs in the bad state (fades)
 
     def reset(self, rng: np.random.Generator | None) -> None:
         """A new episode: nothing in flight, the counts at zero; ``rng`` draws the losses (None: a link that
@@ -89,6 +90,7 @@ class Datalink:
         self._queue.clear()
         self.counts = {}
         self._rng = rng
+        self._fading = None
 
     def received_by(self, receiver: int) -> dict[str, int]:
         """The episode's messages to observer ``receiver`` so far (:class:`LinkCounts` as a dict, with
@@ -105,22 +107,38 @@ class Datalink:
         lossy = cfg.loss_probability > 0.0
         if positions is None and (cfg.max_range_m is not None or lossy):
             raise ValueError("positions: None is not allowed for a link with a range or losses")
-        draws = None
+        lost = None
         if lossy:
             assert self._rng is not None and positions is not None  # reset refuses a lossy link without a stream
-            draws = self._rng.random((len(positions), len(positions)))
+            lost = self._losses(self._rng.random((len(positions), len(positions))))
         for m in messages:
             counts = self.counts.setdefault(m.receiver, LinkCounts())
             counts.sent += 1
             if cfg.max_range_m is not None and math.dist(positions[m.sender], positions[m.receiver]) > cfg.max_range_m:
                 counts.out_of_range += 1
                 continue
-            if draws is not None and draws[m.sender, m.receiver] < cfg.loss_probability:
+            if lost is not None and lost[m.sender, m.receiver]:
                 counts.lost += 1
                 continue
             # due latency_steps - 1 steps after this one: this step's frames are stamped one step back (the
             # pipelines read the sensors interpolated to the previous step), so latency 1 is the next estimate
             self._queue.append((step + cfg.latency_steps - 1, m))
+
+    def _losses(self, draws: np.ndarray) -> np.ndarray:
+        """Which pairs lose what they send this step, from one uniform draw per pair. Independent losses: a draw
+        below the loss probability p. Fades: each pair's chain steps on its draw, lost below p + (1 − p)·λ after a
+        loss and below p·(1 − λ) after a delivery (:meth:`DatalinkConfig.fade_correlation`; the first step starts it
+        in its stationary distribution, below p); with the shortest burst length λ = 0 and both thresholds are p
+        exactly, so both give the same losses from the same draws."""
+        p = self.config.loss_probability
+        lam = self.config.fade_correlation()
+        if lam is None or self._fading is None:
+            lost = draws < p
+        else:
+            lost = np.where(self._fading, draws < p + (1.0 - p) * lam, draws < p * (1.0 - lam))
+        if lam is not None:
+            self._fading = lost
+        return lost
 
     def deliver(self, step: int, estimators: Sequence[SensorEstimator], live: Sequence[int]) -> int:
         """Fuse every message due by ``step`` into its receiver's pipeline (dropped when the receiver is done);

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from cuav_env.config import CameraConfig
+from cuav_env.camera_config import CameraConfig
 from cuav_env.sensors.ground import GroundConfig, ground_albedo, shade_ground
 from cuav_env.sensors.sky import SkyConfig, composite, sky_image
 from cuav_env.sensors.weather import SensorConfig, WeatherConfig, apply_weather, range_image, roi_margin

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from cuav_env.config import CameraConfig, GroundCameraConfig
+from cuav_env.camera_config import CameraConfig, GroundCameraConfig
 from cuav_env.sensor_inputs import GroundCameraInput
 from cuav_env.sensors.camera import Camera, CameraPose, FrameClock, ImageEffects
 from cuav_env.truth import Truth

@@ -8,7 +8,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from cuav_env.config import ConfigError, EnvConfig, GroundCameraConfig
+from cuav_env.camera_config import GroundCameraConfig
+from cuav_env.config import ConfigError, EnvConfig
 from cuav_env.envs.pursuit import PursuitEnv
 from cuav_env.sensors.ground_camera import GroundCamera
 

@@ -71,6 +71,9 @@ def plot_policy_comparison(result: Mapping[str, Any], path: Path) -> None:
     others = cfg["env_options"].get("other_targets") or []
     if others:
         told = "designated" if cfg["env_options"].get("designate_target", True) else "not designated"
+        off = cfg["env_options"].get("designation_std")
+        if told == "designated" and off and any(off):
+            told += f" off by σ {off[0]:g} m, {off[1]:g} m/s"
         sensors += f", {len(others)} other intruder{'s' if len(others) > 1 else ''} (target {told})"
     fig.suptitle(f"{cfg['episodes']} seeded episode(s) of {cfg['seconds']:g} s per scenario, perception "
                  f"{perception}{sensors}\nbars: mean with its 90 % interval (from 3 episodes on); dots: episodes; "

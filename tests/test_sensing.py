@@ -241,3 +241,17 @@ def test_the_own_error_covariance_matches_the_simulated_receiver(gnss):
         filtered.append(e @ np.linalg.solve(own.state(20.0)[2], e))
     assert np.mean(actual) == pytest.approx(3.0, rel=0.2) and np.mean(early) == pytest.approx(3.0, rel=0.2)
     assert np.mean(filtered) > 5 * np.mean(actual)  # the drawn bias (1 m / 2 m) is far outside the filter's σ
+
+
+def test_a_side_stream_is_fixed_by_the_streams_state_and_its_tag_and_leaves_the_stream_alone():
+    from cuav_env.sensing import side_stream
+
+    rng = np.random.default_rng(7)
+    state = rng.bit_generator.state
+    spawned = rng.bit_generator.seed_seq.n_children_spawned
+    a = side_stream(rng, 1).random(4)
+    assert rng.bit_generator.state == state and rng.bit_generator.seed_seq.n_children_spawned == spawned
+    assert np.array_equal(a, side_stream(np.random.default_rng(7), 1).random(4))  # the same state, the same draws
+    assert not np.array_equal(a, side_stream(rng, 2).random(4))  # another tag, another stream
+    rng.random()
+    assert not np.array_equal(a, side_stream(rng, 1).random(4))  # another state, another stream

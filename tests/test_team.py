@@ -417,3 +417,19 @@ def test_the_team_evaluation_reports_how_far_off_each_observers_designation_was(
     assert len(errors) == 4 and len(set(errors)) == 4 and all(0.0 < e < 40.0 for e in errors)
     assert main(run) == 0  # exact: nothing to report
     assert all("designation_error_m" not in e for e in json.loads(js.read_text())["episodes"])
+
+
+def test_each_observers_designation_error_is_the_same_whatever_the_link():
+    drawn = []
+    for link in ("ideal", "degraded"):
+        env = TeamPursuitEnv(targets=["phantom", "mavic"], share_detections=True, datalink=link,
+                             env={"perception": "surrogate", "designation_std": [5.0, 1.0]})
+        try:
+            env.reset(seed=3)
+            drawn.append([seat.estimator.designation[0] - np.asarray(env.truth(a).target.position)
+                          for seat, a in zip(env.seats, env.possible_agents, strict=True)])
+        finally:
+            env.close()
+    for ideal, degraded in zip(*drawn, strict=True):
+        assert np.linalg.norm(ideal) > 0.0 and np.array_equal(ideal, degraded)
+    assert not np.array_equal(drawn[0][0], drawn[0][1])  # each observer draws its own
